@@ -1,0 +1,12 @@
+# The outcome of one simulated trial: a disturbance applied to the settled system.
+std_msgs/Header header
+uint32 trial_id
+uint32 iteration           # bisection iteration the trial belongs to (0-based)
+float64 radius             # sphere radius (normalised) the sample was drawn on
+string[] names             # disturbance dimension names
+float64[] normalized       # the disturbance in normalised units, |u_i| <= 1
+float64[] physical         # the same disturbance in physical units
+bool recovered
+string reason              # why it failed ("" when it recovered), e.g. "base_height", "timeout"
+float64 sim_duration       # simulated seconds until the outcome was decided
+float64 wall_duration      # wall-clock seconds the trial took

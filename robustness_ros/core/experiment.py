@@ -1,0 +1,392 @@
+"""Experiments: a YAML file in ``config/`` naming a system, its time step and horizon,
+attractor and failure criteria, the disturbance space D, the parameter space P and the
+algorithm defaults. Loading validates every field; errors name the field (``minrad.samples``,
+``disturbances[1].lower``) and the file.
+
+Overrides (goal fields, ``--set key=value`` flags) use the same dotted paths, so
+``minrad.samples=32`` or ``system.dt=0.002`` change a loaded experiment before validation.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent.parent / "config"
+LOG_MODES = ("off", "trials", "failures", "all")
+ATTRACTOR_TYPES = ("fixed_point", "limit_cycle")
+
+
+class ExperimentError(ValueError):
+    """An invalid experiment file, field or override; the message names the field."""
+
+
+def config_dirs() -> list[Path]:
+    """Where experiments are looked up: the source tree's ``config/``, then the installed
+    ``share/robustness_ros/config`` of every prefix on ``AMENT_PREFIX_PATH``."""
+    import os
+
+    dirs = [CONFIG_DIR]
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            dirs.append(Path(prefix) / "share" / "robustness_ros" / "config")
+    return [d for d in dict.fromkeys(dirs) if d.is_dir()]
+
+
+def available_experiments() -> dict[str, Path]:
+    """Experiment name -> YAML path, first config dir wins."""
+    found: dict[str, Path] = {}
+    for d in config_dirs():
+        for path in sorted(d.glob("*.yaml")):
+            try:
+                with path.open() as fh:
+                    doc = yaml.safe_load(fh)
+            except yaml.YAMLError:
+                continue
+            if isinstance(doc, dict) and "system" in doc and "disturbances" in doc:
+                found.setdefault(str(doc.get("name", path.stem)), path)
+    return found
+
+
+# ---------------------------------------------------------------------------
+# field readers: each names the dotted path of what it reads
+
+
+def _get(doc: Mapping, key: str, path: str, kind, default: Any = ..., *, positive=False, nonneg=False):
+    full = f"{path}.{key}" if path else key
+    if key not in doc or doc[key] is None:
+        if default is ...:
+            raise ExperimentError(f"{full}: required field is missing")
+        return default
+    value = doc[key]
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ExperimentError(f"{full}: expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ExperimentError(f"{full}: must be finite, got {value!r}")
+    elif kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ExperimentError(f"{full}: expected an integer, got {value!r}")
+    elif kind is str:
+        if not isinstance(value, str):
+            raise ExperimentError(f"{full}: expected a string, got {value!r}")
+    elif kind is bool:
+        if not isinstance(value, bool):
+            raise ExperimentError(f"{full}: expected true or false, got {value!r}")
+    elif kind is dict:
+        if not isinstance(value, dict):
+            raise ExperimentError(f"{full}: expected a mapping, got {value!r}")
+    elif kind is list:
+        if not isinstance(value, list):
+            raise ExperimentError(f"{full}: expected a list, got {value!r}")
+    if positive and not value > 0:
+        raise ExperimentError(f"{full}: must be > 0, got {value!r}")
+    if nonneg and value < 0:
+        raise ExperimentError(f"{full}: must be >= 0, got {value!r}")
+    return value
+
+
+def _no_unknown(doc: Mapping, allowed: set[str], path: str) -> None:
+    unknown = set(doc) - allowed
+    if unknown:
+        where = f"{path}: " if path else ""
+        raise ExperimentError(f"{where}unknown field(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
+
+
+# ---------------------------------------------------------------------------
+# sections
+
+
+@dataclass(frozen=True)
+class SystemConfig:
+    """``system``: which system type, fixed time step ``dt`` and trial horizon ``t_max``
+    (simulated seconds after the disturbance), plus type-specific ``settings``."""
+
+    type: str
+    dt: float
+    t_max: float
+    settings: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class AttractorConfig:
+    """``attractor``: how the undisturbed system's attractor is found and recognised."""
+
+    type: str = "fixed_point"
+    eps: float = 1e-3          # RMSE tolerance over the tracked coordinates
+    window: float = 1.0        # s, how long a state must stay within eps
+    settle_time: float = 30.0  # s, longest undisturbed run to find the attractor
+    period: float | None = None  # s, forcing period of a limit cycle (a multiple of dt)
+    coordinates: tuple[str, ...] = ()  # tracked subset, empty = all
+    expected: tuple[float, ...] | None = None  # expected attractor state (checked)
+    expected_tolerance: float = 0.1
+
+
+@dataclass(frozen=True)
+class MinRadConfig:
+    """``minrad``: algorithm defaults (goals and CLI flags override them)."""
+
+    samples: int = 16
+    iterations: int = 8
+    max_radius: float = 1.0
+    strategy: str = "bisection"
+    seed: int = 0
+    workers: int = 1
+
+
+@dataclass(frozen=True)
+class OptimizeConfig:
+    """``optimize``: design optimisation defaults."""
+
+    method: str = "cmaes"
+    budget: int = 40
+    resolution: int = 5
+    sigma0: float = 0.3
+    popsize: int | None = None
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class LogConfig:
+    """``log``: what goes into the MCAP log of a run."""
+
+    mode: str = "trials"       # off | trials | failures | all
+    decimation: int = 1        # record every n-th step of a trajectory
+    max_steps: int = 100000    # cap on recorded steps per trial
+    directory: str = "logs"
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated experiment. ``raw`` keeps the resolved document for logs."""
+
+    name: str
+    description: str
+    system: SystemConfig
+    attractor: AttractorConfig
+    failure: dict
+    space: DisturbanceSpace
+    parameters: ParameterSpace
+    minrad: MinRadConfig
+    optimize: OptimizeConfig
+    log: LogConfig
+    raw: dict
+    source: str = ""
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.raw, sort_keys=False)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Experiment:
+        """A new experiment with dotted-path overrides applied and validated."""
+        return parse_experiment(apply_overrides(self.raw, overrides), source=self.source)
+
+
+def _parse_system(doc) -> SystemConfig:
+    doc = _get({"system": doc}, "system", "", dict)
+    _no_unknown(doc, {"type", "dt", "t_max", "settings"}, "system")
+    return SystemConfig(
+        type=_get(doc, "type", "system", str),
+        dt=_get(doc, "dt", "system", float, positive=True),
+        t_max=_get(doc, "t_max", "system", float, positive=True),
+        settings=dict(_get(doc, "settings", "system", dict, {})),
+    )
+
+
+def _parse_attractor(doc, dt: float) -> AttractorConfig:
+    doc = _get({"attractor": doc}, "attractor", "", dict, {})
+    _no_unknown(doc, set(AttractorConfig.__dataclass_fields__), "attractor")
+    kind = _get(doc, "type", "attractor", str, "fixed_point")
+    if kind not in ATTRACTOR_TYPES:
+        raise ExperimentError(f"attractor.type: {kind!r} is not one of {list(ATTRACTOR_TYPES)}")
+    period = _get(doc, "period", "attractor", float, None, positive=True)
+    if kind == "limit_cycle":
+        if period is None:
+            raise ExperimentError("attractor.period: required for a limit_cycle attractor")
+        steps = period / dt
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ExperimentError(f"attractor.period: {period} s is not a whole multiple of system.dt = {dt} s")
+    coords = _get(doc, "coordinates", "attractor", list, [])
+    if not all(isinstance(c, str) for c in coords):
+        raise ExperimentError(f"attractor.coordinates: expected a list of coordinate names, got {coords!r}")
+    expected = _get(doc, "expected", "attractor", list, None)
+    if expected is not None:
+        try:
+            expected = tuple(float(v) for v in expected)
+        except (TypeError, ValueError):
+            raise ExperimentError(f"attractor.expected: expected a list of numbers, got {expected!r}") from None
+    return AttractorConfig(
+        type=kind,
+        eps=_get(doc, "eps", "attractor", float, 1e-3, positive=True),
+        window=_get(doc, "window", "attractor", float, 1.0, positive=True),
+        settle_time=_get(doc, "settle_time", "attractor", float, 30.0, positive=True),
+        period=period,
+        coordinates=tuple(coords),
+        expected=expected,
+        expected_tolerance=_get(doc, "expected_tolerance", "attractor", float, 0.1, positive=True),
+    )
+
+
+def _parse_dimensions(items, section: str, make):
+    if not isinstance(items, list) or not items:
+        raise ExperimentError(f"{section}: expected a non-empty list")
+    out = []
+    for i, item in enumerate(items):
+        where = f"{section}[{i}]"
+        if not isinstance(item, dict):
+            raise ExperimentError(f"{where}: expected a mapping with name, lower, upper")
+        try:
+            out.append(make(item, where))
+        except SpaceError as exc:
+            raise ExperimentError(f"{where}: {exc}") from None
+    return out
+
+
+def _make_dimension(item, where):
+    _no_unknown(item, {"name", "lower", "upper", "unit", "kind"}, where)
+    return Dimension(
+        name=_get(item, "name", where, str),
+        lower=_get(item, "lower", where, float),
+        upper=_get(item, "upper", where, float),
+        unit=_get(item, "unit", where, str, ""),
+        kind=_get(item, "kind", where, str, ""),
+    )
+
+
+def _make_parameter(item, where):
+    _no_unknown(item, {"name", "lower", "upper", "default", "unit"}, where)
+    return Parameter(
+        name=_get(item, "name", where, str),
+        lower=_get(item, "lower", where, float),
+        upper=_get(item, "upper", where, float),
+        default=_get(item, "default", where, float, None),
+        unit=_get(item, "unit", where, str, ""),
+    )
+
+
+def _parse_section(doc, key: str, cls, checks: dict):
+    doc = _get({key: doc}, key, "", dict, {})
+    _no_unknown(doc, set(cls.__dataclass_fields__), key)
+    values = {}
+    for name, f in cls.__dataclass_fields__.items():
+        kind, opts = checks.get(name, (type(f.default), {}))
+        values[name] = _get(doc, name, key, kind, f.default, **opts)
+    return cls(**values)
+
+
+def parse_experiment(doc: Any, source: str = "") -> Experiment:
+    """Validate an experiment document (a parsed YAML mapping)."""
+    if not isinstance(doc, dict):
+        raise ExperimentError(f"{source or 'experiment'}: expected a mapping at the top level")
+    _no_unknown(doc, {"name", "description", "system", "attractor", "failure", "disturbances",
+                      "parameters", "minrad", "optimize", "log"}, "")
+    name = _get(doc, "name", "", str)
+    system = _parse_system(doc.get("system"))
+    attractor = _parse_attractor(doc.get("attractor"), system.dt)
+    if attractor.window < system.dt:
+        raise ExperimentError(f"attractor.window: {attractor.window} s is shorter than system.dt = {system.dt} s")
+    dims = _parse_dimensions(doc.get("disturbances"), "disturbances", _make_dimension)
+    params = _parse_dimensions(doc["parameters"], "parameters", _make_parameter) if doc.get("parameters") else []
+    try:
+        space = DisturbanceSpace(dims)
+        pspace = ParameterSpace(params)
+    except SpaceError as exc:
+        section = "disturbances" if "disturbance" in str(exc) else "parameters"
+        raise ExperimentError(f"{section}: {exc}") from None
+    minrad = _parse_section(doc.get("minrad"), "minrad", MinRadConfig, {
+        "samples": (int, {"positive": True}), "iterations": (int, {"positive": True}),
+        "max_radius": (float, {"positive": True}), "strategy": (str, {}),
+        "seed": (int, {"nonneg": True}), "workers": (int, {"positive": True}),
+    })
+    optimize = _parse_section(doc.get("optimize"), "optimize", OptimizeConfig, {
+        "method": (str, {}), "budget": (int, {"positive": True}),
+        "resolution": (int, {"positive": True}), "sigma0": (float, {"positive": True}),
+        "popsize": (int, {"positive": True}), "seed": (int, {"nonneg": True}),
+    })
+    if optimize.method not in ("cmaes", "grid"):
+        raise ExperimentError(f"optimize.method: {optimize.method!r} is not one of ['cmaes', 'grid']")
+    log = _parse_section(doc.get("log"), "log", LogConfig, {
+        "mode": (str, {}), "decimation": (int, {"positive": True}),
+        "max_steps": (int, {"positive": True}), "directory": (str, {}),
+    })
+    if log.mode not in LOG_MODES:
+        raise ExperimentError(f"log.mode: {log.mode!r} is not one of {list(LOG_MODES)}")
+    failure = dict(_get(doc, "failure", "", dict, {}))
+    return Experiment(
+        name=name,
+        description=_get(doc, "description", "", str, ""),
+        system=system,
+        attractor=attractor,
+        failure=failure,
+        space=space,
+        parameters=pspace,
+        minrad=minrad,
+        optimize=optimize,
+        log=log,
+        raw=copy.deepcopy(doc),
+        source=source,
+    )
+
+
+def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
+    """Apply dotted-path overrides (``minrad.samples``, ``system.settings.length``) to a copy
+    of ``doc``. Disturbance and parameter entries are addressed by name:
+    ``parameters.damping.default=0.4``. Values given as strings are parsed as YAML scalars."""
+    doc = copy.deepcopy(dict(doc))
+    for key, value in overrides.items():
+        if isinstance(value, str):
+            try:
+                value = yaml.safe_load(value)
+            except yaml.YAMLError:
+                pass
+        parts = key.split(".")
+        node: Any = doc
+        for i, part in enumerate(parts[:-1]):
+            where = ".".join(parts[: i + 1])
+            if isinstance(node, list):
+                match = [item for item in node if isinstance(item, dict) and item.get("name") == part]
+                if not match:
+                    names = [item.get("name") for item in node if isinstance(item, dict)]
+                    raise ExperimentError(f"override {key!r}: no entry named {part!r} in {'.'.join(parts[:i])} (have {names})")
+                node = match[0]
+            elif isinstance(node, dict):
+                if part not in node or node[part] is None:
+                    node[part] = {}
+                node = node[part]
+                if not isinstance(node, (dict, list)):
+                    raise ExperimentError(f"override {key!r}: {where} is a value, not a section")
+            else:
+                raise ExperimentError(f"override {key!r}: {where} is a value, not a section")
+        if not isinstance(node, dict):
+            raise ExperimentError(f"override {key!r}: cannot set a field of a list")
+        node[parts[-1]] = value
+    return doc
+
+
+def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Experiment:
+    """Load an experiment by name (from :func:`config_dirs`) or path, apply overrides, validate."""
+    path = Path(name_or_path)
+    if not (path.suffix in (".yaml", ".yml") and path.exists()):
+        known = available_experiments()
+        if str(name_or_path) not in known:
+            raise ExperimentError(f"unknown experiment {str(name_or_path)!r}; available: {sorted(known)}")
+        path = known[str(name_or_path)]
+    try:
+        with path.open() as fh:
+            doc = yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        raise ExperimentError(f"{path}: not valid YAML: {exc}") from None
+    if overrides:
+        doc = apply_overrides(doc if isinstance(doc, dict) else {}, overrides)
+    try:
+        return parse_experiment(doc, source=str(path))
+    except ExperimentError as exc:
+        raise ExperimentError(f"{path.name}: {exc}") from None

@@ -1,0 +1,33 @@
+"""Reference systems and the registry that maps an experiment's ``system.type`` to a
+builder ``build(experiment) -> System``.
+
+Builders are named as ``"module:function"`` and imported on first use, so an ODE
+experiment never imports pybullet.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from ..experiment import Experiment, ExperimentError
+from ..system import System
+
+# system.type -> "module:builder"; each builder takes a validated Experiment.
+SYSTEM_TYPES: dict[str, str] = {}
+
+
+def register_system(type_name: str, target: str) -> None:
+    """Register a builder for ``system.type == type_name`` (``target`` is "module:function")."""
+    SYSTEM_TYPES[type_name] = target
+
+
+def build_system(experiment: Experiment) -> System:
+    """Build the system an experiment names; unknown types name the field and the options."""
+    target = SYSTEM_TYPES.get(experiment.system.type)
+    if target is None:
+        raise ExperimentError(
+            f"system.type: unknown system type {experiment.system.type!r}; known: {sorted(SYSTEM_TYPES)}"
+        )
+    module_name, func_name = target.split(":")
+    builder = getattr(importlib.import_module(module_name), func_name)
+    return builder(experiment)
