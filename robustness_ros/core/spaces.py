@@ -202,7 +202,7 @@ class ParameterSpace:
 
     def as_dict(self, values) -> dict[str, float]:
         """Physical parameter vector -> name->value mapping."""
-        return {name: float(v) for name, v in zip(self.names, np.asarray(values, dtype=float))}
+        return {name: float(v) for name, v in zip(self.names, np.asarray(values, dtype=float), strict=True)}
 
     def resolve(self, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
         """Defaults with ``overrides`` applied; unknown names and out-of-bounds values raise

@@ -1,0 +1,86 @@
+#!/usr/bin/env bash
+# Set up robustness_ros in a project-local environment and run a job in it.
+#
+#   ./run.sh demo     set up, then run the main job (MinRad demo over DDS on the default experiment)
+#   ./run.sh test     set up, then run the whole test suite
+#   ./run.sh setup    only set up (idempotent: a second run with nothing changed takes seconds)
+#   ./run.sh shell    a shell with the environment sourced
+#   ./run.sh -- CMD   run CMD inside the environment (e.g. ./run.sh -- robustness experiments)
+#
+# Needs only CPython 3.11, gcc and cmake; everything else comes from the package index,
+# pinned by requirements.lock, into .venv/. The interface package is built with cmake
+# and installed into the same prefix, so .venv is also the ament prefix.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+VENV="$ROOT/.venv"
+STAMPS="$VENV/.stamps"
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+find_python() {
+  for py in "${PYTHON:-}" python3.11 python3; do
+    [ -n "$py" ] || continue
+    if command -v "$py" >/dev/null 2>&1 && "$py" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null; then
+      command -v "$py"; return 0
+    fi
+  done
+  echo "robustness_ros needs CPython 3.11 (the ROS 2 Jazzy wheels are built for it); set PYTHON=/path/to/python3.11" >&2
+  return 1
+}
+
+# stamp NAME FILES...: true when FILES changed since the last "stamp_write NAME".
+digest() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
+stale() { local name=$1; shift; [ "$(cat "$STAMPS/$name" 2>/dev/null)" != "$(digest "$@")" ]; }
+stamp_write() { local name=$1; shift; mkdir -p "$STAMPS"; digest "$@" > "$STAMPS/$name"; }
+
+setup() {
+  local t0=$SECONDS
+  if [ ! -x "$VENV/bin/python" ]; then
+    local py; py=$(find_python)
+    log "creating $VENV with $py"
+    "$py" -m venv "$VENV"
+  fi
+  local lock="$ROOT/requirements.lock"
+  if stale packages "$lock"; then
+    log "installing pinned packages from requirements.lock"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$lock" 2>&1 | grep -v "^WARNING: Location" >&2 || true
+    "$VENV/bin/python" -m pip check >/dev/null || { "$VENV/bin/python" -m pip check >&2; exit 1; }
+    stamp_write packages "$lock"
+  fi
+  # shellcheck source=env.sh
+  source "$ROOT/env.sh"
+  local ifaces=("$ROOT"/robustness_interfaces/package.xml "$ROOT"/robustness_interfaces/CMakeLists.txt "$ROOT"/robustness_interfaces/*/*)
+  if stale interfaces "${ifaces[@]}" "$lock"; then
+    log "building robustness_interfaces"
+    local build="$ROOT/build/robustness_interfaces"
+    rm -rf "$build"; mkdir -p "$build"
+    if ! { cmake -S "$ROOT/robustness_interfaces" -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" \
+             -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
+           && cmake --build "$build" -j "$(nproc)" && cmake --install "$build"; } > "$build/build.log" 2>&1; then
+      tail -n 40 "$build/build.log" >&2; log "interface build failed, full log: $build/build.log"; exit 1
+    fi
+    stamp_write interfaces "${ifaces[@]}" "$lock"
+  fi
+  if stale package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"; then
+    log "installing robustness_ros (editable)"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT" 2>&1 | grep -v "^WARNING: Location" >&2 || true
+    "$VENV/bin/python" -c 'import robustness_ros' || exit 1
+    stamp_write package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"
+  fi
+  # An editable install leaves data files in the source tree; link them into the prefix
+  # the ROS way, so the ament index and share/robustness_ros find this package.
+  mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/robustness_ros"
+  ln -sfn "$ROOT/resource/robustness_ros" "$VENV/share/ament_index/resource_index/packages/robustness_ros"
+  for item in package.xml config urdf; do ln -sfn "$ROOT/$item" "$VENV/share/robustness_ros/$item"; done
+  log "environment ready in $((SECONDS - t0)) s ($VENV)"
+}
+
+cmd=${1:-demo}; shift || true
+case "$cmd" in
+  setup) setup ;;
+  demo) setup; exec "$VENV/bin/python" -m robustness_ros.demo "$@" ;;
+  test) setup; cd "$ROOT"; exec "$VENV/bin/python" -m pytest "$@" ;;
+  shell) setup; exec bash --rcfile <(echo "source '$ROOT/env.sh'; PS1='(robustness_ros) \w\$ '") -i ;;
+  --) setup; exec "$@" ;;
+  *) sed -n '2,12p' "$0"; exit 2 ;;
+esac

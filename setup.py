@@ -1,0 +1,38 @@
+"""robustness_ros: an ament_python package (installable with colcon or pip)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "robustness_ros"
+
+# Node executables: installed to lib/robustness_ros so `ros2 run robustness_ros NAME` finds them.
+NODES = {
+    "simulator_node": "robustness_ros.nodes.simulator_node:main",
+    "minrad_server": "robustness_ros.nodes.minrad_server:main",
+    "optimizer_node": "robustness_ros.nodes.optimizer_node:main",
+    "replay_node": "robustness_ros.nodes.replay_node:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/urdf", sorted(glob("urdf/*.urdf"))),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="robustness_ros maintainers",
+    maintainer_email="maintainers@robustness-ros.dev",
+    description="Robustness (minimal radius of the recoverable disturbance set) of simulated robots, and design optimisation for it.",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [f"{name} = {target}" for name, target in NODES.items()]
+        + ["robustness = robustness_ros.cli:main"],
+    },
+)
