@@ -1,0 +1,97 @@
+"""Packaging checks: package.xml is valid and matches setup.py, the code is lint-clean,
+and the core stays free of ROS."""
+
+import ast
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _setup_py():
+    return (ROOT / "setup.py").read_text()
+
+
+def test_package_xml_is_valid_format3_ament_python():
+    from catkin_pkg.package import parse_package
+
+    pkg = parse_package(str(ROOT / "package.xml"))
+    pkg.validate()
+    assert pkg.package_format == 3
+    assert pkg.name == "robustness_ros"
+    assert pkg.get_build_type() == "ament_python"
+    assert re.search(rf'version="{re.escape(pkg.version)}"', _setup_py()), "setup.py and package.xml versions differ"
+    exec_deps = {d.name for d in pkg.exec_depends}
+    assert {"rclpy", "sensor_msgs", "geometry_msgs", "robustness_interfaces"} <= exec_deps
+    import robustness_ros
+
+    assert robustness_ros.__version__ == pkg.version
+
+
+def test_interface_package_is_valid_ament_cmake():
+    from catkin_pkg.package import parse_package
+
+    pkg = parse_package(str(ROOT / "robustness_interfaces" / "package.xml"))
+    pkg.validate()
+    assert pkg.get_build_type() == "ament_cmake"
+    assert "rosidl_interface_packages" in {g.name for g in pkg.member_of_groups}
+    listed = re.findall(r'"((?:msg|srv|action)/\w+\.\w+)"', (ROOT / "robustness_interfaces" / "CMakeLists.txt").read_text())
+    on_disk = sorted(str(p.relative_to(ROOT / "robustness_interfaces"))
+                     for p in (ROOT / "robustness_interfaces").glob("*/*") if p.suffix in (".msg", ".srv", ".action"))
+    assert sorted(listed) == on_disk, "CMakeLists.txt must list every interface file"
+
+
+def test_setup_py_installs_marker_config_urdf_and_package_xml():
+    tree = ast.parse(_setup_py())
+    text = _setup_py()
+    assert '"share/ament_index/resource_index/packages"' in text and (ROOT / "resource" / "robustness_ros").is_file()
+    for share in ("config", "urdf"):
+        assert f'share/{{PACKAGE}}/{share}' in text
+    assert (ROOT / "setup.cfg").read_text().count("$base/lib/robustness_ros") == 2
+    # every console script points at an importable module with a main()
+    targets = re.findall(r'"([\w.]+):main"', text)
+    assert targets, "no console scripts declared"
+    for module in targets:
+        path = ROOT / (module.replace(".", "/") + ".py")
+        assert path.is_file(), f"console script target {module} does not exist"
+        assert any(isinstance(n, ast.FunctionDef) and n.name == "main" for n in ast.parse(path.read_text()).body), module
+    assert tree is not None
+
+
+def test_ruff_lint_is_clean():
+    ruff = Path(sys.executable).with_name("ruff")
+    if not ruff.exists():
+        pytest.skip("ruff is not installed in this environment")
+    proc = subprocess.run([str(ruff), "check", "robustness_ros", "test", "bench"], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_core_imports_no_ros():
+    """Importing the whole core must not pull in rclpy or any message package."""
+    core = ROOT / "robustness_ros" / "core"
+    modules = ["robustness_ros"] + sorted(
+        "robustness_ros." + str(p.relative_to(ROOT / "robustness_ros")).removesuffix(".py").replace("/", ".")
+        .removesuffix(".__init__")
+        for p in core.rglob("*.py")
+        if "bullet" not in p.parts  # pybullet is heavy but ROS-free; checked statically below
+    )
+    code = ("import importlib, sys\n"
+            f"for m in {modules!r}: importlib.import_module(m)\n"
+            "bad = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.') or m.endswith('_msgs')"
+            " or m.startswith('robustness_interfaces'))\n"
+            "print(','.join(bad))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "", f"core imported ROS modules: {proc.stdout}"
+    for path in core.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            for name in names:
+                assert not (name.startswith("rclpy") or name.endswith("_msgs") or name.startswith("robustness_interfaces")), \
+                    f"{path.relative_to(ROOT)} imports {name}"
