@@ -35,6 +35,10 @@ stamp_write() { local name=$1; shift; mkdir -p "$STAMPS"; digest "$@" > "$STAMPS
 
 setup() {
   local t0=$SECONDS
+  # one set-up at a time (parallel test runs, several shells)
+  mkdir -p "$ROOT/build"
+  exec 9>"$ROOT/build/.setup.lock"
+  flock 9
   if [ ! -x "$VENV/bin/python" ]; then
     local py; py=$(find_python)
     log "creating $VENV with $py"
@@ -72,6 +76,7 @@ setup() {
   mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/robustness_ros"
   ln -sfn "$ROOT/resource/robustness_ros" "$VENV/share/ament_index/resource_index/packages/robustness_ros"
   for item in package.xml config urdf; do ln -sfn "$ROOT/$item" "$VENV/share/robustness_ros/$item"; done
+  flock -u 9
   log "environment ready in $((SECONDS - t0)) s ($VENV)"
 }
 
