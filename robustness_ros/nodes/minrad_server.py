@@ -1,0 +1,186 @@
+"""minrad_server: the ``MinRad`` action over a shared pool of simulator worker processes.
+
+A goal names an experiment and optional overrides; the server validates it (an invalid goal
+ends ABORTED at once with a message naming the field), runs the core minRad through the
+pool, publishes feedback every finished trial (throttled) and every iteration, honours
+cancel (returning the partial bracket) and logs the run. Several goals at once share the
+one pool of ``workers`` processes. No algorithm lives here.
+
+    ros2 run robustness_ros minrad_server --ros-args -p workers:=2
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from robustness_interfaces.action import MinRad
+
+from ..core.minrad_service import MinRadRun, open_pool
+from ..core.requests import RequestError
+from .runtime import declare, run_node
+
+FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
+
+
+class MinRadServer(Node):
+    """Serves ``minrad`` (robustness_interfaces/action/MinRad)."""
+
+    def __init__(self):
+        super().__init__("minrad_server")
+        self.workers = declare(self, "workers", 2, "simulator worker processes shared by all goals",
+                               integer_range=(1, 256), read_only=True)
+        self.backend = declare(self, "backend", "process", "evaluation pool backend: process, serial or ray",
+                               read_only=True)
+        self.ray_address = declare(self, "ray_address", "", "Ray cluster to join with backend ray ('' = local)",
+                                   read_only=True)
+        self.log_directory = declare(self, "log_directory", "", "where MCAP logs go ('' = the experiment's log.directory)")
+        self.default_log_mode = declare(self, "log_mode", "", "default log mode for goals that give none ('' = experiment)")
+        self._stopping = threading.Event()
+        self._active: set = set()
+        self._active_lock = threading.Lock()
+        self.pool = open_pool(self.backend, self.workers, address=self.ray_address or None)
+        self._server = ActionServer(
+            self, MinRad, "minrad",
+            execute_callback=self._execute,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda _handle: CancelResponse.ACCEPT,
+            callback_group=ReentrantCallbackGroup(),
+        )
+        self.get_logger().info(f"minrad action server ready ({self.backend} pool, {self.workers} workers)")
+
+    # --- goal handling -----------------------------------------------------------------
+
+    def _execute(self, goal_handle):
+        goal = goal_handle.request
+        with self._active_lock:
+            self._active.add(goal_handle)
+        try:
+            return self._run_goal(goal_handle, goal)
+        finally:
+            with self._active_lock:
+                self._active.discard(goal_handle)
+
+    def _run_goal(self, goal_handle, goal):
+        log = self.get_logger()
+        try:
+            run = MinRadRun.from_request(
+                goal.experiment,
+                parameters=_parameter_overrides(goal),
+                samples=None if goal.samples == -1 else goal.samples,
+                iterations=None if goal.iterations == -1 else goal.iterations,
+                max_radius=None if goal.max_radius == -1.0 else goal.max_radius,
+                strategy=goal.strategy or None,
+                seed=None if goal.seed == -1 else goal.seed,
+                log_mode=goal.log_mode or self.default_log_mode or None,
+                log_directory=self.log_directory or None,
+                command=f"MinRad goal {bytes(goal_handle.goal_id.uuid).hex()}",
+            )
+        except RequestError as exc:
+            log.warning(f"rejected MinRad goal: goal.{exc}")
+            goal_handle.abort()
+            return MinRad.Result(success=False, message=f"goal rejected: goal.{exc}")
+        settings = run.settings
+        log.info(f"MinRad goal: {settings.experiment.name}, {settings.samples} samples x "
+                 f"{settings.iterations} iterations, strategy {settings.strategy}, seed {settings.seed}")
+        feedback = MinRad.Feedback(iterations=settings.iterations, samples_total=settings.samples,
+                                   radius_upper=settings.max_radius, radius=settings.max_radius)
+        last_sent = [0.0]
+
+        def send(force=False):
+            now = time.monotonic()
+            if force or now - last_sent[0] >= FEEDBACK_PERIOD:
+                last_sent[0] = now
+                goal_handle.publish_feedback(feedback)
+
+        def on_trial(record):
+            feedback.samples_done = record.index_in_iteration + 1
+            feedback.simulations += 1
+            feedback.radius = record.radius
+            feedback.iteration = record.iteration
+            if not record.result.recovered:
+                feedback.failures += 1
+            send()
+
+        def on_iteration(info):
+            feedback.iteration = info.iteration
+            feedback.radius = info.radius
+            feedback.radius_lower = info.radius_lower
+            feedback.radius_upper = info.radius_upper
+            feedback.samples_done = info.samples_done
+            feedback.failures = info.failures
+            send(force=True)
+            feedback.failures = 0
+            feedback.samples_done = 0
+
+        def should_stop():
+            return goal_handle.is_cancel_requested or self._stopping.is_set()
+
+        try:
+            result = run.execute(self.pool, on_trial=on_trial, on_iteration=on_iteration, should_stop=should_stop)
+        except Exception as exc:  # a broken system or pool: the goal fails, the server lives on
+            log.error(f"MinRad goal failed: {exc!r}")
+            goal_handle.abort()
+            return MinRad.Result(success=False, message=f"run failed: {exc}", log_path=run.log_path or "")
+        msg = _result_message(result, run)
+        if result.cancelled and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+            msg.message = "cancelled; the bracket is partial"
+        elif result.cancelled:
+            goal_handle.abort()
+            msg.message = "server shutting down; the bracket is partial"
+        else:
+            goal_handle.succeed()
+            msg.success = True
+        log.info(f"MinRad {settings.experiment.name}: R* in [{result.radius:.4f}, {result.radius_upper:.4f}] "
+                 f"after {result.simulations} simulations")
+        return msg
+
+    def destroy_node(self):
+        """Stop running goals (they return partial results), then close the pool."""
+        self._stopping.set()
+        deadline = time.monotonic() + 10.0
+        while self._active and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self._server.destroy()
+        self.pool.close()
+        return super().destroy_node()
+
+
+def _parameter_overrides(goal) -> dict[str, float]:
+    names, values = list(goal.parameter_names), list(goal.parameter_values)
+    if len(names) != len(values):
+        raise RequestError("parameter_values", f"has {len(values)} entries for {len(names)} parameter_names")
+    return dict(zip(names, values, strict=True))
+
+
+def _result_message(result, run) -> MinRad.Result:
+    closest = result.closest_failure
+    return MinRad.Result(
+        cancelled=bool(result.cancelled),
+        radius_lower=float(result.radius),
+        radius_upper=float(result.radius_upper),
+        resolution=float(result.resolution),
+        history=[float(h.radius) for h in result.history],
+        history_recovered=[bool(h.all_recovered) for h in result.history],
+        simulations=int(result.simulations),
+        dimension_names=list(run.settings.experiment.space.names),
+        closest_failure=[] if closest is None else [float(v) for v in closest],
+        closest_failure_norm=float(result.closest_failure_norm) if closest is not None else 0.0,
+        failure_fraction_bound=float(result.failure_fraction_bound),
+        confidence=float(result.confidence),
+        log_path=run.log_path or "",
+        warnings=list(result.warnings),
+    )
+
+
+def main(args=None):
+    return run_node(MinRadServer, args=args, threads=16)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

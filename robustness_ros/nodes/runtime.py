@@ -1,0 +1,51 @@
+"""Running a node until Ctrl-C or SIGTERM, then shutting down in the documented order.
+
+rclpy's default signal handlers turn SIGINT and SIGTERM into a context shutdown; the
+executor's spin then raises and we destroy the node (which stops its work and its worker
+processes), shut the executor down and finally the context, so the process exits 0 with no
+"terminate called without an active exception".
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+
+
+def run_node(make_node: Callable[[], Node], args=None, threads: int | None = None) -> int:
+    """Create the node, spin it on a MultiThreadedExecutor, shut down cleanly; returns 0."""
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=threads)
+    try:
+        node = make_node()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # invalid parameters at start-up: say what, no traceback
+        print(f"{exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
+
+
+def declare(node: Node, name: str, default, description: str, *, integer_range=None, float_range=None,
+            read_only: bool = False):
+    """Declare a parameter with a descriptor (and a range) and return its value."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if integer_range is not None:
+        descriptor.integer_range = [IntegerRange(from_value=integer_range[0], to_value=integer_range[1], step=1)]
+    if float_range is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float_range[0], to_value=float_range[1])]
+    return node.declare_parameter(name, default, descriptor).value
