@@ -10,8 +10,6 @@ PACKAGE = "robustness_ros"
 NODES = {
     "simulator_node": "robustness_ros.nodes.simulator_node:main",
     "minrad_server": "robustness_ros.nodes.minrad_server:main",
-    "optimizer_node": "robustness_ros.nodes.optimizer_node:main",
-    "replay_node": "robustness_ros.nodes.replay_node:main",
 }
 
 setup(

@@ -1,0 +1,252 @@
+"""simulator_node: one experiment's system, live.
+
+Publishes ``joint_states`` (sensor_msgs/JointState) at ``rate`` Hz, ``base_pose``
+(geometry_msgs/PoseStamped, floating-base robots) and ``status``
+(robustness_interfaces/SimulatorStatus). A ``disturbance`` message
+(robustness_interfaces/Disturbance, physical units of the experiment's D) or a ``wrench``
+message (geometry_msgs/WrenchStamped: a push on the base for ``wrench_duration`` s, mapped
+onto the experiment's push dimensions) runs one trial from the settled state; its trajectory
+is played back on the topics at ``real_time_factor`` (0 = as fast as the rate allows) and the
+outcome published. Services: ``reset`` (std_srvs/Trigger: apply the design parameters and
+re-settle) and ``evaluate`` (robustness_interfaces/Evaluate: run a trial to its outcome and
+return it). Design parameters are ROS parameters ``design.<name>``; a change takes effect at
+the next reset.
+
+    ros2 run robustness_ros simulator_node --ros-args -p experiment:=pendulum -p rate:=50.0
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from robustness_interfaces.msg import Disturbance, SimulatorStatus, TrialOutcome
+from robustness_interfaces.srv import Evaluate
+
+from ..core.experiment import ExperimentError, load_experiment
+from ..core.spaces import SpaceError
+from ..core.systems import build_system
+from .runtime import declare, run_node
+
+PUSH_KINDS = {"push_x": 0, "push_y": 1, "push_z": 2}
+
+
+class SimulatorNode(Node):
+    """Runs one experiment's system and exposes it on topics and services."""
+
+    def __init__(self):
+        super().__init__("simulator")
+        name = declare(self, "experiment", "pendulum", "experiment to simulate (a name from config/)", read_only=True)
+        self.rate = declare(self, "rate", 50.0, "joint_states publishing rate (Hz)", float_range=(0.1, 1000.0))
+        self.real_time_factor = declare(self, "real_time_factor", 1.0,
+                                        "playback speed of trials: 1 = real time, 0 = as fast as the rate allows",
+                                        float_range=(0.0, 1000.0))
+        self.wrench_duration = declare(self, "wrench_duration", 0.1, "seconds a WrenchStamped push lasts",
+                                       float_range=(0.0, 10.0))
+        try:
+            self.experiment = load_experiment(name)
+        except ExperimentError as exc:
+            raise ValueError(f"parameter experiment: {exc}") from None
+        self.design = {}
+        for p in self.experiment.parameters.parameters:
+            self.design[p.name] = declare(self, f"design.{p.name}", float(p.default),
+                                          f"design parameter {p.name} [{p.unit}], applied at the next reset",
+                                          float_range=(p.lower, p.upper))
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self._lock = threading.Lock()  # one trial at a time
+        self._frames: list[tuple[float, list[float], list[float], list[float], np.ndarray | None]] = []
+        self._settled_frame = None
+        self._state = SimulatorStatus.SETTLING
+        self._reason = ""
+        self._sim_time = 0.0
+        self._trial_id = 0
+
+        self.joint_pub = self.create_publisher(JointState, "joint_states", 10)
+        self.pose_pub = self.create_publisher(PoseStamped, "base_pose", 10)
+        self.status_pub = self.create_publisher(SimulatorStatus, "status", 10)
+        self.outcome_pub = self.create_publisher(TrialOutcome, "outcome", 10)
+        trials = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(Disturbance, "disturbance", self._on_disturbance, 10, callback_group=trials)
+        self.create_subscription(WrenchStamped, "wrench", self._on_wrench, 10, callback_group=trials)
+        self.create_service(Trigger, "reset", self._on_reset, callback_group=ReentrantCallbackGroup())
+        self.create_service(Evaluate, "evaluate", self._on_evaluate, callback_group=ReentrantCallbackGroup())
+        self.timer = self.create_timer(1.0 / self.rate, self._publish_tick)
+
+        self.system = build_system(self.experiment)
+        self._settle()
+        self.get_logger().info(f"simulating {self.experiment.name} ({self.experiment.system.type}); "
+                               f"disturbance dimensions {self.experiment.space.names}")
+
+    # --- parameters --------------------------------------------------------------------
+
+    def _check_parameters(self, params):
+        for param in params:
+            if param.name == "rate" and param.value > 0:
+                self.timer.timer_period_ns = int(1e9 / param.value)
+            if param.name.startswith("design."):
+                try:
+                    self.experiment.parameters.resolve({param.name[len("design."):]: param.value})
+                except SpaceError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _design_values(self) -> dict[str, float]:
+        return {name: float(self.get_parameter(f"design.{name}").value) for name in self.design}
+
+    # --- trials ------------------------------------------------------------------------
+
+    def _settle(self):
+        """Apply the design parameters and find the attractor; the settled state is what
+        ``joint_states`` shows between trials."""
+        self._set_state(SimulatorStatus.SETTLING)
+        self.system.set_parameters(self._design_values())
+        rest = self.system.run_trial(np.zeros(self.experiment.space.dim), record=True)
+        frames = _frames(rest.trajectory)
+        self._settled_frame = frames[-1] if frames else None
+        self._set_state(SimulatorStatus.SETTLED)
+
+    def _run(self, disturbance: np.ndarray, play: bool) -> TrialOutcome:
+        with self._lock:
+            self._trial_id += 1
+            self._set_state(SimulatorStatus.RECOVERING)
+            t0 = time.monotonic()
+            result = self.system.run_trial(disturbance, record=True)
+            wall = time.monotonic() - t0
+            if play and result.trajectory is not None:
+                self._play(_frames(result.trajectory))
+            outcome = TrialOutcome(
+                trial_id=self._trial_id, names=list(self.experiment.space.names),
+                normalized=[float(v) for v in self.experiment.space.to_normalized(disturbance)],
+                physical=[float(v) for v in disturbance], recovered=bool(result.recovered),
+                reason=result.reason, sim_duration=float(result.sim_duration), wall_duration=wall,
+            )
+            outcome.radius = float(np.linalg.norm(outcome.normalized))
+            outcome.header.stamp = self.get_clock().now().to_msg()
+            self._set_state(SimulatorStatus.RECOVERED if result.recovered else SimulatorStatus.FAILED, result.reason)
+            self.outcome_pub.publish(outcome)
+            return outcome
+
+    def _play(self, frames):
+        """Publish a trial's frames: in simulated time scaled by ``real_time_factor``
+        (decimated to the publishing rate), or with 0 one recorded frame per tick."""
+        rtf = float(self.get_parameter("real_time_factor").value)
+        period = 1.0 / float(self.get_parameter("rate").value)
+        start = time.monotonic()
+        next_t = 0.0
+        for k, frame in enumerate(frames):
+            t = frame[0]
+            if rtf > 0:
+                if t < next_t and k < len(frames) - 1:
+                    continue
+                next_t = t + period * rtf
+                time.sleep(max(0.0, start + t / rtf - time.monotonic()))
+            else:
+                time.sleep(period)
+            self._sim_time = t
+            self._publish_frame(frame)
+
+    def _on_disturbance(self, msg: Disturbance):
+        try:
+            vector = self._vector(list(msg.names), list(msg.values))
+        except (SpaceError, ValueError) as exc:
+            self.get_logger().warning(f"ignored disturbance: {exc}")
+            return
+        outcome = self._run(vector, play=True)
+        self.get_logger().info(f"disturbance {list(vector)}: {'recovered' if outcome.recovered else 'failed: ' + outcome.reason}")
+
+    def _on_wrench(self, msg: WrenchStamped):
+        space = self.experiment.space
+        vector = np.zeros(space.dim)
+        force = (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z)
+        mapped = False
+        for i, dim in enumerate(space.dimensions):
+            if dim.kind in PUSH_KINDS:
+                vector[i] = force[PUSH_KINDS[dim.kind]]
+                mapped = True
+        if not mapped:
+            self.get_logger().warning(f"experiment {self.experiment.name} has no push dimensions "
+                                      f"(kinds {sorted(PUSH_KINDS)}); wrench ignored")
+            return
+        self._run(vector, play=True)
+
+    def _on_reset(self, _request, response):
+        with self._lock:
+            self._settle()
+        response.success = True
+        response.message = f"settled with {self._design_values()}"
+        return response
+
+    def _on_evaluate(self, request, response):
+        try:
+            vector = self._vector(list(request.disturbance.names), list(request.disturbance.values))
+        except (SpaceError, ValueError) as exc:
+            response.success = False
+            response.message = f"disturbance: {exc}"
+            return response
+        response.outcome = self._run(vector, play=False)
+        response.success = True
+        return response
+
+    def _vector(self, names, values) -> np.ndarray:
+        space = self.experiment.space
+        if names:
+            if len(names) != len(values):
+                raise ValueError(f"{len(names)} names but {len(values)} values")
+            return space.vector(dict(zip(names, values, strict=True)))
+        return space.vector(values)
+
+    # --- publishing --------------------------------------------------------------------
+
+    def _set_state(self, state, reason=""):
+        self._state, self._reason = state, reason
+        msg = SimulatorStatus(experiment=self.experiment.name, state=state, reason=reason, sim_time=self._sim_time)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.status_pub.publish(msg)
+
+    def _publish_tick(self):
+        if not self._lock.locked() and self._settled_frame is not None:
+            self._publish_frame(self._settled_frame)
+
+    def _publish_frame(self, frame):
+        _t, names, position, velocity, effort, pose = frame
+        stamp = self.get_clock().now().to_msg()
+        js = JointState(name=names, position=position, velocity=velocity, effort=effort)
+        js.header.stamp = stamp
+        self.joint_pub.publish(js)
+        if pose is not None:
+            msg = PoseStamped()
+            msg.header.stamp = stamp
+            msg.header.frame_id = "world"
+            p, o = msg.pose.position, msg.pose.orientation
+            p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in pose)
+            self.pose_pub.publish(msg)
+
+
+def _frames(traj):
+    """Trajectory -> list of (t, names, position, velocity, effort, base_pose) frames."""
+    if traj is None or len(traj) == 0:
+        return []
+    names = list(traj.names)
+    frames = []
+    for k in range(len(traj)):
+        effort = [] if traj.effort is None else [float(v) for v in traj.effort[k]]
+        pose = None if traj.base_pose is None else traj.base_pose[k]
+        frames.append((float(traj.t[k]), names, [float(v) for v in traj.position[k]],
+                       [float(v) for v in traj.velocity[k]], effort, pose))
+    return frames
+
+
+def main(args=None):
+    return run_node(SimulatorNode, args=args, threads=4)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
