@@ -98,7 +98,9 @@ class MinRadServer(Node):
                 goal_handle.publish_feedback(feedback)
 
         def on_trial(record):
-            feedback.samples_done = record.index_in_iteration + 1
+            if record.iteration != feedback.iteration:
+                feedback.samples_done = feedback.failures = 0
+            feedback.samples_done += 1
             feedback.simulations += 1
             feedback.radius = record.radius
             feedback.iteration = record.iteration
@@ -113,9 +115,8 @@ class MinRadServer(Node):
             feedback.radius_upper = info.radius_upper
             feedback.samples_done = info.samples_done
             feedback.failures = info.failures
+            feedback.simulations = info.simulations
             send(force=True)
-            feedback.failures = 0
-            feedback.samples_done = 0
 
         def should_stop():
             return goal_handle.is_cancel_requested or self._stopping.is_set()

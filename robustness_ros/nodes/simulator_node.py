@@ -4,8 +4,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState) at ``rate`` Hz, ``base_pose`
 (geometry_msgs/PoseStamped, floating-base robots) and ``status``
 (robustness_interfaces/SimulatorStatus). A ``disturbance`` message
 (robustness_interfaces/Disturbance, physical units of the experiment's D) or a ``wrench``
-message (geometry_msgs/WrenchStamped: a push on the base for ``wrench_duration`` s, mapped
-onto the experiment's push dimensions) runs one trial from the settled state; its trajectory
+message (geometry_msgs/WrenchStamped: a push on the base, its force mapped onto the
+experiment's push dimensions (kinds push_x/push_y/push_z), lasting the experiment's push
+duration) runs one trial from the settled state; its trajectory
 is played back on the topics at ``real_time_factor`` (0 = as fast as the rate allows) and the
 outcome published. Services: ``reset`` (std_srvs/Trigger: apply the design parameters and
 re-settle) and ``evaluate`` (robustness_interfaces/Evaluate: run a trial to its outcome and
@@ -49,8 +50,6 @@ class SimulatorNode(Node):
         self.real_time_factor = declare(self, "real_time_factor", 1.0,
                                         "playback speed of trials: 1 = real time, 0 = as fast as the rate allows",
                                         float_range=(0.0, 1000.0))
-        self.wrench_duration = declare(self, "wrench_duration", 0.1, "seconds a WrenchStamped push lasts",
-                                       float_range=(0.0, 10.0))
         try:
             self.experiment = load_experiment(name)
         except ExperimentError as exc:

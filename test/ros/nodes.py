@@ -1,0 +1,89 @@
+"""Starting project nodes as real subprocesses and talking to them from a test node."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def children_of(pid: int) -> list[int]:
+    """Direct child process ids of ``pid`` (from /proc), for leak checks."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(entry.name))
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@contextmanager
+def node_process(module: str, *params: str, stderr_path: Path | None = None):
+    """Run ``python -m module --ros-args -p ...`` and stop it with SIGINT afterwards."""
+    args = [sys.executable, "-m", module, "--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    err = open(stderr_path, "w") if stderr_path else subprocess.DEVNULL  # noqa: SIM115
+    proc = subprocess.Popen(args, cwd=ROOT, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=err)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        if stderr_path:
+            err.close()
+
+
+class Spinner:
+    """Spins an executor in a background (non-daemon) thread; stop() joins it."""
+
+    def __init__(self, executor):
+        self.executor = executor
+        self.thread = threading.Thread(target=executor.spin)
+        self.thread.start()
+
+    def stop(self):
+        self.executor.shutdown()
+        self.thread.join(timeout=10)
+
+
+def wait_future(future, timeout: float):
+    """Block until an rclpy future (spun elsewhere) is done; returns its result."""
+    done = threading.Event()
+    future.add_done_callback(lambda _f: done.set())
+    if not done.wait(timeout):
+        raise TimeoutError(f"no answer within {timeout} s")
+    return future.result()
+
+
+def wait_for(predicate, timeout: float, interval: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return predicate()

@@ -1,0 +1,153 @@
+"""minrad_server over real DDS: results equal the core's, bad goals are rejected with the
+field named, cancel is prompt, concurrent goals are correct, shutdown is clean."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+
+from robustness_interfaces.action import MinRad
+
+from .nodes import Spinner, alive, children_of, node_process, wait_for, wait_future
+
+pytestmark = pytest.mark.ros
+
+EXPERIMENT = "pendulum"
+SERVER = "robustness_ros.nodes.minrad_server"
+
+
+def core_minrad(**request):
+    """The same request answered by the core directly, without ROS."""
+    from robustness_ros.core.minrad_service import MinRadRun
+    from robustness_ros.core.pool import SerialPool
+
+    with SerialPool() as pool:
+        return MinRadRun.from_request(EXPERIMENT, log_mode="off", **request).execute(pool)
+
+
+@pytest.fixture
+def server(tmp_path):
+    with node_process(SERVER, "workers:=2", f"log_directory:={tmp_path / 'logs'}",
+                      stderr_path=tmp_path / "server.err") as proc:
+        yield proc
+
+
+@pytest.fixture
+def client(ros_context, server):
+    node = Node("test_minrad_client", context=ros_context)
+    action = ActionClient(node, MinRad, "minrad")
+    spinner = Spinner(MultiThreadedExecutor(context=ros_context))
+    spinner.executor.add_node(node)
+    assert action.wait_for_server(timeout_sec=30.0), "minrad server not discovered over DDS"
+    yield action
+    action.destroy()
+    spinner.stop()
+    node.destroy_node()
+
+
+def send(action, goal, feedback=None, timeout=120.0):
+    handle = wait_future(action.send_goal_async(goal, feedback_callback=feedback), 20.0)
+    assert handle.accepted
+    return handle, handle.get_result_async()
+
+
+def test_goal_matches_core_and_reports_every_iteration(client):
+    feedback = []
+    goal = MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="trials")
+    _, result_future = send(client, goal, feedback=lambda m: feedback.append(m.feedback))
+    response = wait_future(result_future, 120.0)
+    result = response.result
+    assert result.success, result.message
+    expected = core_minrad(samples=6, iterations=5, seed=11)
+    assert result.radius_lower == pytest.approx(expected.radius, abs=0)
+    assert result.radius_upper == pytest.approx(expected.radius_upper, abs=0)
+    assert list(result.history) == [h.radius for h in expected.history]
+    assert result.simulations == expected.simulations
+    assert result.resolution == pytest.approx(2.0 ** -5 * expected.history[0].radius)
+    assert {f.iteration for f in feedback} == set(range(5)), "feedback missing for some iteration"
+    assert result.log_path.endswith(".mcap")
+
+
+@pytest.mark.parametrize("goal, field", [
+    (MinRad.Goal(experiment="no_such_experiment"), "goal.experiment"),
+    (MinRad.Goal(experiment=EXPERIMENT, samples=0), "goal.samples"),
+    (MinRad.Goal(experiment=EXPERIMENT, iterations=0), "goal.iterations"),
+    (MinRad.Goal(experiment=EXPERIMENT, max_radius=0.0), "goal.max_radius"),
+    (MinRad.Goal(experiment=EXPERIMENT, parameter_names=["no_such_parameter"], parameter_values=[1.0]),
+     "no_such_parameter"),
+    (MinRad.Goal(experiment=EXPERIMENT, parameter_names=["damping"], parameter_values=[1e9]), "damping"),
+    (MinRad.Goal(experiment=EXPERIMENT, strategy="no_such_strategy"), "goal.strategy"),
+    (MinRad.Goal(experiment=EXPERIMENT, log_mode="sometimes"), "goal.log_mode"),
+])
+def test_invalid_goal_is_rejected_with_its_reason(client, goal, field):
+    _, result_future = send(client, goal)
+    response = wait_future(result_future, 30.0)
+    assert not response.result.success
+    assert field in response.result.message
+    assert response.result.simulations == 0
+
+
+def test_cancel_is_prompt_and_leaves_no_busy_worker(client, server):
+    feedback = []
+    goal = MinRad.Goal(experiment=EXPERIMENT, samples=400, iterations=30, seed=1, log_mode="off")
+    handle, result_future = send(client, goal, feedback=lambda m: feedback.append(m.feedback))
+    assert wait_for(lambda: feedback, 60.0), "no feedback before cancelling"
+    t0 = time.monotonic()
+    wait_future(handle.cancel_goal_async(), 10.0)
+    response = wait_future(result_future, 10.0)
+    elapsed = time.monotonic() - t0
+    assert elapsed < 5.0, f"cancel took {elapsed:.1f} s"
+    assert response.result.cancelled
+    assert response.result.radius_lower <= response.result.radius_upper
+    # the shared pool keeps exactly its workers, and they go idle (no CPU burn after cancel)
+    workers = children_of(server.pid)
+    assert len(workers) <= 3  # 2 workers (+ the multiprocessing resource tracker)
+
+    def cpu_ticks(pids):
+        total = 0
+        for pid in pids:
+            try:
+                fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+                total += int(fields[11]) + int(fields[12])
+            except OSError:
+                pass
+        return total
+
+    time.sleep(1.0)
+    before = cpu_ticks(workers)
+    time.sleep(1.0)
+    assert cpu_ticks(workers) - before < 20, "workers still busy after the goal was cancelled"
+
+
+def test_two_concurrent_goals_both_correct(client):
+    goals = [MinRad.Goal(experiment=EXPERIMENT, samples=5, iterations=4, seed=s, log_mode="off") for s in (2, 3)]
+    futures = [send(client, g)[1] for g in goals]
+    results = [wait_future(f, 180.0).result for f in futures]
+    for seed, result in zip((2, 3), results, strict=True):
+        assert result.success, result.message
+        expected = core_minrad(samples=5, iterations=4, seed=seed)
+        assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_shuts_down_cleanly(ros_context, tmp_path, sig):
+    err = tmp_path / "server.err"
+    with node_process(SERVER, "workers:=2", stderr_path=err) as proc:
+        node = Node("test_shutdown_client", context=ros_context)
+        action = ActionClient(node, MinRad, "minrad")
+        try:
+            assert action.wait_for_server(timeout_sec=30.0)
+            assert wait_for(lambda: len(children_of(proc.pid)) >= 2, 20.0), "pool workers did not start"
+            workers = children_of(proc.pid)
+            proc.send_signal(sig)
+            assert proc.wait(timeout=20) == 0
+        finally:
+            action.destroy()
+            node.destroy_node()
+    assert wait_for(lambda: not any(alive(p) for p in workers), 10.0), "worker processes left behind"
+    assert "terminate called" not in err.read_text()

@@ -1,0 +1,158 @@
+"""simulator_node over real DDS: JointState at the set rate, Disturbance and WrenchStamped
+trials, Evaluate agreeing with the core, parameters taking effect at reset."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from robustness_interfaces.msg import Disturbance, SimulatorStatus, TrialOutcome
+from robustness_interfaces.srv import Evaluate
+
+from .nodes import Spinner, node_process, wait_for, wait_future
+
+pytestmark = pytest.mark.ros
+
+NODE = "robustness_ros.nodes.simulator_node"
+
+
+def core_trial(experiment, disturbance, parameters=None):
+    from robustness_ros.core.experiment import load_experiment
+    from robustness_ros.core.systems import build_system
+
+    exp = load_experiment(experiment)
+    system = build_system(exp)
+    system.set_parameters(exp.parameters.resolve(parameters or {}))
+    return system.run_trial(np.asarray(disturbance, dtype=float))
+
+
+class Probe:
+    """A test node subscribed to everything the simulator publishes."""
+
+    def __init__(self, context):
+        self.node = Node("test_simulator_probe", context=context)
+        self.joint_states: list[tuple[float, JointState]] = []
+        self.status: list[SimulatorStatus] = []
+        self.outcomes: list[TrialOutcome] = []
+        self.node.create_subscription(JointState, "joint_states",
+                                      lambda m: self.joint_states.append((time.monotonic(), m)), 100)
+        self.node.create_subscription(SimulatorStatus, "status", self.status.append, 100)
+        self.node.create_subscription(TrialOutcome, "outcome", self.outcomes.append, 10)
+        self.disturbance = self.node.create_publisher(Disturbance, "disturbance", 10)
+        self.wrench = self.node.create_publisher(WrenchStamped, "wrench", 10)
+        self.evaluate = self.node.create_client(Evaluate, "evaluate")
+        self.reset = self.node.create_client(Trigger, "reset")
+        self.set_params = self.node.create_client(SetParameters, "simulator/set_parameters")
+        self.spinner = Spinner(MultiThreadedExecutor(context=context))
+        self.spinner.executor.add_node(self.node)
+
+    def close(self):
+        self.spinner.stop()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def pendulum_sim(ros_context, tmp_path):
+    with node_process(NODE, "experiment:=pendulum", "rate:=40.0", "real_time_factor:=0.0",
+                      stderr_path=tmp_path / "sim.err"):
+        probe = Probe(ros_context)
+        assert probe.evaluate.wait_for_service(timeout_sec=30.0), "simulator services not discovered"
+        yield probe
+        probe.close()
+
+
+def test_joint_states_at_the_set_rate(pendulum_sim):
+    assert wait_for(lambda: len(pendulum_sim.joint_states) > 5, 20.0)
+    start = len(pendulum_sim.joint_states)
+    time.sleep(3.0)
+    stamps = [t for t, _ in pendulum_sim.joint_states[start:]]
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert 30.0 < rate < 50.0, f"published at {rate:.1f} Hz, set 40 Hz"
+    msg = pendulum_sim.joint_states[-1][1]
+    assert list(msg.name) and len(msg.position) == len(msg.name)
+
+
+def test_evaluate_agrees_with_the_core(pendulum_sim):
+    for disturbance in ([0.5, 0.0], [2.9, 9.0], [-1.0, -8.0]):
+        request = Evaluate.Request(disturbance=Disturbance(names=["angle", "velocity"], values=disturbance))
+        response = wait_future(pendulum_sim.evaluate.call_async(request), 60.0)
+        assert response.success, response.message
+        expected = core_trial("pendulum", disturbance)
+        assert response.outcome.recovered == expected.recovered
+        assert response.outcome.reason == expected.reason
+        assert response.outcome.sim_duration == pytest.approx(expected.sim_duration)
+
+
+def test_evaluate_rejects_unknown_dimension(pendulum_sim):
+    request = Evaluate.Request(disturbance=Disturbance(names=["no_such_dim"], values=[1.0]))
+    response = wait_future(pendulum_sim.evaluate.call_async(request), 30.0)
+    assert not response.success and "no_such_dim" in response.message
+
+
+def test_disturbance_message_runs_a_trial_and_reports_the_outcome(pendulum_sim):
+    big = [2.9, 9.0]
+    expected = core_trial("pendulum", big)
+    pendulum_sim.disturbance.publish(Disturbance(names=["angle", "velocity"], values=big))
+    assert wait_for(lambda: pendulum_sim.outcomes, 60.0), "no outcome published"
+    outcome = pendulum_sim.outcomes[-1]
+    assert outcome.recovered == expected.recovered and list(outcome.physical) == big
+    states = [s.state for s in pendulum_sim.status]
+    assert SimulatorStatus.RECOVERING in states
+    assert states[-1] == (SimulatorStatus.RECOVERED if expected.recovered else SimulatorStatus.FAILED)
+    # the trial was played back: joint positions moved away from rest during it
+    positions = [m.position[0] for _, m in pendulum_sim.joint_states]
+    assert max(abs(p) for p in positions) > 1.0
+
+
+def test_design_parameter_takes_effect_at_reset(pendulum_sim):
+    from robustness_ros.core.experiment import load_experiment
+
+    exp = load_experiment("pendulum")
+    name = exp.parameters.names[0]
+    p = exp.parameters.parameters[0]
+    value = p.lower + 0.1 * (p.upper - p.lower)
+    request = SetParameters.Request(parameters=[ParameterMsg(
+        name=f"design.{name}", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+    assert wait_future(pendulum_sim.set_params.call_async(request), 20.0).results[0].successful
+    out_of_bounds = SetParameters.Request(parameters=[ParameterMsg(
+        name=f"design.{name}", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=p.upper * 10))])
+    assert not wait_future(pendulum_sim.set_params.call_async(out_of_bounds), 20.0).results[0].successful
+    assert wait_future(pendulum_sim.reset.call_async(Trigger.Request()), 60.0).success
+    # find a disturbance whose outcome depends on the parameter, and check the node follows it
+    for disturbance in ([2.0, 4.0], [2.5, 6.0], [1.5, 7.0], [2.8, 3.0], [1.0, 8.0], [2.2, 5.0]):
+        changed = core_trial("pendulum", disturbance, {name: value})
+        if changed.recovered != core_trial("pendulum", disturbance).recovered:
+            break
+    else:
+        pytest.skip("no probe disturbance distinguishes the parameter values")
+    request = Evaluate.Request(disturbance=Disturbance(names=["angle", "velocity"], values=disturbance))
+    response = wait_future(pendulum_sim.evaluate.call_async(request), 60.0)
+    assert response.outcome.recovered == changed.recovered
+
+
+def test_wrench_push_runs_a_trial_on_the_quadruped(ros_context, tmp_path):
+    with node_process(NODE, "experiment:=laikago_push", "rate:=50.0", "real_time_factor:=0.0",
+                      stderr_path=tmp_path / "sim.err"):
+        probe = Probe(ros_context)
+        try:
+            assert probe.evaluate.wait_for_service(timeout_sec=60.0)
+            assert wait_for(lambda: probe.joint_states, 60.0)
+            push = WrenchStamped()
+            push.wrench.force.x = 5000.0
+            probe.wrench.publish(push)
+            assert wait_for(lambda: probe.outcomes, 120.0), "no outcome for the wrench push"
+            outcome = probe.outcomes[-1]
+            assert not outcome.recovered and outcome.reason
+            assert outcome.physical[0] == pytest.approx(5000.0)
+        finally:
+            probe.close()
