@@ -31,3 +31,16 @@ def build_system(experiment: Experiment) -> System:
     module_name, func_name = target.split(":")
     builder = getattr(importlib.import_module(module_name), func_name)
     return builder(experiment)
+
+
+# --- vectorised ODE reference systems (robustness_ros.core.systems.ode) ----------------
+for _ode_type in ("mass_spring", "pendulum", "forced_pendulum", "van_der_pol", "cloth", "ellipsoid"):
+    register_system(_ode_type, f"robustness_ros.core.systems.ode:build_{_ode_type}")
+del _ode_type
+
+
+register_system("analytic_ellipsoid", "robustness_ros.core.systems.analytic:build")
+
+# --- pybullet systems (robustness_ros.core.systems.bullet) -----------------------------
+register_system("laikago", "robustness_ros.core.systems.bullet.laikago:build")
+register_system("bullet_pendulum", "robustness_ros.core.systems.bullet.pendulum:build")

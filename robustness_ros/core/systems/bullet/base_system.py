@@ -1,0 +1,220 @@
+"""The trial machinery shared by the pybullet systems: settle onto the attractor once,
+save that world, and run every trial from a restore of it until its outcome is decided.
+
+A subclass says what its world is and how to read and disturb it (the hooks at the end);
+this class implements the System protocol on top: ``set_parameters`` re-settles when a
+parameter changed, ``run_trial`` restores, applies the disturbance, and steps until a
+failure predicate fires, the tracked coordinates stay within ``attractor.eps`` of the
+settled state for ``attractor.window`` s after the forcing ended (recovered), or
+``system.t_max`` runs out (``"timeout"``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+
+from ...attractors import Attractor, ConvergenceMonitor, FixedPointDetector, check_expected
+from ...experiment import Experiment, ExperimentError
+from ...system import TrialResult, Trajectory
+from .disturbances import Disturbance, check_kinds
+from .world import BulletWorld
+
+
+class SettleError(RuntimeError):
+    """The undisturbed system did not reach a fixed point within ``attractor.settle_time``."""
+
+
+class BulletSystem:
+    """Base class of the pybullet systems (implements :class:`~robustness_ros.core.system.System`)."""
+
+    system_type = ""
+    supported_kinds: tuple[str, ...] = ()
+    default_coordinates: tuple[str, ...] = ()
+    tunable: tuple[str, ...] = ()      # parameter names P may expose (each is also a setting)
+
+    def __init__(self, experiment: Experiment, settings: dict, failure: dict):
+        self.experiment = experiment
+        self.space = experiment.space
+        self.dt = experiment.system.dt
+        self.t_max = experiment.system.t_max
+        self.settings = settings
+        self.failure = failure
+        check_kinds(self.space, self.supported_kinds, self.system_type)
+        for i, p in enumerate(experiment.parameters.parameters):
+            if p.name not in self.tunable:
+                raise ExperimentError(f"parameters[{i}].name: {p.name!r} is not a parameter of system type "
+                                      f"{self.system_type!r}; tunable: {list(self.tunable)}")
+        att = experiment.attractor
+        if att.type != "fixed_point":
+            raise ExperimentError(f"attractor.type: system type {self.system_type!r} settles onto a fixed point, "
+                                  f"got {att.type!r}")
+        self.coordinates = list(att.coordinates or self.default_coordinates)
+        self.eps = att.eps
+        self.window_steps = max(1, round(att.window / self.dt))
+        self.max_steps = max(1, round(self.t_max / self.dt))
+        self.decimation = experiment.log.decimation
+        self.max_record = experiment.log.max_steps
+        self.parameters: dict[str, float] = {}
+        self.attractor: Attractor | None = None
+        self.settle_warning: str | None = None
+        self._state_id: int | None = None
+        self.world = BulletWorld(self.dt, gravity=self.gravity)
+        try:
+            self.build_world()
+            unknown = [c for c in self.coordinates if c not in self.coordinate_names()]
+            if unknown:
+                raise ExperimentError(f"attractor.coordinates: unknown coordinate(s) {unknown}; "
+                                      f"known: {self.coordinate_names()}")
+            self.bind_coordinates()
+        except Exception:
+            self.world.close()
+            raise
+        self.set_parameters(experiment.parameters.defaults())
+
+    gravity = 9.81
+
+    # ---- System protocol ------------------------------------------------------------
+
+    def set_parameters(self, values: Mapping[str, float]) -> None:
+        """Apply design parameters (every name must be tunable) and re-settle if any changed."""
+        values = {k: float(v) for k, v in values.items()}
+        for name in values:
+            if name not in self.tunable:
+                raise ValueError(f"unknown parameter {name!r} for {self.system_type}; tunable: {list(self.tunable)}")
+        if self._state_id is not None and values == self.parameters:
+            return
+        self.parameters = values
+        self.apply_parameters({**{k: self.settings[k] for k in self.tunable}, **values})
+        self.settle()
+
+    def run_trial(self, disturbance, record: bool = False) -> TrialResult:
+        wall0 = time.perf_counter()
+        vector = self.space.vector(disturbance)
+        self.world.restore(self._state_id)
+        plan = Disturbance.from_vector(self.space, vector, self.settings, self.dt)
+        self.start_disturbance(plan)
+        monitor = ConvergenceMonitor(self.attractor, self.eps, self.window_steps)
+        rows: list | None = [] if record else None
+        if record:
+            rows.append(self.record_row(0.0))
+        forcing = plan.forcing_steps
+        reason = "timeout"
+        recovered = False
+        step = 0
+        while step < self.max_steps:
+            self.before_step(plan, step)
+            self.world.step()
+            step += 1
+            x = self.tracked()
+            failed = self.failed(x)
+            if record and (step % self.decimation == 0) and len(rows) < self.max_record:
+                rows.append(self.record_row(step * self.dt))
+            if failed:
+                reason = failed
+                break
+            if step > forcing and monitor.update(step, x[None, :])[0]:
+                recovered, reason = True, ""
+                break
+        info = {"distance": float(monitor.last_distance[0])}
+        return TrialResult(recovered=recovered, reason=reason, sim_duration=step * self.dt,
+                           wall_duration=time.perf_counter() - wall0,
+                           trajectory=self.trajectory(rows) if record else None, info=info)
+
+    # ---- settling -------------------------------------------------------------------
+
+    def settle(self) -> Attractor:
+        """Run the undisturbed system from its initial pose until the tracked coordinates
+        reach a fixed point, then save that world as the start of every trial."""
+        if self._state_id is not None:
+            self.world.discard(self._state_id)
+            self._state_id = None
+        self.reset_initial()
+        att = self.experiment.attractor
+        detector = FixedPointDetector(self.eps, self.window_steps)
+        steps = max(1, round(att.settle_time / self.dt))
+        v_prev = self.velocities()
+        for _ in range(steps):
+            self.before_step(None, 0)
+            self.world.step()
+            v = self.velocities()
+            if detector.update(self.tracked(), v, (v - v_prev) / self.dt):
+                break
+            v_prev = v
+        else:
+            raise SettleError(f"{self.system_type}: no fixed point within attractor.settle_time = "
+                              f"{att.settle_time} s (eps {self.eps}, window {att.window} s) with parameters "
+                              f"{self.parameters}; state {dict(zip(self.coordinates, self.tracked(), strict=True))}")
+        self._state_id = self.world.save()
+        self.attractor = Attractor("fixed_point", self.coordinates, detector.state[None, :],
+                                   found_at=(detector.step + 1) * self.dt, info={"parameters": dict(self.parameters)})
+        self.settle_warning = check_expected(self.attractor, att.expected, att.expected_tolerance)
+        if self.settle_warning:
+            warnings.warn(self.settle_warning, stacklevel=2)
+        return self.attractor
+
+    # ---- helpers for subclasses -----------------------------------------------------
+
+    @staticmethod
+    def non_finite(x: np.ndarray, limit: float) -> bool:
+        return not all(math.isfinite(v) and abs(v) < limit for v in x)
+
+    def trajectory(self, rows: list) -> Trajectory:
+        t, pos, vel, pose, effort = (np.array(col) for col in zip(*rows, strict=True))
+        return Trajectory(t=t, names=self.joint_names(), position=pos, velocity=vel,
+                          base_pose=pose if pose.ndim == 2 and pose.shape[1] == 7 else None, effort=effort)
+
+    def close(self) -> None:
+        self.world.close()
+
+    # ---- hooks ----------------------------------------------------------------------
+
+    def coordinate_names(self) -> list[str]:
+        """Every coordinate name :meth:`tracked` can report (for validation)."""
+        raise NotImplementedError
+
+    def joint_names(self) -> list[str]:
+        raise NotImplementedError
+
+    def build_world(self) -> None:
+        """Load bodies once (called from the constructor)."""
+        raise NotImplementedError
+
+    def bind_coordinates(self) -> None:
+        """Prepare :meth:`tracked` for the validated :attr:`coordinates`."""
+
+    def apply_parameters(self, values: dict[str, float]) -> None:
+        """Push parameter values (all tunables) into the world and the controller."""
+        raise NotImplementedError
+
+    def reset_initial(self) -> None:
+        """Put the world into its undisturbed initial state before settling."""
+        raise NotImplementedError
+
+    def tracked(self) -> np.ndarray:
+        """The tracked coordinates now, in :attr:`coordinates` order."""
+        raise NotImplementedError
+
+    def velocities(self) -> np.ndarray:
+        """Generalized velocities now (for fixed-point detection)."""
+        raise NotImplementedError
+
+    def failed(self, x: np.ndarray) -> str:
+        """A failure word when a predicate fires now, else ``""``."""
+        raise NotImplementedError
+
+    def start_disturbance(self, plan: Disturbance) -> None:
+        """Apply the initial-state part of a disturbance right after the restore."""
+
+    def before_step(self, plan: Disturbance | None, step: int) -> None:
+        """Per-step control and forcing before step ``step`` (0-based) of a trial; ``plan``
+        is None while settling. Forcing that persists in the world (gravity, extra torques)
+        must be undone at ``step == plan.forcing_steps``."""
+
+    def record_row(self, t: float) -> tuple:
+        """(t, joint positions, joint velocities, base pose or [], joint efforts) now."""
+        raise NotImplementedError

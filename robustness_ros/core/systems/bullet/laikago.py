@@ -1,0 +1,213 @@
+"""The Laikago quadruped standing on flat ground under a PD pose controller
+(``system.type: laikago``).
+
+The robot (``pybullet_data``'s z-up ``laikago/laikago_toes_zup.urdf``) is placed on the
+plane in its standing pose and left to settle; the attractor is the standing fixed point
+of the base coordinates (``base_z``, ``roll``, ``pitch`` and the base's linear velocity by default:
+translation and yaw are free after a push, but a robot sliding away has not recovered). A trial fails when the base is too low, rolls or pitches too far,
+touches the ground with anything but the toes, or the state blows up.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet
+
+from ...experiment import Experiment, ExperimentError
+from .base_system import BulletSystem
+from .controller import CONTROL_MODES, PDController
+from .disturbances import Disturbance
+from .robot import Dynamics, Robot
+from .settings import Option, read_options
+
+BASE_COORDINATES = ("base_x", "base_y", "base_z", "roll", "pitch", "yaw",
+                    "base_vx", "base_vy", "base_vz", "base_wx", "base_wy", "base_wz")
+
+SETTINGS = {
+    "urdf": Option(str, "laikago/laikago_toes_zup.urdf", help="robot URDF (pybullet_data or urdf/)"),
+    "control_mode": Option(str, "position", choices=CONTROL_MODES, help="PD through pybullet motors or torques"),
+    "kp": Option(float, 0.3, positive=True, help="position gain (position mode: pybullet positionGain; torque: N m/rad)"),
+    "kd": Option(float, 1.0, nonneg=True, help="velocity gain (position mode: velocityGain; torque: N m s/rad)"),
+    "max_force": Option(float, 40.0, positive=True, help="N m, motor torque limit"),
+    "abduction_angle": Option(float, 0.0, help="rad, standing pose of the hip abduction joints"),
+    "hip_angle": Option(float, 0.67, help="rad, standing pose of the upper-leg (hip pitch) joints"),
+    "knee_angle": Option(float, -1.25, help="rad, standing pose of the knee joints"),
+    "base_mass": Option(float, 13.715, positive=True, help="kg, mass of the trunk (URDF: 13.715)"),
+    "mass_scale": Option(float, 1.0, positive=True, help="factor on every link mass (and inertia)"),
+    "foot_friction": Option(float, 1.0, nonneg=True, help="lateral friction coefficient of the toes"),
+    "joint_damping": Option(float, 0.0, nonneg=True, help="N m s/rad, pybullet joint damping of every joint"),
+    "push_duration": Option(float, 0.1, positive=True, help="s, how long push_* forces act"),
+    "shake_duration": Option(float, 2.0, positive=True, help="s, how long the ground shakes"),
+    "shake_axis": Option(str, "x", choices=("x", "y", "z"), help="direction of the ground motion"),
+    "shake_amplitude": Option(float, 0.0, nonneg=True, help="m, used when D has only shake_frequency"),
+    "shake_frequency": Option(float, 0.0, nonneg=True, help="Hz, used when D has only shake_amplitude"),
+    "foot_links": Option(list, None, help="links allowed to touch the ground (default: toes and lower legs)"),
+    "torque_joints": Option(list, None, help="joints a joint_torque disturbance acts on (default: the knees)"),
+    "torque_duration": Option(float, 0.2, positive=True, help="s, how long joint_torque acts"),
+}
+
+FAILURE = {
+    "min_base_height": Option(float, 0.2, positive=True, help="m, base below this is a fall"),
+    "max_roll": Option(float, 0.8, positive=True, help="rad"),
+    "max_pitch": Option(float, 0.8, positive=True, help="rad"),
+    "non_foot_contact": Option(bool, True, help="any link but the toes touching the ground fails"),
+    "state_limit": Option(float, 1e3, positive=True, help="|coordinate| beyond this (or NaN) is 'nan'"),
+}
+
+TUNABLE = ("kp", "kd", "max_force", "abduction_angle", "hip_angle", "knee_angle", "base_mass", "mass_scale",
+           "foot_friction", "joint_damping")
+
+
+class LaikagoSystem(BulletSystem):
+    """Laikago standing under PD control; see the module docstring."""
+
+    system_type = "laikago"
+    supported_kinds = ("push_x", "push_y", "push_z", "drop_height", "drop_velocity", "shake_amplitude",
+                       "shake_frequency", "joint_torque")
+    default_coordinates = ("base_z", "roll", "pitch", "base_vx", "base_vy", "base_vz")
+    tunable = TUNABLE
+
+    # ---- world ----------------------------------------------------------------------
+
+    def build_world(self) -> None:
+        self.plane = self.world.load("plane.urdf")
+        self.robot = Robot(self.world, self.world.load(self.settings["urdf"], (0.0, 0.0, 0.5)))
+        names = self.robot.joint_names
+        foot_links = self.settings["foot_links"]
+        if foot_links is None:
+            foot_links = [n for n in self.robot.link_names if n.startswith("toe") or n.endswith("lower_leg")]
+        unknown = [n for n in foot_links if n not in self.robot.link_names]
+        if unknown:
+            raise ExperimentError(f"system.settings.foot_links: unknown link(s) {unknown}; links: {self.robot.link_names}")
+        self.feet = {self.robot.link_names.index(n) for n in foot_links}
+        self.toes = tuple(self.robot.links_named(lambda n: n.startswith("toe")))
+        self._pose_slots = [self._slot(n) for n in names]
+        torque_joints = self.settings["torque_joints"]
+        if torque_joints is None:
+            torque_joints = [n for n, s in zip(names, self._pose_slots, strict=True) if s == "knee_angle"]
+        unknown = [j for j in torque_joints if j not in names]
+        if unknown:
+            raise ExperimentError(f"system.settings.torque_joints: unknown joint(s) {unknown}; joints: {names}")
+        self._torque_mask = np.array([n in torque_joints for n in names], dtype=float)
+        self._base = (0.0,) * 6
+        self.controller = PDController(self.robot, np.zeros(len(names)), self.settings["kp"], self.settings["kd"],
+                                       self.settings["max_force"], self.settings["control_mode"])
+        self.world.on_restore(self.robot.apply_dynamics)
+        self.world.on_restore(self.controller.engage)
+
+    @staticmethod
+    def _slot(joint_name: str) -> str:
+        if "hip_motor_2_chassis" in joint_name:
+            return "abduction_angle"
+        if "upper_leg_2_hip_motor" in joint_name:
+            return "hip_angle"
+        if "lower_leg_2_upper_leg" in joint_name:
+            return "knee_angle"
+        raise ExperimentError(f"system.settings.urdf: joint {joint_name!r} is not a Laikago leg joint")
+
+    def apply_parameters(self, values: dict[str, float]) -> None:
+        r = self.robot
+        scale = values["mass_scale"]
+        masses = {link: r.urdf_mass(link) * scale for link in range(len(r.link_names))}
+        masses[-1] = values["base_mass"] * scale
+        r.set_dynamics(Dynamics(masses=masses, joint_damping=values["joint_damping"],
+                                lateral_friction=values["foot_friction"], friction_links=self.toes))
+        c = self.controller
+        c.kp, c.kd, c.max_force = values["kp"], values["kd"], values["max_force"]
+        c.target = np.array([values[s] for s in self._pose_slots])
+
+    def reset_initial(self) -> None:
+        self.world.client.setGravity(0.0, 0.0, -self.gravity)
+        self.robot.set_joint_positions(self.controller.target)
+        self.robot.place_on_ground()
+        self.controller.extra_torque = None
+        self.controller.engage()
+
+    # ---- state ----------------------------------------------------------------------
+
+    def coordinate_names(self) -> list[str]:
+        return list(BASE_COORDINATES) + self.robot.joint_names
+
+    def bind_coordinates(self) -> None:
+        self._base_index = [BASE_COORDINATES.index(c) for c in self.coordinates if c in BASE_COORDINATES]
+        self._needs_twist = any(i >= 6 for i in self._base_index)
+        self._joint_index = [self.robot.joint_names.index(c) for c in self.coordinates if c in self.robot.joint_names]
+
+    def joint_names(self) -> list[str]:
+        return self.robot.joint_names
+
+    def tracked(self) -> np.ndarray:
+        c = self.world.client
+        pos, orn = c.getBasePositionAndOrientation(self.robot.body)
+        self._base = pos + c.getEulerFromQuaternion(orn)
+        if self._needs_twist:
+            lin, ang = c.getBaseVelocity(self.robot.body)
+            self._base += lin + ang
+        base = [self._base[i] for i in self._base_index]
+        if self._joint_index:
+            q = self.robot.joint_state()[0]
+            base += [q[i] for i in self._joint_index]
+        return np.array(base)
+
+    def velocities(self) -> np.ndarray:
+        return np.concatenate([self.robot.base_twist(), self.robot.joint_state()[1]])
+
+    def failed(self, x: np.ndarray) -> str:
+        f = self.failure
+        z, roll, pitch = self._base[2:5]
+        if self.non_finite(self._base, f["state_limit"]):
+            return "nan"
+        if z < f["min_base_height"]:
+            return "base_height"
+        if abs(roll) > f["max_roll"]:
+            return "roll"
+        if abs(pitch) > f["max_pitch"]:
+            return "pitch"
+        if f["non_foot_contact"]:
+            for cp in self.world.client.getContactPoints(bodyA=self.robot.body, bodyB=self.plane):
+                if cp[3] not in self.feet and cp[8] <= 0.0:
+                    return "non_foot_contact"
+        return ""
+
+    # ---- disturbances ---------------------------------------------------------------
+
+    def start_disturbance(self, plan: Disturbance) -> None:
+        c, body = self.world.client, self.robot.body
+        if plan.drop_height or plan.drop_velocity:
+            pos, orn = c.getBasePositionAndOrientation(body)
+            c.resetBasePositionAndOrientation(body, [pos[0], pos[1], pos[2] + plan.drop_height], orn)
+            lin, ang = c.getBaseVelocity(body)
+            c.resetBaseVelocity(body, [lin[0], lin[1], lin[2] - plan.drop_velocity], ang)
+        if plan.torque_steps:
+            self.controller.extra_torque = plan.joint_torque * self._torque_mask
+        self.tracked()
+
+    def before_step(self, plan: Disturbance | None, step: int) -> None:
+        if plan is not None and step <= plan.forcing_steps and plan.forcing_steps:
+            c = self.world.client
+            if step < plan.push_steps:
+                c.applyExternalForce(self.robot.body, -1, plan.push.tolist(), self._base[:3], pybullet.WORLD_FRAME)
+            if step < plan.shake_steps:
+                g = [0.0, 0.0, -self.gravity]
+                g[plan.shake_axis] -= plan.ground_acceleration(step, self.dt)
+                c.setGravity(*g)
+            elif step == plan.shake_steps and step:
+                c.setGravity(0.0, 0.0, -self.gravity)
+            if step == plan.torque_steps and step:
+                self.controller.extra_torque = None
+        if self.controller.mode == "torque" or self.controller.extra_torque is not None:
+            self.controller.before_step()
+
+    def record_row(self, t: float) -> tuple:
+        q, qd, tau = self.robot.joint_state()
+        if self.controller.mode == "torque":
+            tau = self.controller.last_torque.copy()
+        return t, q, qd, self.robot.base_pose(), tau
+
+
+def build(experiment: Experiment) -> LaikagoSystem:
+    """Registry builder for ``system.type: laikago``."""
+    settings = read_options(experiment.system.settings, SETTINGS, "system.settings")
+    failure = read_options(experiment.failure, FAILURE, "failure")
+    return LaikagoSystem(experiment, settings, failure)
+

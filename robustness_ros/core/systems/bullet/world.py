@@ -1,0 +1,76 @@
+"""One pybullet DIRECT world per process: built once, reset between trials by restoreState.
+
+A restore brings back positions, velocities and contacts but not what was set through
+``changeDynamics``, ``setGravity`` or motor commands, so the world keeps a list of
+*re-apply hooks* that :meth:`BulletWorld.restore` calls after every restore.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pybullet
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+URDF_DIR = Path(__file__).resolve().parents[4] / "urdf"
+
+
+def resolve_urdf(name: str) -> str:
+    """A URDF path: absolute, this package's ``urdf/``, or ``pybullet_data`` (in that order)."""
+    for candidate in (Path(name), URDF_DIR / name, Path(pybullet_data.getDataPath()) / name):
+        if candidate.is_file():
+            return str(candidate)
+    raise FileNotFoundError(f"URDF {name!r} is neither a file, in {URDF_DIR} nor in pybullet_data")
+
+
+class BulletWorld:
+    """A headless pybullet world with a fixed time step ``dt`` and gravity ``gravity`` (m/s^2,
+    pointing down -z)."""
+
+    def __init__(self, dt: float, gravity: float = 9.81, solver_iterations: int | None = None):
+        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self.dt = float(dt)
+        self.gravity = float(gravity)
+        self.solver_iterations = solver_iterations
+        self._reapply: list[Callable[[], None]] = []
+        self._configure()
+
+    def _configure(self) -> None:
+        c = self.client
+        c.setTimeStep(self.dt)
+        c.setGravity(0.0, 0.0, -self.gravity)
+        if self.solver_iterations:
+            c.setPhysicsEngineParameter(numSolverIterations=int(self.solver_iterations))
+
+    def load(self, urdf: str, position=(0.0, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0),
+             fixed_base: bool = False, flags: int = 0) -> int:
+        return self.client.loadURDF(resolve_urdf(urdf), list(position), list(orientation),
+                                    useFixedBase=fixed_base, flags=flags)
+
+    def on_restore(self, hook: Callable[[], None]) -> None:
+        """Call ``hook`` after every :meth:`restore` (dynamics changes, motor commands)."""
+        self._reapply.append(hook)
+
+    def save(self) -> int:
+        return self.client.saveState()
+
+    def restore(self, state_id: int) -> None:
+        """restoreState, then the world settings and every re-apply hook."""
+        self.client.restoreState(stateId=state_id)
+        self.client.setGravity(0.0, 0.0, -self.gravity)
+        for hook in self._reapply:
+            hook()
+
+    def discard(self, state_id: int) -> None:
+        self.client.removeState(state_id)
+
+    def step(self) -> None:
+        self.client.stepSimulation()
+
+    def close(self) -> None:
+        try:
+            self.client.disconnect()
+        except pybullet.error:
+            pass
