@@ -20,7 +20,7 @@ import numpy as np
 
 from ...attractors import Attractor, ConvergenceMonitor, FixedPointDetector, check_expected
 from ...experiment import Experiment, ExperimentError
-from ...system import TrialResult, Trajectory
+from ...system import Trajectory, TrialResult
 from .disturbances import Disturbance, check_kinds
 from .world import BulletWorld
 
