@@ -173,8 +173,8 @@ def check_expected(attractor: Attractor, expected, tolerance: float) -> str | No
         what = "cycle"
     if error <= tolerance:
         return None
-    fmt = np.array2string(np.asarray(found), precision=4, threshold=20)
-    exp = np.array2string(expected, precision=4, threshold=20)
+    fmt = " ".join(np.array2string(np.asarray(found), precision=4, threshold=20).split())
+    exp = " ".join(np.array2string(expected, precision=4, threshold=20).split())
     return (f"attractor found is not the expected one: {attractor.kind} {what} {fmt} over "
             f"{attractor.coordinates} differs from expected {exp} by RMSE {error:.4g} > tolerance {tolerance:.4g}")
 

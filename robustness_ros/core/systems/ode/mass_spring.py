@@ -1,0 +1,59 @@
+"""Mass on a softening spring with viscous damping: a fixed point with a finite basin.
+
+    m x'' = -c x' - k x (1 - x^2 / a^2)
+
+The potential ``V = k x^2 / 2 - k x^4 / (4 a^2)`` has barriers at ``x = +-a`` (height
+``k a^2 / 4``); beyond them the spring pushes outward and the mass escapes. Known exactly:
+released from rest (pure displacement) it recovers iff ``|x0| < a``; every start with energy
+below the barrier recovers. Once ``|x| > a`` while moving outward, escape is certain (the
+outward force only grows and at ``x' = 0`` the acceleration is outward), which ends a trial.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...recovery import FailurePredicate
+from .base import Field, OdeSystem
+
+
+class MassSpring(OdeSystem):
+    type_name = "mass_spring"
+    settings_spec = {
+        "mass": Field(1.0, positive=True, doc="mass m (kg)"),
+        "stiffness": Field(4.0, positive=True, doc="spring constant k near x = 0 (N/m)"),
+        "damping": Field(0.8, nonneg=True, doc="viscous damping c (N s/m)"),
+        "barrier": Field(1.0, positive=True, doc="barrier position a (m): the spring softens to 0 there"),
+        "initial_position": Field(0.2, doc="where the undisturbed settling starts (m)"),
+    }
+    failure_spec = {"divergence": Field(100.0, positive=True, doc="|x| beyond this (m) counts as diverged")}
+    offset_kinds = {"initial_position": "x", "initial_velocity": "x_dot"}
+    kinds = {"impulse": "impulse p (N s): x_dot += p / m"}
+    state_names = ["x", "x_dot"]
+    position_names = ["x"]
+    velocity_names = ["x_dot"]
+
+    def apply_values(self):
+        v = self.values
+        self.k_over_m = v["stiffness"] / v["mass"]
+        self.c_over_m = v["damping"] / v["mass"]
+        self.inv_a2 = 1.0 / v["barrier"] ** 2
+
+    def rhs(self, t, y):
+        x, v = y[:, 0], y[:, 1]
+        acc = -self.c_over_m * v - self.k_over_m * x * (1.0 - x * x * self.inv_a2)
+        return np.stack([v, acc], axis=1)
+
+    def initial_state(self):
+        return np.array([self.values["initial_position"], 0.0])
+
+    def apply_kind(self, kind, y, values, dim_index):
+        if kind == "impulse":
+            y[:, 1] += values / self.values["mass"]
+        else:
+            super().apply_kind(kind, y, values, dim_index)
+
+    def predicates(self):
+        a, bound = self.values["barrier"], self.failure["divergence"]
+        return [FailurePredicate("escaped", lambda t, y: (np.abs(y[:, 0]) > a) & (y[:, 0] * y[:, 1] >= 0)),
+                FailurePredicate("diverged", lambda t, y: np.abs(y[:, 0]) > bound)]
