@@ -29,6 +29,7 @@ KINDS: dict[str, str] = {
     "joint_torque": "N m, extra torque on the torque_joints for torque_duration s",
     "initial_angle": "rad, initial joint angle offset (pendulum)",
     "initial_velocity": "rad/s, initial joint velocity (pendulum)",
+    "impulse": "N m s, angular impulse at the joint: velocity += J / (m l^2) (pendulum)",
 }
 
 
@@ -57,6 +58,7 @@ class Disturbance:
     torque_steps: int = 0
     initial_angle: float = 0.0
     initial_velocity: float = 0.0
+    impulse: float = 0.0
 
     @classmethod
     def from_vector(cls, space: DisturbanceSpace, values, settings: Mapping, dt: float) -> Disturbance:
@@ -85,6 +87,7 @@ class Disturbance:
             d.torque_steps = steps("torque_duration")
         d.initial_angle = by_kind.get("initial_angle", 0.0)
         d.initial_velocity = by_kind.get("initial_velocity", 0.0)
+        d.impulse = by_kind.get("impulse", 0.0)
         return d
 
     @property
