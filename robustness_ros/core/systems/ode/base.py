@@ -25,6 +25,11 @@ from ...system import Trajectory, TrialResult
 from .integrate import rk4_step
 
 OFFSET_PREFIX = "offset:"
+POLISH = 1e-4   # a settled fixed point is polished until rms(y') < POLISH * attractor.eps
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x)))
 
 
 @dataclass(frozen=True)
@@ -278,7 +283,13 @@ class OdeSystem:
         else:
             raise ExperimentError(f"attractor.settle_time: no fixed point found within {cfg.settle_time} s "
                                   f"(eps {cfg.eps}, window {cfg.window} s) for {self._describe_values()}")
-        self.attractor = Attractor("fixed_point", list(self.coordinates), det.state[None, :],
+        # polish: keep settling (within settle_time) so trials start on the equilibrium itself,
+        # not eps/stiffness away from it (that offset would shift a basin boundary)
+        for j in range(k, self._settle_steps()):
+            if _rms(self.rhs(j * self.dt, y)[0]) < POLISH * cfg.eps:
+                break
+            y = rk4_step(self.rhs, j * self.dt, y, self.dt)
+        self.attractor = Attractor("fixed_point", list(self.coordinates), y[:, tr],
                                    found_at=det.step * self.dt, angular=self._angular_mask())
         self.start_state = y[0].copy()
         self.start_time = 0.0

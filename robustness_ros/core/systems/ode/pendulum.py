@@ -21,7 +21,7 @@ PENDULUM_SETTINGS = {
     "length": Field(1.0, positive=True, doc="rod length l (m)"),
     "gravity": Field(9.81, positive=True, doc="gravity g (m/s^2)"),
     "damping": Field(1.0, nonneg=True, doc="joint viscous damping c (N m s/rad)"),
-    "initial_angle": Field(0.5, doc="angle the undisturbed settling starts from (rad)"),
+    "initial_angle": Field(0.1, doc="angle the undisturbed settling starts from (rad)"),
 }
 
 

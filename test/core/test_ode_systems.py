@@ -1,0 +1,297 @@
+"""The vectorised ODE reference systems against ground truth computed independently:
+closed forms (ellipsoid, mass-spring from rest, linear forced response, Van der Pol period)
+and a brute-force grid integrated separately in this file (pendulum)."""
+
+import numpy as np
+import pytest
+
+from robustness_ros.core.experiment import ExperimentError, load_experiment
+from robustness_ros.core.system import BatchSystem
+from robustness_ros.core.systems import build_system
+from robustness_ros.core.systems.ode.integrate import integrate, rk4_step
+
+ODE_EXPERIMENTS = ["mass_spring", "pendulum", "forced_pendulum", "van_der_pol", "ellipsoid", "cloth"]
+_BUILT = {}
+
+
+def system(name, **overrides):
+    """Build (and cache) an experiment's system; overrides are dotted paths."""
+    key = (name, repr(sorted(overrides.items())))
+    if key not in _BUILT:
+        _BUILT[key] = build_system(load_experiment(name, overrides))
+    return _BUILT[key]
+
+
+def outcome(r):
+    return (r.recovered, r.reason, r.sim_duration)
+
+
+# ---------------------------------------------------------------- every system
+
+
+@pytest.mark.parametrize("name", ODE_EXPERIMENTS)
+def test_undisturbed_recovers_and_huge_disturbance_fails_early(name):
+    s = system(name)
+    assert isinstance(s, BatchSystem)
+    assert s.warnings == []
+    calm = s.run_trial(np.zeros(s.space.dim))
+    assert calm.recovered and calm.reason == ""
+    assert calm.sim_duration == pytest.approx((s.window_steps - 1) * s.dt)
+    huge = s.run_trial(s.space.to_physical(np.ones(s.space.dim)))
+    assert not huge.recovered and huge.reason not in ("", "timeout")
+    assert huge.sim_duration < 0.5 * s.t_max
+
+
+@pytest.mark.parametrize("name", ODE_EXPERIMENTS)
+def test_batch_agrees_with_one_at_a_time_and_is_deterministic(name):
+    s = system(name)
+    u = np.random.default_rng(7).uniform(-1, 1, (12, s.space.dim))
+    d = s.space.to_physical(u)
+    batch = s.run_batch(d)
+    assert [outcome(r) for r in batch] == [outcome(s.run_trial(x)) for x in d]
+    assert [outcome(r) for r in s.run_batch(d)] == [outcome(r) for r in batch]
+    assert {r.recovered for r in batch} == {True, False}       # the sample straddles the boundary
+
+
+@pytest.mark.parametrize("name", ["pendulum", "forced_pendulum", "cloth"])
+def test_recorded_trajectory_is_the_integration(name):
+    s = system(name)
+    d = s.space.to_physical(np.full(s.space.dim, 0.4))
+    r = s.run_trial(d, record=True)
+    traj = r.trajectory
+    assert len(traj) == round(r.sim_duration / s.dt) + 1
+    assert traj.t[-1] == pytest.approx(r.sim_duration)
+    y0 = s.start_state.copy()[None, :]
+    for j, dim in enumerate(s.space.dimensions):
+        s.apply_kind(dim.kind, y0, d[None, j], j)
+    states = integrate(s.rhs, s.start_time, y0, s.dt, len(traj) - 1)[:, 0]
+    pos = [s.state_names.index(n) for n in s.position_names]
+    vel = [s.state_names.index(n) for n in s.velocity_names]
+    np.testing.assert_allclose(traj.position, states[:, pos], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.velocity, states[:, vel], rtol=0, atol=1e-12)
+    assert traj.names == s.position_names
+
+
+# ---------------------------------------------------------------- pendulum
+
+
+def test_pendulum_settles_hanging_still():
+    s = system("pendulum")
+    assert s.attractor.kind == "fixed_point"
+    np.testing.assert_allclose(s.attractor.states[0], [0.0, 0.0], atol=2e-3)
+
+
+def independent_pendulum(theta, omega, damping=1.0, length=1.0, g=9.81, h=5e-4, t_end=30.0):
+    """Semi-implicit Euler at a 20x finer step, no early stopping: recovered iff the
+    pendulum ends near theta = 0 (not at +-2 pi)."""
+    theta, omega = theta.copy(), omega.copy()
+    for _ in range(int(t_end / h)):
+        omega += h * (-damping / length**2 * omega - g / length * np.sin(theta))
+        theta += h * omega
+    return np.abs(theta) < 1.0
+
+
+@pytest.mark.parametrize("damping", [1.0, 0.6])
+def test_pendulum_classification_matches_an_independent_brute_force_grid(damping):
+    s = system("pendulum", **{"parameters.damping.default": damping})
+    g = np.linspace(-1, 1, 31)
+    u = np.array([(a, b) for a in g for b in g])
+    d = s.space.to_physical(u)
+    ours = np.array([r.recovered for r in s.run_batch(d)])
+    truth = independent_pendulum(d[:, 0], d[:, 1], damping=damping)
+    assert np.array_equal(ours, truth), u[ours != truth]
+    assert 0 < truth.sum() < len(truth)
+
+
+def test_pendulum_over_the_top_is_a_different_equilibrium():
+    s = system("pendulum")
+    # from hanging, 9 rad/s swings over the top (energy 40.5 J/kg > 2 g l = 19.6 J/kg plus damping losses)
+    r = s.run_trial(np.array([0.0, 9.0]), record=True)
+    assert not r.recovered and r.reason == "over_the_top"
+    assert np.abs(r.trajectory.position[-1, 0]) > np.pi
+    assert np.all(np.abs(r.trajectory.position[:-1, 0]) <= np.pi)
+
+
+def test_pendulum_parameters_resettle_and_change_robustness():
+    s = build_system(load_experiment("pendulum"))
+    d = np.array([[0.0, 8.5]])
+    assert not s.run_batch(d)[0].recovered
+    s.set_parameters({"damping": 3.0, "length": 1.0})
+    assert s.values["damping"] == 3.0 and s.run_batch(d)[0].recovered
+    with pytest.raises(ExperimentError, match="damping"):
+        s.set_parameters({"damping": 99.0})
+
+
+def test_pendulum_impulse_kind_is_an_angular_velocity_jump():
+    s = system("pendulum", **{"disturbances": [{"name": "J", "kind": "impulse", "lower": -10.0, "upper": 10.0}],
+                              "system.settings.mass": 2.0})
+    y = np.zeros((1, 2))
+    s.apply_kind("impulse", y, np.array([4.0]), 0)
+    assert y[0, 1] == pytest.approx(4.0 / (2.0 * 1.0**2))
+
+
+# ---------------------------------------------------------------- forced pendulum
+
+
+def test_forced_pendulum_cycle_matches_the_linear_forced_response():
+    s = system("forced_pendulum")
+    att = s.attractor
+    assert att.kind == "limit_cycle" and att.period_steps == 100
+    w = 2 * np.pi / 1.0
+    amplitude = 2.0 / np.hypot(9.81 - w**2, 1.0 * w)          # A / |k - I w^2 + i c w|, I = m l^2 = 1
+    theta = att.states[:, 0]
+    assert (theta.max() - theta.min()) / 2 == pytest.approx(amplitude, rel=5e-3)
+    # phase-aligned: the reference at step k is the cycle state k steps after the trial start time
+    t = s.start_time + np.arange(100) * s.dt
+    phase = np.arctan2(1.0 * w, 9.81 - w**2)
+    np.testing.assert_allclose(theta, amplitude * np.cos(w * t - phase), atol=2e-3)
+
+
+# ---------------------------------------------------------------- mass-spring
+
+
+def test_mass_spring_from_rest_recovers_iff_inside_the_barrier():
+    s = system("mass_spring")
+    a, x_rest = s.values["barrier"], s.start_state[0]
+    assert abs(x_rest) < 1e-6
+    d = np.array([[a * 0.999, 0], [a * 1.001, 0], [-a * 0.999, 0], [-a * 1.001, 0]]) - [x_rest, 0]
+    res = s.run_batch(d)
+    assert [r.recovered for r in res] == [True, False, True, False]
+    assert res[1].reason == "escaped" and res[1].sim_duration < 1.0
+
+
+def test_mass_spring_energy_below_the_barrier_always_recovers():
+    s = system("mass_spring")
+    k, m, a = s.values["stiffness"], s.values["mass"], s.values["barrier"]
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-a, a, 400)
+    v = rng.uniform(-2, 2, 400)
+    energy = 0.5 * m * v**2 + k * x**2 / 2 - k * x**4 / (4 * a**2)
+    inside = energy < 0.999 * k * a**2 / 4
+    res = s.run_batch(np.stack([x[inside], v[inside]], axis=1))
+    assert inside.sum() > 100 and all(r.recovered for r in res)
+
+
+# ---------------------------------------------------------------- Van der Pol
+
+
+def test_van_der_pol_cycle_has_the_known_period_and_ignores_phase():
+    s = system("van_der_pol")
+    att = s.attractor
+    assert att.phase_free
+    assert att.info["period"] == pytest.approx(6.66329, abs=2e-3)   # mu = 1
+    assert np.max(np.abs(att.states[:, 0])) == pytest.approx(2.0086, abs=5e-3)
+    # a disturbance that moves the state to another point of the cycle recovers at once
+    shift = att.states[att.period_steps // 3] - s.start_state
+    r = s.run_trial(shift)
+    assert r.recovered and r.sim_duration == pytest.approx((s.window_steps - 1) * s.dt)
+
+
+def test_van_der_pol_states_near_the_origin_time_out():
+    s = system("van_der_pol")
+    r = s.run_trial(-s.start_state)                  # lands on the unstable origin
+    assert not r.recovered and r.reason == "timeout" and r.sim_duration == pytest.approx(s.t_max)
+
+
+# ---------------------------------------------------------------- ellipsoid
+
+
+def ellipsoid(dim, bounds, **settings):
+    dims = [{"name": f"x{i + 1}", "kind": "initial_offset", "lower": -b, "upper": b} for i, b in enumerate(bounds)]
+    overrides = {"disturbances": dims, "system.settings.dim": dim,
+                 "attractor.expected": [0.0] * dim, "parameters": None}
+    overrides.update({f"system.settings.{k}": v for k, v in settings.items()})
+    return build_system(load_experiment("ellipsoid", overrides))
+
+
+@pytest.mark.parametrize("dim", [1, 2, 5])
+def test_ellipsoid_classification_matches_the_closed_form_boundary(dim):
+    axes = [0.5 + 0.3 * i for i in range(dim)]
+    s = ellipsoid(dim, [1.0] * dim, axes=axes)
+    rng = np.random.default_rng(dim)
+    directions = rng.normal(size=(20, dim))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    boundary = 1.0 / np.sqrt(((directions / np.array(axes)) ** 2).sum(axis=1))   # s(r u) = 1
+    inside = s.run_batch(directions * (boundary * 0.995)[:, None])
+    outside = s.run_batch(directions * (boundary * 1.005)[:, None])
+    assert all(r.recovered for r in inside)
+    assert all(r.reason == "diverged" for r in outside)
+    assert s.exact_min_radius() == pytest.approx(min(axes))
+
+
+def test_ellipsoid_shape_parameter_has_the_known_robust_optimum():
+    s = build_system(load_experiment("ellipsoid"))
+    for shape in (0.4, 2 / 3, 1.0, 1.5):
+        s.set_parameters({"shape": shape})
+        assert s.exact_min_radius() == pytest.approx(min(shape, (2 - shape) / 2))
+        r = s.exact_min_radius()
+        # along the limiting axis, just inside recovers and just outside fails
+        axis = 0 if shape <= 2 / 3 else 1
+        u = np.zeros((2, 2))
+        u[:, axis] = [r * 0.995, r * 1.005]
+        assert [x.recovered for x in s.run_batch(s.space.to_physical(u))] == [True, False]
+    grid = np.linspace(0.2, 1.8, 161)
+    assert grid[np.argmax(np.minimum(grid, (2 - grid) / 2))] == pytest.approx(2 / 3, abs=0.01)
+
+
+# ---------------------------------------------------------------- cloth
+
+
+def test_cloth_settles_hanging_down_on_a_drive_cycle():
+    s = system("cloth")
+    att = s.attractor
+    assert att.kind == "limit_cycle" and att.period_steps == round(0.5 / s.dt)
+    z = att.states[:, 2::3]
+    assert np.all(z < -0.25)
+    # the bottom row follows the bar's horizontal drive with the drive period
+    x0 = att.states[:, 0]
+    assert x0.max() - x0.min() > 0.01
+
+
+def test_cloth_settled_upright_is_flagged():
+    s = system("cloth", **{"system.settings.start": "up"})
+    assert np.all(s.attractor.states[:, 2::3] > 0.25)
+    assert len(s.warnings) == 1
+    assert "not the expected one" in s.warnings[0] and "-0.3" in s.warnings[0]
+
+
+def test_rk4_is_fourth_order():
+    f = lambda t, y: -y  # noqa: E731
+    errors = [abs(rk4_step(f, 0.0, np.ones((1, 1)), h)[0, 0] - np.exp(-h)) for h in (0.1, 0.05)]
+    assert errors[0] / errors[1] == pytest.approx(32, rel=0.1)    # local error O(h^5)
+
+
+# ---------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize("overrides, field", [
+    ({"system.settings.length": -1.0}, "system.settings.length"),
+    ({"system.settings.lenght": 1.0}, "system.settings"),
+    ({"system.settings.mass": "heavy"}, "system.settings.mass"),
+    ({"disturbances": [{"name": "p", "kind": "push_x", "lower": -1.0, "upper": 1.0}]}, r"disturbances\[0\].kind"),
+    ({"failure.max_angel": 3.0}, "failure"),
+    ({"failure.max_angle": 0.0}, "failure.max_angle"),
+    ({"parameters": [{"name": "colour", "lower": 0.0, "upper": 1.0}]}, r"parameters\[0\].name"),
+    ({"attractor.coordinates": ["phi"]}, "attractor.coordinates"),
+    ({"attractor.expected": [0.0]}, "attractor.expected"),
+    ({"attractor.type": "limit_cycle", "attractor.period": 1.0}, "attractor.type"),
+    ({"attractor.settle_time": 0.5}, "attractor.settle_time"),
+])
+def test_bad_pendulum_experiments_name_the_field(overrides, field):
+    with pytest.raises(ExperimentError, match=field):
+        build_system(load_experiment("pendulum", overrides))
+
+
+@pytest.mark.parametrize("name, overrides, field", [
+    ("cloth", {"system.settings.start": "sideways"}, "system.settings.start"),
+    ("cloth", {"system.settings.rows": 1}, "system.settings.rows"),
+    ("ellipsoid", {"system.settings.dim": 1}, "system.settings.dim"),
+    ("ellipsoid", {"failure.divergence": 0.5}, "failure.divergence"),
+    ("ellipsoid", {"system.settings.axes": [1.0, -2.0]}, "system.settings.axes"),
+    ("mass_spring", {"disturbances": [{"name": "a", "kind": "initial_angle", "lower": -1.0, "upper": 1.0}]},
+     r"disturbances\[0\].kind"),
+    ("van_der_pol", {"system.settings.mu": 0.0}, "system.settings.mu"),
+])
+def test_bad_settings_of_other_systems_name_the_field(name, overrides, field):
+    with pytest.raises(ExperimentError, match=field):
+        build_system(load_experiment(name, overrides))
