@@ -34,7 +34,7 @@ SETTINGS = {
     "knee_angle": Option(float, -1.25, help="rad, standing pose of the knee joints"),
     "base_mass": Option(float, 13.715, positive=True, help="kg, mass of the trunk (URDF: 13.715)"),
     "mass_scale": Option(float, 1.0, positive=True, help="factor on every link mass (and inertia)"),
-    "foot_friction": Option(float, 1.0, nonneg=True, help="lateral friction coefficient of the toes"),
+    "foot_friction": Option(float, 1.0, nonneg=True, help="lateral friction coefficient of the foot links (toes, lower legs)"),
     "joint_damping": Option(float, 0.0, nonneg=True, help="N m s/rad, pybullet joint damping of every joint"),
     "push_duration": Option(float, 0.1, positive=True, help="s, how long push_* forces act"),
     "shake_duration": Option(float, 2.0, positive=True, help="s, how long the ground shakes"),
@@ -111,10 +111,17 @@ class LaikagoSystem(BulletSystem):
         masses = {link: r.urdf_mass(link) * scale for link in range(len(r.link_names))}
         masses[-1] = values["base_mass"] * scale
         r.set_dynamics(Dynamics(masses=masses, joint_damping=values["joint_damping"],
-                                lateral_friction=values["foot_friction"], friction_links=self.toes))
+                                lateral_friction=values["foot_friction"], friction_links=tuple(sorted(self.feet))))
         c = self.controller
         c.kp, c.kd, c.max_force = values["kp"], values["kd"], values["max_force"]
         c.target = np.array([values[s] for s in self._pose_slots])
+
+    def settle(self):
+        attractor = super().settle()
+        # the motor torques pybullet reports are those of the last step, which restoreState
+        # does not bring back: remember the settled ones for each trial's first record
+        self._settled_effort = self.robot.joint_state()[2]
+        return attractor
 
     def reset_initial(self) -> None:
         self.world.client.setGravity(0.0, 0.0, -self.gravity)
@@ -200,6 +207,8 @@ class LaikagoSystem(BulletSystem):
 
     def record_row(self, t: float) -> tuple:
         q, qd, tau = self.robot.joint_state()
+        if t == 0.0:
+            tau = self._settled_effort.copy()
         if self.controller.mode == "torque":
             tau = self.controller.last_torque.copy()
         return t, q, qd, self.robot.base_pose(), tau

@@ -1,6 +1,8 @@
 """One pybullet DIRECT world per process: built once, reset between trials by restoreState.
 
-A restore brings back positions, velocities and contacts but not what was set through
+Contact pairs are processed in a deterministic order, so the same disturbance from the
+same saved state gives a bit-identical trial whatever ran before. A restore brings back
+positions, velocities and contacts but not what was set through
 ``changeDynamics``, ``setGravity`` or motor commands, so the world keeps a list of
 *re-apply hooks* that :meth:`BulletWorld.restore` calls after every restore.
 """
@@ -41,6 +43,9 @@ class BulletWorld:
         c = self.client
         c.setTimeStep(self.dt)
         c.setGravity(0.0, 0.0, -self.gravity)
+        # without it, the order of contact pairs depends on the world's history, and two
+        # trials from the same restoreState drift apart (measured: different trial lengths)
+        c.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
         if self.solver_iterations:
             c.setPhysicsEngineParameter(numSolverIterations=int(self.solver_iterations))
 

@@ -1,0 +1,196 @@
+"""Laikago in a real pybullet world: settling, recovery, early failure, restoreState
+determinism, parameters changing the dynamics, disturbance physics, validation."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from robustness_ros.core.experiment import ExperimentError, load_experiment, parse_experiment
+from robustness_ros.core.systems import build_system
+
+FALLS = {"pitch", "roll", "base_height", "non_foot_contact"}
+
+
+@pytest.fixture(scope="module")
+def push():
+    system = build_system(load_experiment("laikago_push"))
+    yield system
+    system.close()
+
+
+def experiment_with(name, dimensions=None, **overrides):
+    """An experiment from config/ with overrides and, optionally, other disturbance dimensions."""
+    exp = load_experiment(name, overrides)
+    if dimensions is None:
+        return exp
+    doc = copy.deepcopy(exp.raw)
+    doc["disturbances"] = dimensions
+    return parse_experiment(doc)
+
+
+def test_settles_onto_a_standing_fixed_point(push):
+    att = push.attractor
+    z, roll, pitch, vx, vy, vz = att.states[0]
+    assert att.kind == "fixed_point" and att.coordinates == ["base_z", "roll", "pitch", "base_vx", "base_vy", "base_vz"]
+    assert 0.30 < z < 0.40 and abs(roll) < 0.02 and abs(pitch) < 0.02
+    assert max(abs(vx), abs(vy), abs(vz)) < 1e-3
+    assert 0 < att.found_at < push.experiment.attractor.settle_time
+    # a fixed point stays put: from the saved world, 1 s undisturbed keeps every tracked coordinate
+    push.world.restore(push._state_id)
+    for _ in range(240):
+        push.world.step()
+    assert np.abs(push.tracked() - att.states[0]).max() < 1e-4
+
+
+def test_undisturbed_trial_recovers_after_one_window(push):
+    result = push.run_trial(np.zeros(2))
+    assert result.recovered and result.reason == ""
+    assert result.sim_duration == pytest.approx(push.experiment.attractor.window, abs=2 * push.dt)
+
+
+def test_huge_push_fails_early(push):
+    result = push.run_trial(np.array([3000.0, 0.0]))
+    assert not result.recovered and result.reason in FALLS
+    assert result.sim_duration < 0.5 * push.t_max
+
+
+def test_push_boundary_is_inside_the_bounds(push):
+    assert push.run_trial(np.array([100.0, 0.0])).recovered
+    assert push.run_trial(np.array([0.0, 100.0])).recovered
+    assert not push.run_trial(np.array([300.0, 0.0])).recovered
+    assert not push.run_trial(np.array([0.0, 300.0])).recovered
+
+
+def test_restore_gives_bit_identical_trials(push):
+    first = push.run_trial(np.array([150.0, 60.0]), record=True)
+    push.run_trial(np.array([-250.0, 200.0]))          # something else in between
+    second = push.run_trial(np.array([150.0, 60.0]), record=True)
+    a, b = first.trajectory, second.trajectory
+    assert len(a) > 10 and a.position.shape == (len(a), 12) and a.base_pose.shape == (len(a), 7)
+    assert first.sim_duration == second.sim_duration and first.reason == second.reason
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.base_pose, b.base_pose)
+    assert np.array_equal(a.velocity, b.velocity) and np.array_equal(a.effort, b.effort)
+    # decimation: every log.decimation-th step after the first row
+    assert np.allclose(np.diff(a.t), push.experiment.log.decimation * push.dt)
+
+
+def test_push_momentum_matches_impulse_on_frictionless_ground():
+    """With no friction the only horizontal force is the push: after it, the robot (legs
+    held rigid) moves at F T / M."""
+    system = build_system(load_experiment("laikago_push", {"parameters": None, "system.settings.foot_friction": 0.0}))
+    try:
+        system.world.client.changeDynamics(system.plane, -1, lateralFriction=0.0)
+        result = system.run_trial(np.array([100.0, 0.0]), record=True)
+        tr = result.trajectory
+        late = (tr.t > 0.2) & (tr.t < 0.4)
+        v = np.polyfit(tr.t[late], tr.base_pose[late, 0], 1)[0]
+        expected = 100.0 * system.settings["push_duration"] / system.robot.total_mass
+        assert v == pytest.approx(expected, rel=0.05)
+        assert not result.recovered      # it slides away: not back at rest
+    finally:
+        system.close()
+
+
+def test_parameter_change_resettles_and_changes_dynamics(push):
+    default = push.experiment.parameters.defaults()
+    z0 = push.attractor.states[0, 0]
+    pushed = push.run_trial(np.array([150.0, 0.0]), record=True).trajectory
+    push.set_parameters({**default, "knee_angle": -1.6})      # deeper crouch: lower base
+    assert push.attractor.states[0, 0] < z0 - 0.03
+    push.set_parameters({**default, "kp": 0.1})               # softer gains: another response
+    softer = push.run_trial(np.array([150.0, 0.0]), record=True).trajectory
+    n = min(len(pushed), len(softer))
+    assert np.abs(softer.base_pose[:n, 2] - pushed.base_pose[:n, 2]).max() > 1e-4
+    push.set_parameters(default)                              # back: same attractor again
+    assert push.attractor.states[0, 0] == pytest.approx(z0, abs=1e-6)
+    again = push.run_trial(np.array([150.0, 0.0]), record=True).trajectory
+    assert np.allclose(again.base_pose, pushed.base_pose, atol=1e-9)
+    with pytest.raises(ValueError, match="unknown parameter"):
+        push.set_parameters({"not_a_parameter": 1.0})
+
+
+def test_torque_mode_sags_more_with_lower_gain_and_more_mass():
+    def settled_height(kp, mass):
+        exp = load_experiment("laikago_push", {
+            "parameters": None, "system.dt": 0.002, "system.settings.control_mode": "torque",
+            "system.settings.kp": kp, "system.settings.kd": 5.0, "system.settings.base_mass": mass,
+            "attractor.eps": 0.02, "attractor.settle_time": 10.0})
+        system = build_system(exp)
+        try:
+            assert system.run_trial(np.zeros(2)).recovered
+            return system.attractor.states[0, 0]
+        finally:
+            system.close()
+
+    stiff = settled_height(300.0, 13.715)
+    assert settled_height(150.0, 13.715) < stiff - 0.004
+    assert settled_height(300.0, 20.0) < stiff - 0.001
+
+
+def test_drop_starts_higher_and_a_big_drop_fails():
+    system = build_system(load_experiment("laikago_drop"))
+    try:
+        z0 = system.attractor.states[0, 0]
+        small = system.run_trial(np.array([0.05, 0.0]), record=True)
+        assert small.recovered
+        assert small.trajectory.base_pose[0, 2] == pytest.approx(z0 + 0.05, abs=1e-9)
+        big = system.run_trial(np.array([0.4, 4.0]))
+        assert not big.recovered and big.reason in FALLS
+        assert big.sim_duration < system.t_max
+    finally:
+        system.close()
+
+
+def test_ground_shake_fails_when_strong_and_gravity_comes_back():
+    system = build_system(load_experiment("laikago_swing"))
+    try:
+        calm = system.run_trial(np.zeros(2))
+        assert calm.recovered
+        gentle = system.run_trial(np.array([0.02, 1.0]))
+        assert gentle.recovered and gentle.sim_duration > system.settings["shake_duration"]
+        strong = system.run_trial(np.array([0.1, 4.0]))
+        assert not strong.recovered and strong.reason in FALLS
+        # the shake is an inertial term on gravity: a restore must bring plain gravity back
+        assert system.run_trial(np.zeros(2)).sim_duration == calm.sim_duration
+    finally:
+        system.close()
+
+
+def test_joint_torque_disturbance():
+    dims = [{"name": "knee_torque", "kind": "joint_torque", "lower": -40.0, "upper": 40.0, "unit": "N m"}]
+    system = build_system(experiment_with("laikago_push", dims, parameters=None))
+    try:
+        small = system.run_trial(np.array([2.0]), record=True).trajectory
+        base = system.run_trial(np.array([0.0]), record=True).trajectory
+        n = min(len(small), len(base))
+        assert np.abs(small.position[:n] - base.position[:n]).max() > 1e-5
+        assert system.run_trial(np.array([2.0])).recovered
+        assert not system.run_trial(np.array([-40.0])).recovered
+    finally:
+        system.close()
+
+
+@pytest.mark.parametrize("overrides, field", [
+    ({"system.settings.kp": -1.0}, "system.settings.kp"),
+    ({"system.settings.kpp": 1.0}, "system.settings"),
+    ({"system.settings.control_mode": "velocity"}, "system.settings.control_mode"),
+    ({"system.settings.torque_joints": ["elbow"]}, "system.settings.torque_joints"),
+    ({"failure.max_roll": "far"}, "failure.max_roll"),
+    ({"failure.max_height": 1.0}, "failure"),
+    ({"attractor.coordinates": ["base_z", "knee"]}, "attractor.coordinates"),
+    ({"attractor.type": "limit_cycle", "attractor.period": 0.5}, "attractor.type"),
+])
+def test_bad_settings_are_named(overrides, field):
+    with pytest.raises(ExperimentError, match=field.replace(".", r"\.")):
+        build_system(load_experiment("laikago_push", overrides))
+
+
+def test_unsupported_kind_and_parameter_are_named():
+    dims = [{"name": "push", "kind": "push_x", "lower": -1.0, "upper": 1.0},
+            {"name": "angle", "kind": "initial_angle", "lower": -1.0, "upper": 1.0}]
+    with pytest.raises(ExperimentError, match=r"disturbances\[1\]\.kind"):
+        build_system(experiment_with("laikago_push", dims))
+    exp = load_experiment("laikago_push", {"parameters.kp.name": "stiffness"})
+    with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):
+        build_system(exp)
