@@ -207,7 +207,7 @@ class LogFile:
         self._fh = self.path.open("rb")
         errors = _mcap_errors()
         try:
-            self._reader = make_reader(self._fh, decoder_factories=[DecoderFactory()])
+            self._reader = make_reader(self._fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
             self.header = self._reader.get_header()
             summary = self._reader.get_summary()
             if summary is None:
@@ -318,7 +318,7 @@ class LogFile:
         if topic not in self.topics:
             return
         try:
-            for _, _, message in self._reader.iter_messages(topics=[topic], start_time=lo, end_time=hi):
+            for _, _, message in self._reader.iter_messages(topics=[topic], starting_at=lo, ending_before=hi):
                 yield info, message
         except _mcap_errors() as exc:
             raise _corrupt(self.path, exc) from None

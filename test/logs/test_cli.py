@@ -1,0 +1,81 @@
+"""`robustness inspect | plot | recover` through argparse, as the CLI owner wires them."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pytest
+
+from robustness_ros.log_commands import add_log_commands
+
+from .synth import make_trials, write_run
+
+
+def run(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="robustness")
+    add_log_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+@pytest.fixture(scope="module")
+def log_path(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("cli") / "run.mcap"
+    write_run(path, make_trials(6, steps=30), mode="failures", decimation=2)
+    return path
+
+
+def test_inspect_summarises_the_run(log_path, capsys):
+    assert run(["inspect", str(log_path), "--trials"]) == 0
+    out = capsys.readouterr().out
+    assert "experiment: synthetic_push   seed: 7" in out
+    assert "parameters: kp=40, damping=0.25" in out
+    assert "log mode: failures   decimation: 2" in out
+    assert "trials: 6 (4 recovered, 2 failed)   trajectories: 2 (31 steps)" in out  # 16 + 15 kept of 31 and 30
+    assert "outcomes: recovered 4, base_height 1, timeout 1" in out
+    assert "estimate: R* in [0.5, 0.5]" in out
+    lines = [line.split() for line in out.splitlines() if line.startswith("      ")]
+    assert [int(cols[0]) for cols in lines if cols[0].isdigit() and len(cols) > 6] == list(range(6))
+
+
+def test_plot_writes_a_png(log_path, tmp_path, capsys):
+    out = tmp_path / "t1.png"
+    assert run(["plot", str(log_path), "--trial", "1", "--out", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == str(out)
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    # default name next to the log
+    assert run(["plot", str(log_path), "--trial", "4", "--velocity"]) == 0
+    assert (log_path.parent / "run-trial4.png").stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["plot", "{log}", "--trial", "0"], "trial 0 has no recorded trajectory (the trial recovered"),
+    (["plot", "{log}", "--trial", "42"], "no trial 42"),
+    (["inspect", "{dir}/missing.mcap"], "missing.mcap: no such file"),
+    (["inspect", "{dir}/junk.mcap"], "not an MCAP file"),
+    (["recover", "{dir}/junk.mcap"], "nothing to recover"),
+    (["plot", "{log}", "--trial", "1", "--out", "{dir}/junk.mcap/x.png"], "cannot write the plot"),
+])
+def test_bad_input_is_one_line_and_exit_2(log_path, tmp_path, capsys, argv, message):
+    (tmp_path / "junk.mcap").write_text("junk")
+    argv = [a.format(log=log_path, dir=tmp_path) for a in argv]
+    assert run(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"robustness {argv[0]}: error: ") and message in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_recover_cli(log_path, tmp_path, capsys):
+    cut = tmp_path / "cut.mcap"
+    data = log_path.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    assert run(["inspect", str(cut)]) == 2
+    assert "robustness recover" in capsys.readouterr().err
+    fixed = tmp_path / "fixed.mcap"
+    assert run(["recover", str(cut), "--out", str(fixed)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{fixed}: ") and "complete trials" in out and "torn tail" in out
+    assert run(["inspect", str(fixed)]) == 0
+    assert "experiment: synthetic_push" in capsys.readouterr().out
