@@ -194,3 +194,19 @@ def test_unsupported_kind_and_parameter_are_named():
     exp = load_experiment("laikago_push", {"parameters.kp.name": "stiffness"})
     with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):
         build_system(exp)
+
+
+def test_same_seed_same_radius_serial_and_two_workers():
+    from robustness_ros.core.estimate import run_experiment_minrad
+    from robustness_ros.core.pool import ProcessPool, SerialPool
+
+    exp = load_experiment("laikago_push")
+    kwargs = {"samples": 4, "iterations": 4, "seed": 7}
+    first = run_experiment_minrad(exp, SerialPool(), **kwargs)
+    again = run_experiment_minrad(exp, SerialPool(), **kwargs)
+    with ProcessPool(2) as pool:
+        parallel = run_experiment_minrad(exp, pool, **kwargs)
+    for other in (again, parallel):
+        assert other.radius == first.radius and other.radius_upper == first.radius_upper
+        assert [it.radius for it in other.history] == [it.radius for it in first.history]
+    assert 0.0 < first.radius < 1.0          # the failure boundary lies inside D
