@@ -25,8 +25,9 @@ were handed to :meth:`RunLog.trial` (concurrent pool results are serialised by a
 
 Modes (``log.mode``): ``off`` writes no file; ``trials`` writes the records only
 (run info, disturbances, trial outcomes, iterations); ``failures`` adds the trajectories
-of failed trials; ``all`` adds every trajectory. ``decimation`` keeps steps
-``0, n, 2n, ...`` of a trajectory and ``max_steps`` caps the steps kept per trial.
+of failed trials; ``all`` adds every trajectory. ``decimation`` keeps every n-th
+recorded step (with ``dt`` given: one step per ``n * dt`` seconds, so a trajectory the
+system already decimated is not decimated twice) and ``max_steps`` caps the steps per trial.
 
 Crash safety: the file is written through to the OS after every chunk (chunks close when
 they reach ``chunk_size`` bytes, and at the end of a trial or iteration once
@@ -428,7 +429,7 @@ class RunLog:
     def __init__(self, path: str | os.PathLike | None, run_info: Mapping[str, Any] | None = None, mode: str = "trials",
                  decimation: int = 1, max_steps: int = 100000, *, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval: float = 2.0, trial_gap: float = 0.25, min_free_bytes: int = DEFAULT_MIN_FREE_BYTES,
-                 handle_sigterm: bool = True, start_time_ns: int | None = None) -> None:
+                 handle_sigterm: bool = True, start_time_ns: int | None = None, dt: float | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"log mode {mode!r} is not one of {list(MODES)}")
         if int(decimation) < 1:
@@ -438,6 +439,7 @@ class RunLog:
         self.mode = mode
         self.decimation = int(decimation)
         self.max_steps = int(max_steps)
+        self.dt = None if dt is None else float(dt)
         self.flush_interval = float(flush_interval)
         self.trial_gap_ns = int(round(trial_gap * 1e9))
         self.stats = LogStats()
@@ -483,6 +485,9 @@ class RunLog:
         if handle_sigterm:
             _install_sigterm()
 
+    #: raise :class:`LogSetupError` unless logs can be written to a directory (call it at start)
+    check_writable = staticmethod(check_writable)
+
     # -- helpers
 
     @property
@@ -497,6 +502,21 @@ class RunLog:
 
     def wants_trajectory(self, recovered: bool) -> bool:
         return self.mode == "all" or (self.mode == "failures" and not recovered)
+
+    def _keep(self, t: np.ndarray) -> np.ndarray:
+        """Indices of the recorded steps to log. Without ``dt``: every ``decimation``-th
+        record. With ``dt`` (the system's time step): the first record in each interval of
+        ``decimation * dt`` seconds, which leaves a trajectory the system already decimated
+        (the pybullet systems record every ``log.decimation``-th step themselves) unchanged
+        and decimates a full-rate one (the ODE systems) - never both."""
+        if self.decimation == 1 or len(t) == 0:
+            keep = np.arange(len(t))
+        elif self.dt is None:
+            keep = np.arange(0, len(t), self.decimation)
+        else:
+            bins = np.floor((t - t[0]) / (self.decimation * self.dt) + 1e-6).astype(np.int64)
+            keep = np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]])
+        return keep[: self.max_steps]
 
     def _add(self, topic: str, log_time: int, data: bytes) -> None:
         self._writer.add_message(self._channels[topic], log_time, data, log_time)
@@ -534,7 +554,7 @@ class RunLog:
         frame = f"trial_{int(trial_id)}"
         if traj is not None:  # validate before taking the lock or writing anything
             t = np.asarray(traj.t, dtype=float)
-            keep = np.arange(0, len(t), self.decimation)[: self.max_steps]
+            keep = self._keep(t)
             n = len(traj.names)
             pos = np.asarray(traj.position, dtype=float).reshape(len(t), n)[keep]
             vel = np.asarray(traj.velocity, dtype=float).reshape(len(t), n)[keep]
@@ -643,9 +663,20 @@ class RunLog:
     @classmethod
     def from_config(cls, config, run_info: Mapping[str, Any], directory: str | os.PathLike | None = None,
                     **kwargs) -> RunLog:
-        """A log for an experiment's ``log`` section (:class:`~robustness_ros.core.experiment.LogConfig`)."""
+        """A log for an experiment's ``log`` section (:class:`~robustness_ros.core.experiment.LogConfig`);
+        pass ``dt=experiment.system.dt`` so decimation is by time (see :meth:`_keep`)."""
         return cls.create(directory or config.directory, run_info, config.mode, config.decimation, config.max_steps,
                           **kwargs)
+
+    @classmethod
+    def for_experiment(cls, experiment, run_info: Mapping[str, Any] | None = None,
+                       directory: str | os.PathLike | None = None, **kwargs) -> RunLog:
+        """The log of a run of ``experiment`` as its ``log`` section says (mode, decimation by
+        time with the experiment's ``system.dt``, max_steps, directory), named by
+        :func:`log_file_path`; ``run_info`` defaults to :func:`make_run_info` of it."""
+        kwargs.setdefault("dt", experiment.system.dt)
+        info = run_info if run_info is not None else make_run_info(experiment)
+        return cls.from_config(experiment.log, info, directory, **kwargs)
 
 
 # ---------------------------------------------------------------------------

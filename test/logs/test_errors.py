@@ -99,7 +99,8 @@ def test_unwritable_directory_fails_at_start(tmp_path):
     with pytest.raises(LogSetupError, match=r"a_file/logs: cannot create it"):
         check_writable(blocker / "logs")
     with pytest.raises(LogSetupError, match="exists and is not a directory"):
-        check_writable(blocker)
+        RunLog.check_writable(blocker)
+    assert RunLog.check_writable(tmp_path / "new" / "logs").is_dir()
     with pytest.raises(LogSetupError, match="a_file"):
         RunLog(blocker / "run.mcap", run_info(), mode="all")
     with pytest.raises(LogSetupError, match="a_file"):

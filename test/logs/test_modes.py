@@ -130,3 +130,31 @@ def test_optimisation_log_has_one_file_per_candidate_and_an_index(tmp_path):
             assert len(reader.trials) == 4
     with pytest.raises(LogReadError, match="optimisation log directory"):
         open_log(opt.path)
+
+
+def test_decimation_by_time_is_not_applied_twice(tmp_path):
+    from robustness_ros.core.experiment import load_experiment
+
+    from .synth import DT, trajectory
+
+    full = make_trials(1, steps=40)[0]  # every step recorded (ODE systems)
+    pre = make_trials(1, steps=40)[0]   # recorded every 4th step already (pybullet systems)
+    traj = trajectory(40, 0)
+    keep = np.arange(0, 40, 4)
+    traj.t, traj.position, traj.velocity = traj.t[keep], traj.position[keep], traj.velocity[keep]
+    traj.base_pose, traj.effort = traj.base_pose[keep], traj.effort[keep]
+    pre.result.trajectory = traj
+    with RunLog(tmp_path / "d.mcap", run_info(), mode="all", decimation=4, dt=DT) as log:
+        log.trial(0, 0, 0.5, DIMS, full.normalized, full.physical, full.result)
+        log.trial(1, 0, 0.5, DIMS, pre.normalized, pre.physical, pre.result)
+    with open_log(tmp_path / "d.mcap") as reader:
+        a, b = reader.trajectory(0), reader.trajectory(1)
+    np.testing.assert_allclose(a.t, np.arange(0, 40, 4) * DT, atol=1e-9)
+    np.testing.assert_allclose(b.t, a.t, atol=1e-9)
+    np.testing.assert_array_equal(b.position, a.position)
+    exp = load_experiment("laikago_push")
+    log = RunLog.for_experiment(exp, directory=tmp_path / "exp")
+    log.close()
+    assert log.mode == exp.log.mode and log.decimation == exp.log.decimation and log.dt == exp.system.dt
+    with open_log(log.path) as reader:
+        assert reader.run_info.experiment == "laikago_push" and "laikago" in reader.run_info.experiment_yaml

@@ -1,0 +1,169 @@
+"""Cost of MCAP trajectory logging: log everything vs log off, side by side in one run.
+
+Part 1, synthetic: a stream of Laikago-shaped trajectories (12 joints, base pose, efforts,
+a step every 1/240 s, recorded at the decimation given) written with RunLog(mode="all")
+and with mode="trials" (records only): write time per simulated second and bytes per
+simulated second.
+
+Part 2, real: the ``laikago_push`` experiment (when its system builds here): the same
+disturbances run alternately with logging off (``record=False``, no log) and logging
+everything (``record=True`` + ``RunLog(mode="all")``), so drift on a shared machine hits
+both; the wall-time ratio is the overhead (goal: <= 10 %).
+
+    ./run.sh -- python bench/bench_logging.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from robustness_ros.core.mcap_log import RunLog, make_run_info  # noqa: E402
+from robustness_ros.core.system import Trajectory, TrialResult  # noqa: E402
+
+DT = 1 / 240
+JOINTS = [f"{leg}_{part}_joint" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "upper", "lower")]
+PYBULLET_STEPS_PER_S = 3500  # DESIGN.md 3: Laikago standing, position control, state reads
+
+
+def synthetic_trial(rng, seconds: float, decimation: int) -> Trajectory:
+    """Smooth motions plus physics-like noise in the low bits (incompressible, like real states)."""
+    t = np.arange(0, seconds, DT * decimation)
+    n = len(t)
+    phase = rng.uniform(0, 2 * np.pi, 12)
+    q = 0.6 * np.sin(2.0 * t[:, None] + phase) + rng.normal(0, 1e-4, (n, 12))
+    qd = 1.2 * np.cos(2.0 * t[:, None] + phase) + rng.normal(0, 1e-3, (n, 12))
+    tau = 20 * np.sin(3.0 * t[:, None] + phase) + rng.normal(0, 1e-2, (n, 12))
+    yaw = 0.05 * t
+    pose = np.column_stack([0.1 * t, 0.02 * t, 0.45 + 0.01 * np.sin(5 * t), np.zeros(n), np.zeros(n),
+                            np.sin(yaw / 2), np.cos(yaw / 2)]) + rng.normal(0, 1e-5, (n, 7))
+    return Trajectory(t=t, names=JOINTS, position=q, velocity=qd, base_pose=pose, effort=tau)
+
+
+def bench_synthetic(trials: int, seconds: float, decimation: int, tmp: Path) -> dict:
+    rng = np.random.default_rng(0)
+    data = [synthetic_trial(rng, seconds, decimation) for _ in range(trials)]
+    out = {}
+    for mode in ("trials", "all"):
+        path = tmp / f"synthetic-{mode}-{decimation}.mcap"
+        t0 = time.perf_counter()
+        with RunLog(path, make_run_info("bench", seed=0, command="bench"), mode=mode) as log:
+            for i, traj in enumerate(data):
+                log.trial(i, 0, 0.5, ["push_x", "push_y"], [0.3, 0.4], [90.0, 120.0],
+                          TrialResult(recovered=i % 2 == 0, reason="" if i % 2 == 0 else "base_height",
+                                      sim_duration=seconds, trajectory=traj))
+        wall = time.perf_counter() - t0
+        sim = trials * seconds
+        steps = sum(len(d) for d in data)
+        out[mode] = {"wall": wall, "ms_per_sim_s": 1e3 * wall / sim, "bytes_per_sim_s": path.stat().st_size / sim,
+                     "us_per_step": 1e6 * wall / steps}
+    return out
+
+
+def bench_laikago(pairs: int, tmp: Path, decimation: int | None = None) -> dict | None:
+    try:
+        from robustness_ros.core.experiment import load_experiment
+        from robustness_ros.core.systems import build_system
+
+        exp = load_experiment("laikago_push", {"log.decimation": decimation} if decimation else None)
+        t0 = time.perf_counter()
+        system = build_system(exp)
+        if exp.parameters.dim:
+            system.set_parameters(exp.parameters.defaults())
+        build_s = time.perf_counter() - t0
+    except Exception as exc:  # noqa: BLE001 - the system is developed in parallel; report and skip
+        print(f"  laikago_push not available here ({type(exc).__name__}: {exc}); skipped")
+        return None
+    rng = np.random.default_rng(1)
+    space = exp.space
+    # a mix of recovering and failing pushes, same for both arms
+    radii = rng.uniform(0.2, 0.9, pairs)
+    dirs = rng.normal(size=(pairs, space.dim))
+    u = dirs / np.linalg.norm(dirs, axis=1, keepdims=True) * radii[:, None]
+    phys = [space.to_physical(x) for x in u]
+    path = tmp / f"laikago-all-{exp.log.decimation}.mcap"
+    off, on, write = [], [], []
+    sim_s = 0.0
+    outcomes = []
+    with RunLog(path, make_run_info(exp, command="bench"), mode="all", decimation=exp.log.decimation,
+                max_steps=exp.log.max_steps, dt=exp.system.dt) as log:
+        system.run_trial(phys[0], record=False)  # warm-up
+        for i in range(pairs):
+            for arm in ((0, 1) if i % 2 == 0 else (1, 0)):  # alternate the order too
+                if arm == 0:
+                    t0 = time.perf_counter()
+                    system.run_trial(phys[i], record=False)
+                    off.append(time.perf_counter() - t0)
+                else:
+                    t0 = time.perf_counter()
+                    res = system.run_trial(phys[i], record=True)
+                    t1 = time.perf_counter()
+                    log.trial(i, 0, float(radii[i]), space.names,
+                              u[i], phys[i], res)
+                    t2 = time.perf_counter()
+                    on.append(t2 - t0)
+                    write.append(t2 - t1)
+                    sim_s += res.sim_duration
+                    outcomes.append(res.recovered)
+    close = getattr(system, "close", None)
+    if close:
+        close()
+    return {"build_s": build_s, "off": off, "on": on, "write": write, "sim_s": sim_s,
+            "bytes": path.stat().st_size, "recovered": sum(outcomes), "pairs": pairs,
+            "decimation": exp.log.decimation}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="a few seconds: fewer trials")
+    parser.add_argument("--no-laikago", action="store_true", help="skip the real Laikago part")
+    args = parser.parse_args(argv)
+    trials, seconds, pairs = (20, 2.0, 6) if args.quick else (100, 3.0, 24)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        print(f"synthetic Laikago-shaped stream: {trials} trials x {seconds} s simulated, 12 joints, base pose, "
+              f"efforts, 240 Hz")
+        print(f"  {'decimation':>10} {'mode':>7} {'write ms/sim s':>15} {'us/step':>8} {'KiB/sim s':>10} "
+              f"{'vs sim cost*':>12}")
+        sim_ms_per_sim_s = 1e3 * 240 / PYBULLET_STEPS_PER_S
+        for decimation in (1, 4):
+            res = bench_synthetic(trials, seconds, decimation, tmp)
+            for mode in ("trials", "all"):
+                r = res[mode]
+                per_step = f"{r['us_per_step']:.2f}" if mode == "all" else "-"
+                print(f"  {decimation:>10} {mode:>7} {r['ms_per_sim_s']:>15.3f} {per_step:>8} "
+                      f"{r['bytes_per_sim_s'] / 1024:>10.1f} {r['ms_per_sim_s'] / sim_ms_per_sim_s:>11.1%}")
+        print(f"  * write time relative to {sim_ms_per_sim_s:.1f} ms of pybullet per simulated second "
+              f"({PYBULLET_STEPS_PER_S} steps/s, DESIGN.md 3); estimate, see the real measurement below")
+        if args.no_laikago:
+            return 0
+        print(f"\nreal laikago_push, {pairs} disturbances, each run with logging off and with mode=all "
+              f"(alternating):")
+        for decimation in ((None,) if args.quick else (None, 1)):
+            lk = bench_laikago(pairs, tmp, decimation)
+            if lk is None:
+                return 0
+            off, on, write = sum(lk["off"]), sum(lk["on"]), sum(lk["write"])
+            which = "as configured" if decimation is None else "overridden"
+            print(f"  log decimation {lk['decimation']} ({which}); system built and settled in {lk['build_s']:.2f} s; "
+                  f"{lk['recovered']}/{lk['pairs']} recovered")
+            print(f"    wall per trial: off {1e3 * off / pairs:.1f} ms, all {1e3 * on / pairs:.1f} ms "
+                  f"(of which log write {1e3 * write / pairs:.2f} ms)")
+            med = statistics.median(b / a for a, b in zip(lk["off"], lk["on"], strict=True))
+            print(f"    overhead all/off: total {on / off - 1:+.1%}, median per trial {med - 1:+.1%} "
+                  f"(log write alone {write / off:.1%}; the rest is the system recording its states)")
+            print(f"    log size: {lk['bytes'] / 1024:.0f} KiB for {lk['sim_s']:.1f} simulated s = "
+                  f"{lk['bytes'] / lk['sim_s'] / 1024:.1f} KiB per simulated second")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
