@@ -14,7 +14,6 @@ file and says what is wrong (and, for a truncated file, to run ``robustness reco
 from __future__ import annotations
 
 import bisect
-import io
 import os
 import struct
 import zlib
@@ -388,14 +387,15 @@ class LogFile:
 # salvage (for recover_log)
 
 
-def salvage_records(path: str | os.PathLike):
-    """Read every complete record of a possibly truncated MCAP file.
+def salvage_records(path: str | os.PathLike, stats: dict | None = None) -> Iterator:
+    """Stream every complete record of a possibly truncated MCAP file, in file order.
 
-    Returns ``(header, schemas, channels, messages, metadata, stats)``: schemas and channels
-    by id, messages in file order, metadata as ``(name, dict)``, and stats with the number
-    of complete ``chunks``, ``dropped_bytes`` after the last good record and whether the
-    file was ``complete`` (had a footer)."""
-    from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
+    Yields ``Header``, ``Schema``, ``Channel``, ``Message`` and ``Metadata`` records (those
+    inside chunks unpacked), stopping quietly at the torn tail or at the first damaged
+    chunk. ``stats``, when given, is filled with ``chunks`` (complete chunks read),
+    ``dropped_bytes`` (after the last good record) and ``complete`` (the file had its
+    footer). Raises :class:`LogReadError` at once when the file is missing or not MCAP."""
+    from mcap.records import Chunk, DataEnd, Footer, Header, Message, Metadata
     from mcap.stream_reader import StreamReader, breakup_chunk
 
     path = Path(path)
@@ -409,60 +409,53 @@ def salvage_records(path: str | os.PathLike):
         if head != MAGIC:
             what = "it is empty" if size == 0 else f"it starts with {head[:8]!r}"
             raise LogReadError(f"{path}: not an MCAP file ({what}), nothing to recover")
-        data = head + fh.read()
-    stream = io.BytesIO(data)
-    reader = StreamReader(stream, emit_chunks=True, record_size_limit=size)
-    header = None
-    schemas: dict = {}
-    channels: dict = {}
-    messages: list = []
-    metadata: list = []
-    stats = {"chunks": 0, "dropped_bytes": 0, "complete": False}
-    good_end = len(MAGIC)
+    stats = {} if stats is None else stats
+    stats.update(chunks=0, dropped_bytes=0, complete=False)
+    return _salvage(path, size, stats, (Chunk, DataEnd, Footer, Header, Message, Metadata), StreamReader, breakup_chunk)
+
+
+def _salvage(path, size, stats, kinds, StreamReader, breakup_chunk):  # noqa: N803 - classes passed in
+    Chunk, DataEnd, Footer, Header, Message, Metadata = kinds  # noqa: N806
+    from mcap.records import Channel, Schema
+
     errors = _mcap_errors()
-
-    def take(record) -> None:
-        if isinstance(record, Schema):
-            schemas.setdefault(record.id, record)
-        elif isinstance(record, Channel):
-            channels.setdefault(record.id, record)
-        elif isinstance(record, Message):
-            messages.append(record)
-
-    records = reader.records
-    record = None
-    while True:
-        try:
-            record = next(records)
-        except StopIteration:
-            break
-        except errors:  # the torn tail
-            break
-        if isinstance(record, Header):
-            header = record
-        elif isinstance(record, Chunk):
+    with path.open("rb") as fh:
+        records = StreamReader(fh, emit_chunks=True, record_size_limit=size).records
+        good_end = len(MAGIC)
+        seen_header = False
+        while True:
             try:
-                inner = breakup_chunk(record, validate_crc=True)
-            except errors:
-                break  # a damaged chunk: keep what came before it
-            for item in inner:
-                take(item)
-            stats["chunks"] += 1
-        elif isinstance(record, Metadata):
-            metadata.append((record.name, dict(record.metadata)))
-        elif isinstance(record, (DataEnd, Footer)):
-            stats["complete"] = stats["complete"] or isinstance(record, Footer)
-            good_end = stream.tell()
-            if isinstance(record, DataEnd):
-                break  # the summary repeats what the data section had
-            continue
-        else:
-            take(record)
-        good_end = stream.tell()
-    if isinstance(record, DataEnd) and data.endswith(MAGIC):
-        stats["complete"] = True
-        good_end = size
-    stats["dropped_bytes"] = max(0, size - good_end)
-    if header is None:
-        raise LogReadError(f"{path}: MCAP file without a readable header, nothing to recover")
-    return header, schemas, channels, messages, metadata, stats
+                record = next(records)
+            except StopIteration:
+                break
+            except errors:  # the torn tail
+                break
+            if isinstance(record, Header):
+                seen_header = True
+                yield record
+            elif isinstance(record, Chunk):
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except errors:
+                    break  # a damaged chunk: keep what came before it
+                stats["chunks"] += 1
+                yield from (r for r in inner if isinstance(r, (Schema, Channel, Message)))
+            elif isinstance(record, (Schema, Channel, Message, Metadata)):
+                yield record
+            elif isinstance(record, DataEnd):
+                good_end = fh.tell()
+                fh.seek(0, os.SEEK_END)
+                tail_ok = size >= good_end + len(MAGIC)
+                fh.seek(size - len(MAGIC))
+                stats["complete"] = tail_ok and fh.read(len(MAGIC)) == MAGIC
+                if stats["complete"]:
+                    good_end = size
+                break  # the summary only repeats what the data section had
+            elif isinstance(record, Footer):
+                stats["complete"] = True
+                good_end = size
+                break
+            good_end = fh.tell()
+        if not seen_header:
+            raise LogReadError(f"{path}: MCAP file without a readable header, nothing to recover")
+        stats["dropped_bytes"] = max(0, size - good_end)

@@ -757,11 +757,15 @@ def recover_log(path: str | os.PathLike, out: str | os.PathLike | None = None) -
     dropped. ``out`` defaults to ``<name>.recovered.mcap`` next to the input; ``out == path``
     replaces the input (through a temporary file). Raises
     :class:`~robustness_ros.core.log_reader.LogReadError` when the input is not MCAP."""
+    from mcap.records import Channel, Header, Message, Metadata, Schema
+
     from .log_reader import LogReadError, salvage_records
 
     path = Path(path)
     out = Path(out) if out is not None else path.with_name(path.stem + ".recovered.mcap")
-    header, schemas, channels, messages, metadata, stats = salvage_records(path)
+    stats: dict = {}
+    records = salvage_records(path, stats)  # checks the input before anything is written
+    kept = 0
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp_name = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
@@ -770,17 +774,28 @@ def recover_log(path: str | os.PathLike, out: str | os.PathLike | None = None) -
         try:
             with open(tmp, "wb") as fh:
                 writer = McapWriter(fh, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
-                writer.start(profile=header.profile if header else "ros2", library=header.library if header else LIBRARY)
-                for name, data in metadata:
-                    writer.add_metadata(name, data)
-                schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in schemas.items()}
-                channel_ids = {cid: writer.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
-                                                            dict(c.metadata)) for cid, c in channels.items()}
-                kept = 0
-                for m in messages:
-                    if m.channel_id in channel_ids:
-                        writer.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
-                        kept += 1
+                schema_ids: dict[int, int] = {}
+                channel_ids: dict[int, int] = {}
+                started = False
+                for r in records:  # streamed: schemas and channels come before their messages
+                    if isinstance(r, Header):
+                        if not started:
+                            writer.start(profile=r.profile, library=r.library or LIBRARY)
+                            started = True
+                    elif isinstance(r, Schema):
+                        if r.id not in schema_ids:
+                            schema_ids[r.id] = writer.register_schema(r.name, r.encoding, r.data)
+                    elif isinstance(r, Channel):
+                        if r.id not in channel_ids:
+                            channel_ids[r.id] = writer.register_channel(
+                                r.topic, r.message_encoding, schema_ids.get(r.schema_id, 0), dict(r.metadata))
+                    elif isinstance(r, Message):
+                        if r.channel_id in channel_ids:
+                            writer.add_message(channel_ids[r.channel_id], r.log_time, r.data, r.publish_time,
+                                               r.sequence)
+                            kept += 1
+                    elif isinstance(r, Metadata):
+                        writer.add_metadata(r.name, dict(r.metadata))
                 writer.finish()
             os.replace(tmp, out)
         finally:
