@@ -403,6 +403,20 @@ def _install_sigterm() -> None:
             pass
 
 
+def _uninstall_sigterm() -> None:
+    """Give SIGTERM its default back once no log is open (only from the main thread)."""
+    global _sigterm_installed
+    with _SIGNAL_LOCK:
+        if not _sigterm_installed or _OPEN or threading.current_thread() is not threading.main_thread():
+            return
+        try:
+            if signal.getsignal(signal.SIGTERM) is _on_sigterm:
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            _sigterm_installed = False
+        except (ValueError, OSError):
+            pass
+
+
 # ---------------------------------------------------------------------------
 # the run log
 
@@ -556,10 +570,15 @@ class RunLog:
             t = np.asarray(traj.t, dtype=float)
             keep = self._keep(t)
             n = len(traj.names)
-            pos = np.asarray(traj.position, dtype=float).reshape(len(t), n)[keep]
-            vel = np.asarray(traj.velocity, dtype=float).reshape(len(t), n)[keep]
-            eff = None if traj.effort is None else np.asarray(traj.effort, dtype=float).reshape(len(t), n)[keep]
-            pose = None if traj.base_pose is None else np.asarray(traj.base_pose, dtype=float).reshape(len(t), 7)[keep]
+            try:
+                pos = np.asarray(traj.position, dtype=float).reshape(len(t), n)[keep]
+                vel = np.asarray(traj.velocity, dtype=float).reshape(len(t), n)[keep]
+                eff = None if traj.effort is None else np.asarray(traj.effort, dtype=float).reshape(len(t), n)[keep]
+                pose = None if traj.base_pose is None else np.asarray(traj.base_pose, dtype=float).reshape(len(t), 7)[keep]
+            except ValueError:
+                shapes = {k: np.shape(getattr(traj, k)) for k in ("position", "velocity", "effort", "base_pose")}
+                raise ValueError(f"trial {trial_id}: trajectory of {len(t)} steps and {n} names has inconsistent "
+                                 f"shapes {shapes}") from None
             rel_ns = np.round(t[keep] * 1e9).astype(np.int64)
         with self._lock:
             if not self.enabled:
@@ -639,6 +658,7 @@ class RunLog:
                 self._failed(exc)
             self._closed = True
             _OPEN.discard(self)
+        _uninstall_sigterm()
 
     def __enter__(self) -> RunLog:
         return self

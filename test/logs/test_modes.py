@@ -158,3 +158,20 @@ def test_decimation_by_time_is_not_applied_twice(tmp_path):
     assert log.mode == exp.log.mode and log.decimation == exp.log.decimation and log.dt == exp.system.dt
     with open_log(log.path) as reader:
         assert reader.run_info.experiment == "laikago_push" and "laikago" in reader.run_info.experiment_yaml
+
+
+def test_inconsistent_trajectory_is_rejected_and_the_log_goes_on(tmp_path):
+    import signal
+
+    from robustness_ros.core.mcap_log import _on_sigterm
+
+    bad, good = make_trials(2, steps=10)
+    bad.result.trajectory.position = bad.result.trajectory.position[:, :5]
+    with RunLog(tmp_path / "s.mcap", run_info(), mode="all") as log:
+        assert signal.getsignal(signal.SIGTERM) is _on_sigterm  # finalise on SIGTERM while open
+        with pytest.raises(ValueError, match=r"trial 0: trajectory of 10 steps and 12 names"):
+            log.trial(0, 0, 0.5, DIMS, bad.normalized, bad.physical, bad.result)
+        log.trial(1, 0, 0.5, DIMS, good.normalized, good.physical, good.result)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # given back once no log is open
+    with open_log(tmp_path / "s.mcap") as reader:
+        assert [t.trial_id for t in reader.trials] == [1]
