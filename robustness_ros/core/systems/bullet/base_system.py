@@ -11,7 +11,6 @@ settled state for ``attractor.window`` s after the forcing ended (recovered), or
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from collections.abc import Mapping
@@ -103,6 +102,7 @@ class BulletSystem:
         if record:
             rows.append(self.record_row(0.0))
         forcing = plan.forcing_steps
+        far_outside = self._far_outside()
         reason = "timeout"
         recovered = False
         step = 0
@@ -117,7 +117,7 @@ class BulletSystem:
             if failed:
                 reason = failed
                 break
-            if step > forcing and monitor.update(step, x[None, :])[0]:
+            if step > forcing and (monitor.inside[0] or not far_outside(x)) and monitor.update(step, x[None, :])[0]:
                 recovered, reason = True, ""
                 break
         info = {"distance": float(monitor.last_distance[0])}
@@ -157,11 +157,29 @@ class BulletSystem:
             warnings.warn(self.settle_warning, stacklevel=2)
         return self.attractor
 
+    def _far_outside(self):
+        """A plain-Python test that a state is clearly outside ``eps`` of the fixed point.
+
+        The ConvergenceMonitor decides recovery; it costs ~20 us per call (numpy), 5 % of a
+        Laikago step, so a trial only calls it while the state is near the attractor or its
+        inside-count must be reset. The margin keeps borderline states for the monitor."""
+        ref = [float(v) for v in self.attractor.states[0]]
+        limit = len(ref) * (self.eps * (1.0 + 1e-6)) ** 2
+        if self.attractor.angular is not None and np.any(self.attractor.angular):
+            return lambda x: False
+
+        def far_outside(x) -> bool:
+            return sum((a - b) ** 2 for a, b in zip(x.tolist(), ref, strict=True)) > limit
+
+        return far_outside
+
     # ---- helpers for subclasses -----------------------------------------------------
 
     @staticmethod
-    def non_finite(x: np.ndarray, limit: float) -> bool:
-        return not all(math.isfinite(v) and abs(v) < limit for v in x)
+    def non_finite(x, limit: float) -> bool:
+        """True when any value is NaN/inf or beyond ``limit`` in magnitude (one sum: NaN and
+        inf fail the comparison)."""
+        return not sum(map(abs, x)) < limit
 
     def trajectory(self, rows: list) -> Trajectory:
         t, pos, vel, pose, effort = (np.array(col) for col in zip(*rows, strict=True))
