@@ -23,6 +23,8 @@ attractor:
   eps: 0.01
   window: 0.3
   settle_time: 5.0
+  expected: [0.354, 0.0, 0.0, 0.0, 0.0, 0.0]   # standing: trunk 0.35 m up, level, at rest
+  expected_tolerance: 0.03
 failure:
   min_base_height: 0.2
   max_roll: 0.8

@@ -36,6 +36,7 @@ def test_settles_onto_a_standing_fixed_point(push):
     assert 0.30 < z < 0.40 and abs(roll) < 0.02 and abs(pitch) < 0.02
     assert max(abs(vx), abs(vy), abs(vz)) < 1e-3
     assert 0 < att.found_at < push.experiment.attractor.settle_time
+    assert push.warnings == []                # it is the expected standing state
     # a fixed point stays put: from the saved world, 1 s undisturbed keeps every tracked coordinate
     push.world.restore(push._state_id)
     for _ in range(240):
@@ -98,6 +99,7 @@ def test_parameter_change_resettles_and_changes_dynamics(push):
     pushed = push.run_trial(np.array([150.0, 0.0]), record=True).trajectory
     push.set_parameters({**default, "knee_angle": -1.6})      # deeper crouch: lower base
     assert push.attractor.states[0, 0] < z0 - 0.03
+    assert push.warnings == []                # still within the expected tolerance
     push.set_parameters({**default, "kp": 0.1})               # softer gains: another response
     softer = push.run_trial(np.array([150.0, 0.0]), record=True).trajectory
     n = min(len(pushed), len(softer))
@@ -210,3 +212,12 @@ def test_same_seed_same_radius_serial_and_two_workers():
         assert other.radius == first.radius and other.radius_upper == first.radius_upper
         assert [it.radius for it in other.history] == [it.radius for it in first.history]
     assert 0.0 < first.radius < 1.0          # the failure boundary lies inside D
+
+
+def test_an_unexpected_attractor_is_reported():
+    exp = load_experiment("laikago_push", {"attractor.expected": [0.1, 0.0, 1.2, 0.0, 0.0, 0.0]})
+    system = build_system(exp)
+    try:
+        assert len(system.warnings) == 1 and "not the expected one" in system.warnings[0]
+    finally:
+        system.close()

@@ -12,7 +12,6 @@ settled state for ``attractor.window`` s after the forcing ended (recovered), or
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Mapping
 
 import numpy as np
@@ -61,6 +60,7 @@ class BulletSystem:
         self.parameters: dict[str, float] = {}
         self.attractor: Attractor | None = None
         self.settle_warning: str | None = None
+        self.warnings: list[str] = []      # attractor checks that failed (as the ODE systems report them)
         self._state_id: int | None = None
         self.world = BulletWorld(self.dt, gravity=self.gravity)
         try:
@@ -154,7 +154,7 @@ class BulletSystem:
                                    found_at=(detector.step + 1) * self.dt, info={"parameters": dict(self.parameters)})
         self.settle_warning = check_expected(self.attractor, att.expected, att.expected_tolerance)
         if self.settle_warning:
-            warnings.warn(self.settle_warning, stacklevel=2)
+            self.warnings.append(f"{self.experiment.name}: {self.settle_warning} (parameters {self.parameters})")
         return self.attractor
 
     def _far_outside(self):
