@@ -35,7 +35,7 @@ parameters:
   - {name: kd, lower: 0.3, upper: 1.0, default: 1.0}
   - {name: knee_angle, lower: -1.6, upper: -0.9, default: -1.25, unit: rad}
 minrad:
-  samples: 8
+  samples: 16
   iterations: 6
   max_radius: 1.0
   seed: 0

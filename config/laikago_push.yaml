@@ -36,7 +36,7 @@ parameters:
   - {name: foot_friction, lower: 0.4, upper: 1.2, default: 1.0}
   - {name: knee_angle, lower: -1.6, upper: -0.9, default: -1.25, unit: rad}
 minrad:
-  samples: 8
+  samples: 16
   iterations: 6
   max_radius: 1.0
   seed: 0

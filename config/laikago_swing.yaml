@@ -38,7 +38,7 @@ parameters:
   - {name: foot_friction, lower: 0.4, upper: 1.2, default: 1.0}
   - {name: base_mass, lower: 9.0, upper: 18.0, default: 13.715, unit: kg}
 minrad:
-  samples: 8
+  samples: 16
   iterations: 6
   max_radius: 1.0
   seed: 0
