@@ -1,7 +1,7 @@
 # The outcome of one simulated trial: a disturbance applied to the settled system.
 std_msgs/Header header
 uint32 trial_id
-uint32 iteration           # bisection iteration the trial belongs to (0-based)
+int32 iteration            # bisection iteration the trial belongs to (0-based; -1 = the zero-disturbance check)
 float64 radius             # sphere radius (normalised) the sample was drawn on
 string[] names             # disturbance dimension names
 float64[] normalized       # the disturbance in normalised units, |u_i| <= 1

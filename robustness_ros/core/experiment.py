@@ -339,14 +339,18 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
 def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
     """Apply dotted-path overrides (``minrad.samples``, ``system.settings.length``) to a copy
     of ``doc``. Disturbance and parameter entries are addressed by name:
-    ``parameters.damping.default=0.4``. Values given as strings are parsed as YAML scalars."""
+    ``parameters.damping.default=0.4``. Values given as strings are parsed as YAML scalars
+    (``on``/``off``/``yes``/``no`` stay strings)."""
     doc = copy.deepcopy(dict(doc))
     for key, value in overrides.items():
         if isinstance(value, str):
             try:
-                value = yaml.safe_load(value)
+                parsed = yaml.safe_load(value)
             except yaml.YAMLError:
-                pass
+                parsed = value
+            # YAML 1.1 reads on/off/yes/no as booleans; only true/false mean that here
+            if not (isinstance(parsed, bool) and value.strip().lower() not in ("true", "false")):
+                value = parsed
         parts = key.split(".")
         node: Any = doc
         for i, part in enumerate(parts[:-1]):

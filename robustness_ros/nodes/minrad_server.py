@@ -41,7 +41,7 @@ class MinRadServer(Node):
         self.log_directory = declare(self, "log_directory", "", "where MCAP logs go ('' = the experiment's log.directory)")
         self.default_log_mode = declare(self, "log_mode", "", "default log mode for goals that give none ('' = experiment)")
         self._stopping = threading.Event()
-        self._active: set = set()
+        self._active = 0  # goals running
         self._active_lock = threading.Lock()
         self.pool = open_pool(self.backend, self.workers, address=self.ray_address or None)
         self._server = ActionServer(
@@ -58,12 +58,12 @@ class MinRadServer(Node):
     def _execute(self, goal_handle):
         goal = goal_handle.request
         with self._active_lock:
-            self._active.add(goal_handle)
+            self._active += 1
         try:
             return self._run_goal(goal_handle, goal)
         finally:
             with self._active_lock:
-                self._active.discard(goal_handle)
+                self._active -= 1
 
     def _run_goal(self, goal_handle, goal):
         log = self.get_logger()
@@ -98,6 +98,9 @@ class MinRadServer(Node):
                 goal_handle.publish_feedback(feedback)
 
         def on_trial(record):
+            if record.iteration < 0:  # the zero-disturbance check before iteration 0
+                feedback.simulations += 1
+                return
             if record.iteration != feedback.iteration:
                 feedback.samples_done = feedback.failures = 0
             feedback.samples_done += 1
@@ -172,7 +175,8 @@ def _result_message(result, run) -> MinRad.Result:
         dimension_names=list(run.settings.experiment.space.names),
         closest_failure=[] if closest is None else [float(v) for v in closest],
         closest_failure_norm=float(result.closest_failure_norm) if closest is not None else 0.0,
-        failure_fraction_bound=float(result.failure_fraction_bound),
+        # no accepted radius: nothing is bounded (1.0 = the trivial bound)
+        failure_fraction_bound=1.0 if result.failure_fraction_bound is None else float(result.failure_fraction_bound),
         confidence=float(result.confidence),
         log_path=run.log_path or "",
         warnings=list(result.warnings),
