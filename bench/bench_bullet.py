@@ -1,8 +1,9 @@
 """pybullet systems, measured side by side in one run (ratios, not absolute goals):
 
 1. steps/s of the framework's Laikago trial loop vs a bare pybullet loop doing the same
-   control, forcing, stepping and outcome reads (goal: framework >= 0.9x bare), for both
-   control modes (position at dt = 1/240, torque at dt = 1/500 where it is stable);
+   restore, control, push, stepping and outcome reads for the same number of steps, over a
+   grid of laikago_push trials (goal: framework >= 0.9x bare), for both control modes
+   (position at dt = 1/240, torque at dt = 1/500 where it is stable);
 2. a trial reset (restoreState + re-applying dynamics and motors) vs a fresh world load;
 3. wall time of one minRad run on laikago_push with 1 vs 2 worker processes (goal >= 1.8x),
    and of a brute-force grid batch (no stop on failure) with 1 vs 2 workers.
@@ -26,71 +27,74 @@ from robustness_ros.core.experiment import load_experiment
 from robustness_ros.core.pool import ExperimentSystemFactory, ProcessPool
 from robustness_ros.core.systems import build_system
 
-PUSH = np.array([120.0, 40.0])          # recovers: the whole horizon is simulated
+
+def trial_set(system, n: int) -> np.ndarray:
+    """An n x n grid over laikago_push's D: the mix of recovering and falling trials minRad runs."""
+    u = np.linspace(-1.0, 1.0, n)
+    return system.space.to_physical(np.array([(a, b) for a in u for b in u]))
 
 
-def framework_steps_per_s(system, trials: int) -> float:
-    steps, wall = 0, 0.0
-    for _ in range(trials):
-        t0 = time.perf_counter()
-        r = system.run_trial(PUSH)
-        wall += time.perf_counter() - t0
-        steps += round(r.sim_duration / system.dt)
-    return steps / wall
-
-
-def bare_steps_per_s(system, trials: int) -> float:
-    """The same world, restore, motors, push and reads, written as a plain pybullet loop."""
+def bare_trial(system, push: np.ndarray, steps: int) -> None:
+    """The same world, restore, motors, push and outcome reads as a framework trial, written as
+    a plain pybullet loop that runs exactly ``steps`` steps."""
     c, body, plane = system.world.client, system.robot.body, system.plane
     ctrl = system.controller
     joints, n = system.robot.joints, len(system.robot.joints)
     feet = system.feet
     push_steps = round(system.settings["push_duration"] / system.dt)
-    force = [PUSH[0], PUSH[1], 0.0]
-    steps = round(system.t_max / system.dt)
-    wall = 0.0
-    for _ in range(trials):
-        t0 = time.perf_counter()
-        c.restoreState(stateId=system._state_id)
-        system.robot.apply_dynamics()
-        if ctrl.mode == "position":
-            c.setJointMotorControlArray(body, joints, pybullet.POSITION_CONTROL, targetPositions=list(ctrl.target),
-                                        targetVelocities=[0.0] * n, forces=[ctrl.max_force] * n,
-                                        positionGains=[ctrl.kp] * n, velocityGains=[ctrl.kd] * n)
-        else:
-            c.setJointMotorControlArray(body, joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * n)
-        pos = c.getBasePositionAndOrientation(body)[0]
-        for i in range(steps):
-            if i < push_steps:
-                c.applyExternalForce(body, -1, force, pos, pybullet.WORLD_FRAME)
-            if ctrl.mode == "torque":
-                st = c.getJointStates(body, joints)
-                q = np.array([s[0] for s in st])
-                qd = np.array([s[1] for s in st])
-                tau = np.clip(ctrl.kp * (ctrl.target - q) - ctrl.kd * qd, -ctrl.max_force, ctrl.max_force)
-                c.setJointMotorControlArray(body, joints, pybullet.TORQUE_CONTROL, forces=list(tau))
-            c.stepSimulation()
-            pos, orn = c.getBasePositionAndOrientation(body)
-            lin, _ = c.getBaseVelocity(body)
-            roll, pitch, _ = c.getEulerFromQuaternion(orn)
-            if pos[2] < 0.2 or abs(roll) > 0.8 or abs(pitch) > 0.8:
-                break
-            if any(cp[3] not in feet and cp[8] <= 0 for cp in c.getContactPoints(bodyA=body, bodyB=plane)):
-                break
-        wall += time.perf_counter() - t0
-    return steps * trials / wall
+    force = [float(push[0]), float(push[1]), 0.0]
+    c.restoreState(stateId=system._state_id)
+    system.robot.apply_dynamics()
+    if ctrl.mode == "position":
+        c.setJointMotorControlArray(body, joints, pybullet.POSITION_CONTROL, targetPositions=list(ctrl.target),
+                                    targetVelocities=[0.0] * n, forces=[ctrl.max_force] * n,
+                                    positionGains=[ctrl.kp] * n, velocityGains=[ctrl.kd] * n)
+    else:
+        c.setJointMotorControlArray(body, joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * n)
+    pos = c.getBasePositionAndOrientation(body)[0]
+    for i in range(steps):
+        if i < push_steps:
+            c.applyExternalForce(body, -1, force, pos, pybullet.WORLD_FRAME)
+        if ctrl.mode == "torque":
+            st = c.getJointStates(body, joints)
+            q = np.array([s[0] for s in st])
+            qd = np.array([s[1] for s in st])
+            tau = np.clip(ctrl.kp * (ctrl.target - q) - ctrl.kd * qd, -ctrl.max_force, ctrl.max_force)
+            c.setJointMotorControlArray(body, joints, pybullet.TORQUE_CONTROL, forces=list(tau))
+        c.stepSimulation()
+        pos, orn = c.getBasePositionAndOrientation(body)
+        c.getBaseVelocity(body)
+        roll, pitch, _ = c.getEulerFromQuaternion(orn)
+        if pos[2] < 0.2 or abs(roll) > 0.8 or abs(pitch) > 0.8:
+            break
+        if any(cp[3] not in feet and cp[8] <= 0 for cp in c.getContactPoints(bodyA=body, bodyB=plane)):
+            break
 
 
-def loop_ratio(overrides: dict, trials: int, repeats: int) -> tuple[float, float, float]:
+def loop_ratio(overrides: dict, grid: int, repeats: int) -> tuple[float, float, float, int]:
+    """Framework vs bare steps/s over the same trials (interleaved, so load hits both alike);
+    the bare loop runs each trial for as many steps as the framework needed to decide it."""
     system = build_system(load_experiment("laikago_push", overrides))
-    system.window_steps = system.max_steps + 1       # never "recovered": every trial runs to t_max
-    fw, bare = [], []
-    for _ in range(repeats):                 # interleaved, so machine load hits both alike
-        fw.append(framework_steps_per_s(system, trials))
-        bare.append(bare_steps_per_s(system, trials))
+    pushes = trial_set(system, grid)
+    fw, bare, total = [], [], 0
+    for _ in range(repeats):
+        steps = wall_fw = wall_bare = 0
+        for push in pushes:
+            t0 = time.perf_counter()
+            r = system.run_trial(push)
+            t1 = time.perf_counter()
+            n = round(r.sim_duration / system.dt)
+            bare_trial(system, push, n)
+            t2 = time.perf_counter()
+            steps += n
+            wall_fw += t1 - t0
+            wall_bare += t2 - t1
+        fw.append(steps / wall_fw)
+        bare.append(steps / wall_bare)
+        total = steps
     system.close()
     f, b = statistics.median(fw), statistics.median(bare)
-    return f, b, f / b
+    return f, b, f / b, total
 
 
 def reset_costs(repeats: int) -> tuple[float, float]:
@@ -136,26 +140,26 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=None)
     args = ap.parse_args(argv)
     repeats = args.repeats or (2 if args.quick else 5)
-    trials = 2 if args.quick else 4
+    grid = 3 if args.quick else 5
 
-    print("1. trial loop, steps/s (median of interleaved repeats; trials run the full horizon)")
+    print(f"1. trial loop, steps/s over a {grid}x{grid} grid of laikago_push trials (median of interleaved repeats)")
     for label, ov in [("position, dt=1/240", {}),
                       ("torque,   dt=1/500", {"system.dt": 0.002, "system.settings.control_mode": "torque",
                                               "system.settings.kp": 300.0, "system.settings.kd": 5.0,
                                               "attractor.settle_time": 10.0, "parameters": None})]:
         if "torque" in label:
             ov = {**ov, "attractor.eps": 0.02}
-        f, b, ratio = loop_ratio(ov, trials, repeats)
+        f, b, ratio, steps = loop_ratio(ov, grid, repeats)
         dt = 0.002 if "torque" in label else 1 / 240
         print(f"   {label}: framework {f:8.0f}  bare {b:8.0f}  ratio {ratio:.2f}x (goal >= 0.9)"
-              f"   sim s per wall s: {f * dt:.1f}")
+              f"   sim s per wall s: {f * dt:.1f}   ({steps} steps per repeat)")
 
     restore, fresh = reset_costs(repeats)
     print(f"2. reset: restoreState + re-apply {restore * 1e6:.0f} us   fresh client + load {fresh * 1e3:.1f} ms"
           f"   ratio {fresh / restore:.0f}x")
 
-    samples, iterations, grid = (4, 4, 5) if args.quick else (8, 6, 9)
-    times = pool_times(samples, iterations, grid)
+    samples, iterations, nodes = (4, 4, 5) if args.quick else (16, 6, 9)
+    times = pool_times(samples, iterations, nodes)
     for what in ("minrad", "grid"):
         t1, t2 = times[(what, 1)][0], times[(what, 2)][0]
         extra = ""
