@@ -6,15 +6,28 @@ The public Python API (no ROS needed)::
     from robustness_ros import Dimension, DisturbanceSpace, estimate_min_radius
 """
 
+from .core.estimate import estimate_min_radius, run_experiment_minrad
+from .core.minrad import STRATEGIES, IterationRecord, MinRadError, MinRadResult, TrialRecord
+from .core.pool import ProcessPool, SerialPool, make_pool
 from .core.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "STRATEGIES",
     "Dimension",
     "DisturbanceSpace",
+    "IterationRecord",
+    "MinRadError",
+    "MinRadResult",
     "Parameter",
     "ParameterSpace",
+    "ProcessPool",
+    "SerialPool",
     "SpaceError",
+    "TrialRecord",
+    "estimate_min_radius",
+    "make_pool",
+    "run_experiment_minrad",
     "__version__",
 ]
