@@ -129,8 +129,9 @@ def pool_times(samples: int, iterations: int, grid: int) -> dict:
             result = run_experiment_minrad(exp, pool, samples=samples, iterations=iterations, seed=0)
             out[("minrad", workers)] = (time.perf_counter() - t0, result.radius, result.simulations_total)
             t0 = time.perf_counter()
-            pool.evaluate(factory, nodes, parameters=values, stop_on_failure=False)
-            out[("grid", workers)] = (time.perf_counter() - t0, None, len(nodes))
+            ev = pool.evaluate(factory, nodes, parameters=values, stop_on_failure=False)
+            busy = sum(r.wall_duration for r in ev.results)     # CPU time the trials got, summed
+            out[("grid", workers)] = (time.perf_counter() - t0, busy, len(nodes))
     return out
 
 
@@ -167,7 +168,11 @@ def main(argv=None) -> None:
             extra = (f"   R* {times[(what, 1)][1]:.4f} / {times[(what, 2)][1]:.4f},"
                      f" simulations {times[(what, 1)][2]} / {times[(what, 2)][2]}")
         else:
-            extra = f"   {times[(what, 1)][2]} trials"
+            # on a shared machine two workers get less than two cores: the summed trial wall
+            # time grows by this factor, which bounds the speed-up at 2 / factor
+            slow = times[(what, 2)][1] / times[(what, 1)][1]
+            extra = (f"   {times[(what, 1)][2]} trials; trials ran {slow:.2f}x slower side by side"
+                     f" -> best possible here {2 / slow:.2f}x")
         print(f"3. {what:6s} 1 worker {t1:6.2f} s   2 workers {t2:6.2f} s   speed-up {t1 / t2:.2f}x (goal >= 1.8){extra}")
 
 
