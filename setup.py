@@ -10,6 +10,7 @@ PACKAGE = "robustness_ros"
 NODES = {
     "simulator_node": "robustness_ros.nodes.simulator_node:main",
     "minrad_server": "robustness_ros.nodes.minrad_server:main",
+    "replay_node": "robustness_ros.nodes.replay_node:main",
 }
 
 setup(

@@ -1,0 +1,134 @@
+"""replay_node: republishes logged trials on ``joint_states`` with their recorded timing.
+
+Reads a run's MCAP log (core ``log_reader``) and plays one trial (``trial:=K``) or every
+trial that has a trajectory (``trial:=-1``, in order, ``gap`` seconds apart) on
+``joint_states`` (sensor_msgs/JointState) and ``base_pose`` (geometry_msgs/PoseStamped), so
+RViz or Foxglove show it. ``rate`` scales time (2.0 = twice as fast); ``loop`` repeats;
+without it the node exits when the replay is done.
+
+    ros2 run robustness_ros replay_node --ros-args -p log:=logs/run.mcap -p trial:=3
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+
+from ..core.log_reader import LogReadError, open_log
+from .runtime import declare
+
+
+def replay_frames(path: str, trial: int = -1, gap: float = 0.5):
+    """Frames ``(t, trial_id, names, position, velocity, effort, base_pose)`` of a log, on one
+    timeline starting at 0: one trial, or every trial with a trajectory ``gap`` s apart."""
+    with open_log(path) as log:
+        steps = log.trajectory_steps()
+        if trial >= 0:
+            log.trial(trial)  # unknown trial ids raise LogReadError naming the log
+            trial_ids = [trial]
+        else:
+            trial_ids = sorted(k for k, n in steps.items() if n > 0)
+            if not trial_ids:
+                raise LogReadError(f"{path}: no trial has a recorded trajectory (log mode {log.mode!r}); "
+                                   "record with log_mode all or failures")
+        frames, offset = [], 0.0
+        for k in trial_ids:
+            traj = log.trajectory(k)
+            for i in range(len(traj)):
+                pose = None if traj.base_pose is None else traj.base_pose[i]
+                effort = [] if traj.effort is None else traj.effort[i]
+                frames.append((offset + float(traj.t[i]), k, list(traj.names), traj.position[i], traj.velocity[i],
+                               effort, pose))
+            offset = (frames[-1][0] if frames else offset) + gap
+    return frames
+
+
+class ReplayNode(Node):
+    """Plays frames from a log on a timer, in recorded time scaled by ``rate``."""
+
+    def __init__(self):
+        super().__init__("replay")
+        path = declare(self, "log", "", "MCAP log of a run (required)", read_only=True)
+        trial = declare(self, "trial", -1, "trial to replay (-1 = every trial with a trajectory)", read_only=True)
+        self.speed = declare(self, "rate", 1.0, "playback speed (1 = recorded timing)", float_range=(0.01, 100.0))
+        self.loop = declare(self, "loop", False, "start again when the replay ends")
+        gap = declare(self, "gap", 0.5, "seconds between trials", float_range=(0.0, 60.0))
+        if not path:
+            raise ValueError("parameter log: give the MCAP log to replay (-p log:=PATH)")
+        try:
+            self.frames = replay_frames(path, int(trial), float(gap))
+        except LogReadError as exc:
+            raise ValueError(str(exc)) from None
+        self.joint_pub = self.create_publisher(JointState, "joint_states", 50)
+        self.pose_pub = self.create_publisher(PoseStamped, "base_pose", 50)
+        self.done = Future()
+        self.published = 0
+        self._next = 0
+        self._start = time.monotonic()
+        self.timer = self.create_timer(0.002, self._tick)
+        trials = sorted({f[1] for f in self.frames})
+        self.get_logger().info(f"replaying {len(self.frames)} steps of trial(s) {trials} from {path} "
+                               f"at {self.speed}x")
+
+    def _tick(self):
+        elapsed = (time.monotonic() - self._start) * self.speed
+        while self._next < len(self.frames) and self.frames[self._next][0] <= elapsed:
+            self._publish(self.frames[self._next])
+            self._next += 1
+        if self._next >= len(self.frames):
+            if self.loop:
+                self._next, self._start = 0, time.monotonic()
+            elif not self.done.done():
+                self.get_logger().info(f"replay finished ({self.published} messages)")
+                self.timer.cancel()
+                self.done.set_result(True)
+
+    def _publish(self, frame):
+        _t, trial_id, names, position, velocity, effort, pose = frame
+        stamp = self.get_clock().now().to_msg()
+        msg = JointState(name=names, position=[float(v) for v in position], velocity=[float(v) for v in velocity],
+                         effort=[float(v) for v in effort])
+        msg.header.stamp = stamp
+        msg.header.frame_id = f"trial_{trial_id}"
+        self.joint_pub.publish(msg)
+        self.published += 1
+        if pose is not None:
+            p = PoseStamped()
+            p.header.stamp = stamp
+            p.header.frame_id = "world"
+            pos, ori = p.pose.position, p.pose.orientation
+            pos.x, pos.y, pos.z, ori.x, ori.y, ori.z, ori.w = (float(v) for v in pose)
+            self.pose_pub.publish(p)
+
+
+def main(args=None) -> int:
+    """Spin until the replay is done (or forever with loop), Ctrl-C/SIGTERM end it cleanly."""
+    rclpy.init(args=args)
+    executor = SingleThreadedExecutor()
+    node = None
+    try:
+        node = ReplayNode()
+        executor.add_node(node)
+        executor.spin_until_future_complete(node.done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

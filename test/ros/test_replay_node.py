@@ -1,0 +1,74 @@
+"""replay_node republishes a logged trial over real DDS, in order, with its recorded timing."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from .conftest import spin_until
+from .nodes import ROOT
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def pendulum_log(tmp_path_factory):
+    from robustness_ros.core.minrad_service import MinRadRun
+    from robustness_ros.core.pool import SerialPool
+
+    directory = tmp_path_factory.mktemp("logs")
+    run = MinRadRun.from_request("pendulum", samples=3, iterations=2, seed=5, log_mode="all",
+                                 log_directory=str(directory))
+    with SerialPool() as pool:
+        run.execute(pool)
+    return run.log_path
+
+
+def test_replay_publishes_the_trial_in_order_with_recorded_timing(ros_context, pendulum_log):
+    from robustness_ros.core.log_reader import open_log
+
+    with open_log(pendulum_log) as log:
+        trial_id = max(k for k, n in log.trajectory_steps().items() if n > 20)
+        expected = log.trajectory(trial_id)
+    node = Node("test_replay_listener", context=ros_context)
+    received: list[tuple[float, JointState]] = []
+    node.create_subscription(JointState, "joint_states", lambda m: received.append((time.monotonic(), m)), 1000)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    # let discovery settle before the replay starts publishing
+    proc = subprocess.Popen([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
+                             "-p", f"log:={pendulum_log}", "-p", f"trial:={trial_id}", "-p", "rate:=1.0"],
+                            cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        spin_until(executor, lambda: proc.poll() is not None, timeout=60.0)
+        spin_until(executor, lambda: False, timeout=0.5)
+        assert proc.wait(timeout=20) == 0, proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        executor.shutdown()
+        node.destroy_node()
+    # discovery may miss the first few messages; everything after that arrives in order
+    assert len(received) >= 0.8 * len(expected), f"{len(received)} of {len(expected)} messages"
+    got = np.array([list(m.position) for _, m in received])
+    offset = len(expected) - len(got)
+    np.testing.assert_array_equal(got, expected.position[offset:])
+    assert all(m.header.frame_id == f"trial_{trial_id}" for _, m in received)
+    wall = received[-1][0] - received[0][0]
+    recorded = expected.t[-1] - expected.t[offset]
+    assert wall == pytest.approx(recorded, rel=0.15, abs=0.1), f"played {wall:.2f} s of {recorded:.2f} s"
+
+
+def test_replay_of_a_missing_log_says_so(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
+                           "-p", f"log:={tmp_path / 'none.mcap'}"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2
+    assert "none.mcap" in proc.stderr and "Traceback" not in proc.stderr
