@@ -1,0 +1,232 @@
+"""``robustness``: the command line over the core (no ROS needed).
+
+    robustness experiments
+    robustness minrad EXPERIMENT [--samples N] [--iterations N] [--max-radius R] [--strategy S]
+                                 [--workers N] [--seed S] [--set key=value ...] [--param name=value ...] [--json]
+    robustness grid EXPERIMENT --resolution N [--plot out.png] [--workers N] [--json]
+
+Each subcommand is one function; :func:`build_parser` returns the parser so other modules
+can add subcommands (``subparsers = parser._subparsers_action``, or call
+:func:`add_command`). Bad input (an unknown experiment, an invalid field, a parameter out of
+bounds) prints one line naming what is wrong and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+from collections.abc import Callable
+
+from .core.brute_force import grid_map
+from .core.estimate import run_experiment_minrad
+from .core.experiment import ExperimentError, available_experiments, load_experiment
+from .core.minrad import STRATEGIES, MinRadError, MinRadResult
+from .core.pool import ExperimentSystemFactory, make_pool
+from .core.spaces import SpaceError
+
+USAGE_ERRORS = (ExperimentError, SpaceError, MinRadError)
+
+
+class UsageError(ValueError):
+    """A bad command-line value (exit status 2)."""
+
+
+def _key_values(items: list[str] | None, flag: str) -> dict[str, str]:
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"{flag} {item!r}: expected key=value")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _parameters(args) -> dict[str, float]:
+    params = {}
+    for name, value in _key_values(args.param, "--param").items():
+        try:
+            params[name] = float(value)
+        except ValueError:
+            raise UsageError(f"--param {name}={value!r}: expected a number") from None
+    return params
+
+
+def _load(args):
+    return load_experiment(args.experiment, _key_values(args.set, "--set"))
+
+
+def _progress(total: int | None, desc: str, quiet: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, file=sys.stderr, disable=True if quiet else None, leave=False,
+                unit="sim", dynamic_ncols=True)
+
+
+def _run_minrad(args, experiment, pool, params) -> MinRadResult:
+    iterations = args.iterations or experiment.minrad.iterations
+    with _progress(None, f"minRad {experiment.name}", args.quiet) as bar:
+        def on_iteration(rec):
+            bar.set_postfix_str(f"it {rec.iteration + 1}/{iterations} R in [{rec.radius_lower:.4g}, "
+                                f"{rec.radius_upper:.4g}]", refresh=False)
+
+        return run_experiment_minrad(
+            experiment, pool, parameters=params, samples=args.samples, iterations=args.iterations,
+            max_radius=args.max_radius, strategy=args.strategy, seed=args.seed,
+            on_trial=lambda rec: bar.update(1), on_iteration=on_iteration)
+
+
+def summary(result: MinRadResult, experiment) -> str:
+    """A human-readable account of a minRad result."""
+    lines = [
+        f"experiment      {experiment.name}",
+        f"R*              in [{result.radius:.6g}, {result.radius_upper:.6g}] (normalised; resolution "
+        f"{result.resolution:.3g}, strategy {result.strategy}, seed {result.seed})",
+        f"simulations     {result.simulations} counted, {result.simulations_total} run",
+    ]
+    if result.failure_fraction_bound is not None:
+        lines.append(f"confidence      failing fraction at R = {result.radius:.6g} is below "
+                     f"{result.failure_fraction_bound:.3g} with {result.confidence:.0%} confidence")
+    if result.closest_failure is not None:
+        parts = ", ".join(f"{d.name} = {v:.4g}{(' ' + d.unit) if d.unit else ''}"
+                          for d, v in zip(experiment.space.dimensions, result.closest_failure, strict=True))
+        lines.append(f"closest failure {parts} (|u| = {result.closest_failure_norm:.4g})")
+    lines.append("history         " + " ".join(
+        f"{h.radius:.4g}{'+' if h.all_recovered else '-'}" for h in result.history))
+    lines += [f"warning         {w}" for w in result.warnings]
+    if result.cancelled:
+        lines.append("cancelled       the result is partial")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------
+# subcommands
+
+
+def cmd_experiments(args) -> int:
+    """List the experiments found in the config directories."""
+    found = available_experiments()
+    if args.json:
+        print(json.dumps({name: str(path) for name, path in found.items()}, indent=2))
+        return 0
+    width = max((len(n) for n in found), default=0)
+    for name, path in sorted(found.items()):
+        try:
+            description = load_experiment(path).description
+        except ExperimentError as exc:
+            description = f"(invalid: {exc})"
+        print(f"{name:<{width}}  {' '.join(description.split())}")
+    return 0
+
+
+def cmd_minrad(args) -> int:
+    """Estimate R* of an experiment."""
+    experiment = _load(args)
+    params = experiment.parameters.resolve(_parameters(args))
+    with make_pool(args.workers or experiment.minrad.workers) as pool:
+        result = _run_minrad(args, experiment, pool, params)
+    if args.json:
+        print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict()}, indent=2))
+    else:
+        print(summary(result, experiment))
+    return 0
+
+
+def cmd_grid(args) -> int:
+    """Brute-force recover/fail map over a 2-D D, with the minRad bracket over it."""
+    experiment = _load(args)
+    params = experiment.parameters.resolve(_parameters(args))
+    if experiment.space.dim != 2:
+        raise UsageError(f"disturbances: grid needs a 2-D disturbance space, {experiment.name} has "
+                         f"{experiment.space.dim} ({', '.join(experiment.space.names)})")
+    factory = ExperimentSystemFactory.from_experiment(experiment)
+    with make_pool(args.workers or experiment.minrad.workers) as pool:
+        evaluate = functools.partial(pool.evaluate, factory, parameters=params)
+        with _progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
+            grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))
+        result = None if args.no_minrad else _run_minrad(args, experiment, pool, params)
+    if args.plot:
+        from .core.plots import plot_grid
+
+        plot_grid(grid, args.plot, result, title=f"{experiment.name}: {args.resolution}x{args.resolution} grid")
+    if args.json:
+        out = {"experiment": experiment.name, "parameters": params, "grid": grid.to_dict(),
+               "minrad": None if result is None else result.to_dict(), "plot": args.plot}
+        print(json.dumps(out, indent=2))
+    else:
+        n_fail = int((~grid.recovered).sum())
+        cf = grid.closest_failure_norm
+        print(f"grid            {args.resolution}x{args.resolution} nodes, {n_fail} fail; closest failing node "
+              f"|u| = {'none' if cf is None else f'{cf:.4g}'}")
+        if result is not None:
+            print(summary(result, experiment))
+        if args.plot:
+            print(f"plot            {args.plot}")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# parser
+
+
+def _experiment_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("experiment", help="experiment name (see `robustness experiments`) or path to a YAML file")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override an experiment field by dotted path, e.g. minrad.samples=32 (repeatable)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE",
+                   help="design parameter value in physical units (repeatable)")
+    p.add_argument("--workers", type=int, help="worker processes (default: the experiment's minrad.workers)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _minrad_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--samples", type=int, help="samples per radius n_s")
+    p.add_argument("--iterations", type=int, help="bisection iterations n_i")
+    p.add_argument("--max-radius", type=float, help="R_max, normalised")
+    p.add_argument("--strategy", help=f"one of {', '.join(STRATEGIES)}")
+    p.add_argument("--seed", type=int, help="random seed (>= 0)")
+
+
+def add_command(subparsers, name: str, func: Callable, help: str) -> argparse.ArgumentParser:
+    """Add a subcommand whose ``func(args) -> exit status`` runs it."""
+    p = subparsers.add_parser(name, help=help, description=help)
+    p.set_defaults(func=func)
+    return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="robustness", description="Robustness (minimal radius R*) of simulated "
+                                     "systems to disturbances.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser._subparsers_action = sub
+    p = add_command(sub, "experiments", cmd_experiments, "list the experiments (name and description)")
+    p.add_argument("--json", action="store_true", help="print name -> file as JSON")
+    p = add_command(sub, "minrad", cmd_minrad, "estimate the minimal radius R* of an experiment")
+    _experiment_args(p)
+    _minrad_args(p)
+    p = add_command(sub, "grid", cmd_grid, "brute-force recover/fail map over a 2-D disturbance space")
+    _experiment_args(p)
+    _minrad_args(p)
+    p.add_argument("--resolution", type=int, required=True, help="nodes per dimension")
+    p.add_argument("--plot", metavar="PNG", help="save the map with the minRad bracket drawn over it")
+    p.add_argument("--no-minrad", action="store_true", help="only the grid, no minRad run")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (UsageError, *USAGE_ERRORS, ValueError) as exc:
+        print(f"robustness {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"robustness {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
