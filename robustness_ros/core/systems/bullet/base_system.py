@@ -34,6 +34,7 @@ class BulletSystem:
     supported_kinds: tuple[str, ...] = ()
     default_coordinates: tuple[str, ...] = ()
     tunable: tuple[str, ...] = ()      # parameter names P may expose (each is also a setting)
+    gravity = 9.81                     # m/s^2, down -z
 
     def __init__(self, experiment: Experiment, settings: dict, failure: dict):
         self.experiment = experiment
@@ -74,8 +75,6 @@ class BulletSystem:
             self.world.close()
             raise
         self.set_parameters(experiment.parameters.defaults())
-
-    gravity = 9.81
 
     # ---- System protocol ------------------------------------------------------------
 

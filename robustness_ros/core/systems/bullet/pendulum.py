@@ -83,6 +83,7 @@ class BulletPendulum(BulletSystem):
         super().__init__(experiment, settings, failure)
 
     def build_world(self) -> None:
+        self.world.on_restore(self.engage)
         self.load_body(self.settings["mass"], self.settings["length"])
 
     def load_body(self, mass: float, length: float) -> None:
@@ -97,8 +98,6 @@ class BulletPendulum(BulletSystem):
                                         fixed_base=True)
         self.robot = Robot(self.world, self.body)
         self.geometry = (mass, length)
-        if not self.world._reapply:
-            self.world.on_restore(self.engage)
 
     def engage(self) -> None:
         self.robot.apply_dynamics()

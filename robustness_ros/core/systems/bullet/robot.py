@@ -56,13 +56,6 @@ class Robot:
 
     # ---- lookup ---------------------------------------------------------------------
 
-    def joint_index(self, name: str) -> int:
-        """Index into :attr:`joints` of the actuated joint ``name``."""
-        try:
-            return self.joint_names.index(name)
-        except ValueError:
-            raise KeyError(f"no actuated joint {name!r}; joints: {self.joint_names}") from None
-
     def links_named(self, predicate) -> tuple[int, ...]:
         return tuple(i for i, n in enumerate(self.link_names) if predicate(n))
 
@@ -134,7 +127,3 @@ class Robot:
         z = 1.0 - self.lowest_point() + clearance
         c.resetBasePositionAndOrientation(self.body, [xy[0], xy[1], z], list(orientation))
         c.resetBaseVelocity(self.body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
-
-    def contact_links(self, other: int) -> set[int]:
-        """Links of this body touching body ``other`` (-1 is the base)."""
-        return {cp[3] for cp in self.client.getContactPoints(bodyA=self.body, bodyB=other)}
