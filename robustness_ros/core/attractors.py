@@ -90,9 +90,20 @@ class Attractor:
         (phase-aligned; the nearest cycle state when ``phase_free``)."""
         x = np.asarray(x, dtype=float)
         if self.phase_free and self.states.shape[0] > 1:
-            d = rmse(x[..., None, :], self.states, self.angular)
-            return d.min(axis=-1)
+            return self._set_distance(x)
         return rmse(x, self.reference(step), self.angular)
+
+    def _set_distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance to the nearest cycle state: nearest of every ``c``-th state first
+        (``c ~ sqrt(m)``), then the exact nearest among the ``2c + 1`` states around it. Exact
+        wherever the cycle does not come back within ``c`` states' spacing of itself."""
+        m = self.states.shape[0]
+        c = max(1, int(np.sqrt(m)))
+        if m <= 64:
+            return rmse(x[..., None, :], self.states, self.angular).min(axis=-1)
+        coarse = rmse(x[..., None, :], self.states[::c], self.angular).argmin(axis=-1) * c
+        around = (coarse[..., None] + np.arange(-c, c + 1)) % m
+        return rmse(x[..., None, :], self.states[around], self.angular).min(axis=-1)
 
 
 class FixedPointDetector:

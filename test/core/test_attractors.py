@@ -135,3 +135,12 @@ def test_convergence_monitor_on_a_subset_of_rows_and_limit_cycle_phase():
     mon.update(2, np.array([[1.0]]), index=np.array([0]))
     mon.update(3, np.array([[0.0]]), index=np.array([0]))
     assert mon.converged.tolist() == [False, True]
+
+
+def test_phase_free_distance_on_a_long_cycle_is_the_nearest_state():
+    m = 500
+    phase = 2 * np.pi * np.arange(m) / m
+    att = Attractor("limit_cycle", ["a", "b"], np.stack([2 * np.cos(phase), np.sin(phase)], 1), phase_free=True)
+    x = np.random.default_rng(0).normal(size=(200, 2)) * 2
+    brute = rmse(x[:, None, :], att.states).min(axis=1)
+    np.testing.assert_array_equal(att.distance(0, x), brute)

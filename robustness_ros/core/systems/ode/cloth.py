@@ -103,7 +103,9 @@ class Cloth(OdeSystem):
         u = d / length[..., None]
         rel = np.einsum("nsk,nsk->ns", v[:, self.spring_j] - v[:, self.spring_i], u)
         tension = v_vals["stiffness"] * (length - self.rest) + v_vals["spring_damping"] * rel
-        force = np.einsum("fs,nsk->nfk", self.incidence_free, tension[..., None] * u)
+        n = y.shape[0]
+        spring_force = (tension[..., None] * u).transpose(1, 0, 2).reshape(len(self.rest), 3 * n)
+        force = (self.incidence_free @ spring_force).reshape(self.free, n, 3).transpose(1, 0, 2)  # one BLAS call
         vel = v[:, self.cols:]
         acc = force / v_vals["node_mass"] - (v_vals["drag"] / v_vals["node_mass"]) * vel
         acc[..., 2] -= v_vals["gravity"]
