@@ -4,7 +4,7 @@
 Gaussians), the sampling the seed's bisection and the Clopper-Pearson bound assume.
 ``method="halton"`` gives a randomised low-discrepancy set instead: a Halton sequence with a
 random shift (Cranley-Patterson), mapped to Gaussians by the inverse normal CDF, normalised
-and randomly rotated; each point is still uniform on the sphere, the set covers it more
+and randomly rotated (in 2-D: shifted van der Corput angles); each point is still uniform on the sphere, the set covers it more
 evenly (fewer clumps and holes) but its points are not independent.
 All randomness comes from the ``numpy.random.Generator`` passed in: same seed, same points.
 """
@@ -67,6 +67,9 @@ def halton_directions(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
     _check(n, d)
     if d == 1:
         return random_directions(n, d, rng)
+    if d == 2:  # on the circle the van der Corput angles themselves are low-discrepancy
+        angle = 2 * np.pi * ((halton(n, 1)[:, 0] + rng.random()) % 1.0)
+        return np.column_stack([np.cos(angle), np.sin(angle)])
     u = (halton(n, d) + rng.random(d)) % 1.0
     u = np.clip(u, 1e-12, 1 - 1e-12)
     inv = NormalDist().inv_cdf
