@@ -5,7 +5,7 @@ once as one ``run_batch`` and once trial by trial with ``run_trial``; outcomes m
 Prints wall times and the speed-up side by side.
 
     ./run.sh -- python bench/bench_ode.py            # 256 trials per system (about 4 minutes)
-    ./run.sh -- python bench/bench_ode.py --quick    # 128 trials, two systems (under a minute)
+    ./run.sh -- python bench/bench_ode.py --quick    # 256 trials, two systems (under a minute)
 
 The speed-up grows with the batch size: a batch runs until its slowest trial is decided, so
 it is about n x (mean trial length / longest trial length) for small n.
@@ -44,12 +44,12 @@ def bench(name: str, n: int, seed: int) -> tuple[float, float, int, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="128 trials on two systems")
-    ap.add_argument("--trials", type=int, default=None, help="trials per system (default 256, quick 128)")
+    ap.add_argument("--quick", action="store_true", help="two systems only (pendulum, ellipsoid)")
+    ap.add_argument("--trials", type=int, default=None, help="trials per system (default 256, quick 256)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--systems", nargs="*", default=None)
     args = ap.parse_args()
-    n = args.trials or (128 if args.quick else 256)
+    n = args.trials or 256
     names = args.systems or (["pendulum", "ellipsoid"] if args.quick else
                              ["pendulum", "forced_pendulum", "mass_spring", "van_der_pol", "ellipsoid", "cloth"])
     print(f"{n} trials per system, seed {args.seed}; same disturbances both ways, outcomes checked equal")
