@@ -138,7 +138,7 @@ class _Adaptive(_Bisection):
 
     name = "adaptive"
     CHORD_STEPS = 5  # bisection steps per chord end: the cap's width to 2^-5 of the search range
-    SWEEPS = 3       # at most this many centring sweeps per new cap
+    SWEEPS = 5       # at most this many centring sweeps per new cap (stops once the centre settles)
 
     def __init__(self, d: int, samples: int):
         super().__init__(d, samples)

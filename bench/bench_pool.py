@@ -1,0 +1,62 @@
+"""Process-pool speed-up: serial vs a 2-process pool on a CPU-bound trial (~20 ms of pure
+Python per trial, the analytic system's ``cpu_time``), measured side by side in one run,
+plus one whole minRad run both ways (same result required).
+
+    python bench/bench_pool.py [--quick] [--workers 2] [--trials 120] [--cpu-ms 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from robustness_ros.core.estimate import run_experiment_minrad
+from robustness_ros.core.experiment import load_experiment
+from robustness_ros.core.pool import ExperimentSystemFactory, ProcessPool, SerialPool
+
+
+def timed(pool, factory, points) -> tuple[float, list[bool]]:
+    start = time.perf_counter()
+    ev = pool.evaluate(factory, points, stop_on_failure=False)
+    return time.perf_counter() - start, [r.recovered for r in ev.results]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="fewer trials (~10 s)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--trials", type=int, default=None)
+    ap.add_argument("--cpu-ms", type=float, default=20.0)
+    args = ap.parse_args()
+    trials = args.trials or (40 if args.quick else 160)
+    exp = load_experiment("analytic_ball", {"system.settings.cpu_time": args.cpu_ms / 1000.0,
+                                            "system.settings.batch": False})
+    factory = ExperimentSystemFactory.from_experiment(exp)
+    points = np.random.default_rng(0).uniform(-1, 1, (trials, 2)) * np.array([200.0, 100.0])
+    with SerialPool() as serial, ProcessPool(args.workers) as pool:
+        timed(pool, factory, points[: 2 * args.workers])  # warm up: workers import and build the system
+        timed(serial, factory, points[:2])
+        t_serial, r_serial = timed(serial, factory, points)
+        t_pool, r_pool = timed(pool, factory, points)
+        assert r_serial == r_pool, "the pool changed outcomes"
+        print(f"{trials} trials of {args.cpu_ms:.0f} ms CPU each")
+        print(f"serial            {t_serial:7.2f} s   {1000 * t_serial / trials:6.1f} ms/trial")
+        print(f"{args.workers}-process pool    {t_pool:7.2f} s   {1000 * t_pool / trials:6.1f} ms/trial")
+        print(f"speed-up          {t_serial / t_pool:7.2f}x  (goal >= 1.8x on 2 idle cores)")
+        kw = {"samples": 8 if args.quick else 16, "iterations": 5 if args.quick else 6, "seed": 0}
+        t = time.perf_counter()
+        a = run_experiment_minrad(exp, serial, **kw)
+        t_a = time.perf_counter() - t
+        t = time.perf_counter()
+        b = run_experiment_minrad(exp, pool, **kw)
+        t_b = time.perf_counter() - t
+        same = a.radius == b.radius and a.history == b.history and a.simulations == b.simulations
+        print(f"minRad run        serial {t_a:.2f} s, pool {t_b:.2f} s: {t_a / t_b:.2f}x; "
+              f"{a.simulations} counted sims, pool ran {b.simulations_total} (wasted "
+              f"{b.simulations_total - b.simulations}); identical result: {same}")
+
+
+if __name__ == "__main__":
+    main()
