@@ -306,7 +306,7 @@ def _worker_main(conn) -> None:
             return
         if msg is None:
             return
-        task_id, key, factory, parameters, disturbance, record = msg
+        task_id, key, factory, parameters, disturbances, record = msg
         if factory is not None:
             factories[key] = factory
         try:
@@ -318,11 +318,15 @@ def _worker_main(conn) -> None:
                 conn.send(("error", task_id, RuntimeError(_exception_reason(exc)), traceback.format_exc()))
             continue
         conn.send(("start", task_id))
-        result = run_one(system, disturbance, record)
+        if len(disturbances) == 1:
+            results = [run_one(system, disturbances[0], record)]
+        else:
+            results = run_many(system, disturbances, record)
+        batch = getattr(system, "run_batch", None) is not None
         try:
-            conn.send(("done", task_id, result))
+            conn.send(("done", task_id, results, batch))
         except Exception as exc:  # e.g. an unpicklable trajectory
-            conn.send(("done", task_id, TrialResult.failure(_exception_reason(exc))))
+            conn.send(("done", task_id, [TrialResult.failure(_exception_reason(exc))] * len(results), batch))
 
 
 class PoolError(RuntimeError):
@@ -333,7 +337,7 @@ class PoolError(RuntimeError):
 class _Worker:
     process: object
     conn: object
-    task: tuple | None = None        # (job, index) being run
+    task: tuple | None = None        # (job, [indices]) being run
     started: float | None = None     # when the trial started (for trial_timeout)
     keys: set = field(default_factory=set)  # factories this worker already holds
     ready: bool = False              # the process started and reported in
@@ -373,6 +377,15 @@ class _Job:
             self.next_index += 1
             return self.next_index - 1
         return None
+
+    def next_chunk(self, size: int) -> list[int]:
+        """Up to ``size`` consecutive undispatched indices (retries go alone)."""
+        first = self.next_task()
+        if first is None or first != self.next_index - 1:
+            return [] if first is None else [first]
+        stop = min(self.limit(), first + max(1, size))
+        self.next_index = stop
+        return list(range(first, stop))
 
     def record_result(self, index: int, result: TrialResult) -> None:
         if self.closed or index in self.results:
@@ -419,6 +432,7 @@ class ProcessPool(EvaluationPool):
         self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
         self._workers: list[_Worker] = [self._spawn() for _ in range(workers)]
         self.replaced = 0  # workers replaced after a death or a timeout
+        self._batch_keys: dict = {}  # factory key -> the system has run_batch (learnt from workers)
         self._startup_deaths = 0
         self._broken: PoolError | None = None
         self._thread = threading.Thread(target=self._dispatch_loop, name="robustness-pool", daemon=True)
@@ -527,15 +541,20 @@ class ProcessPool(EvaluationPool):
             pass
 
     def _next_task(self):
-        """Round-robin over jobs with work left (fair to concurrent callers)."""
+        """Round-robin over jobs with work left (fair to concurrent callers). A BatchSystem's
+        trials go in chunks (one share of the job per worker, vectorised by ``run_batch``),
+        others one at a time."""
         jobs = [j for j in self._jobs if not j.closed]
         if not jobs:
             return None
         start = next(self._turn) % len(jobs)
         for job in jobs[start:] + jobs[:start]:
-            index = job.next_task()
-            if index is not None:
-                return job, index
+            size = 1
+            if self._batch_keys.get(job.factory.key):
+                size = -(-(job.limit() - job.next_index) // len(self._workers))
+            indices = job.next_chunk(size)
+            if indices:
+                return job, indices
         return None
 
     def _assign(self) -> None:
@@ -545,26 +564,31 @@ class ProcessPool(EvaluationPool):
             task = self._next_task()
             if task is None:
                 return
-            job, index = task
+            job, indices = task
             key = job.factory.key
             msg = (id(job), key, None if key in w.keys else job.factory, job.parameters,
-                   job.disturbances[index], job.record)
+                   job.disturbances[indices], job.record)
             try:
                 w.conn.send(msg)
             except (OSError, ValueError):
-                job.retry.appendleft(index)  # the death is handled when its sentinel fires
+                job.retry.extendleft(reversed(indices))  # the death is handled when its sentinel fires
+                continue
+            except Exception as exc:  # pickling: a lambda, a local function, an open handle ...
+                job.error = PoolError(f"cannot send the system factory to a worker process ({exc}); functions "
+                                      "and factories must be picklable (defined at module level)")
+                job.closed = True
                 continue
             w.keys.add(key)
-            w.task = (job, index)
+            w.task = (job, indices)
             w.started = None
-            job.executed += 1
+            job.executed += len(indices)
             job.running += 1
 
-    def _finish(self, w: _Worker, result: TrialResult | None = None) -> None:
-        job, index = w.task
+    def _finish(self, w: _Worker, results: list[TrialResult] | None = None) -> None:
+        job, indices = w.task
         w.task, w.started = None, None
         job.running -= 1
-        if result is not None:
+        for index, result in zip(indices, results or [], strict=False):
             job.record_result(index, result)
 
     def _replace(self, w: _Worker) -> None:
@@ -589,18 +613,23 @@ class ProcessPool(EvaluationPool):
                 self._workers.remove(w)
                 return
         if w.task is not None:
-            job, index = w.task
+            job, indices = w.task
             self._finish(w)
-            job.attempts[index] = job.attempts.get(index, 0) + 1
-            if job.attempts[index] >= 2:
-                job.record_result(index, TrialResult.failure("worker_died"))
-            else:
-                job.retry.appendleft(index)
+            for index in reversed(indices):  # retried one by one, in order
+                job.attempts[index] = job.attempts.get(index, 0) + 1
+                if job.attempts[index] >= 2:
+                    job.record_result(index, TrialResult.failure("worker_died"))
+                else:
+                    job.retry.appendleft(index)
         self._replace(w)
+
+    def _allowed(self, w: _Worker) -> float:
+        """Wall-clock allowance of the worker's task: ``trial_timeout`` per trial in it."""
+        return self.trial_timeout * len(w.task[1])
 
     def _on_timeout(self, w: _Worker) -> None:
         w.process.kill()
-        self._finish(w, TrialResult.failure("timeout_wall", wall_duration=self.trial_timeout))
+        self._finish(w, [TrialResult.failure("timeout_wall", wall_duration=self.trial_timeout)] * len(w.task[1]))
         self._replace(w)
 
     def _on_message(self, w: _Worker) -> bool:
@@ -621,6 +650,7 @@ class ProcessPool(EvaluationPool):
         if kind == "start":
             w.started = time.monotonic()
         elif kind == "done":
+            self._batch_keys[w.task[0].factory.key] = msg[3]
             self._finish(w, msg[2])
         elif kind == "error":
             job, _ = w.task
@@ -640,9 +670,9 @@ class ProcessPool(EvaluationPool):
                 sentinels = {w.process.sentinel: w for w in self._workers}
                 timeout = None
                 if self.trial_timeout is not None:
-                    starts = [w.started for w in self._workers if w.started is not None]
-                    if starts:
-                        timeout = max(0.0, min(starts) + self.trial_timeout - time.monotonic())
+                    ends = [w.started + self._allowed(w) for w in self._workers if w.started is not None]
+                    if ends:
+                        timeout = max(0.0, min(ends) - time.monotonic())
                     elif waits:
                         timeout = 0.05  # a trial is about to start; check again soon
             ready = mp_connection.wait([self._wake_r, *waits, *sentinels], timeout)
@@ -664,7 +694,7 @@ class ProcessPool(EvaluationPool):
                 if self.trial_timeout is not None:
                     now = time.monotonic()
                     for w in list(self._workers):
-                        if w.started is not None and now - w.started > self.trial_timeout:
+                        if w.started is not None and now - w.started > self._allowed(w):
                             self._on_timeout(w)
                 self._cond.notify_all()
 

@@ -177,3 +177,18 @@ def test_closed_pool_refuses_work():
     p.close()
     with pytest.raises(RuntimeError, match="closed"):
         p.evaluate(CallableSystemFactory(SPACE, slow_inside), np.zeros((1, 2)))
+
+
+def test_an_unpicklable_function_is_a_clear_error_not_a_hang(pool):
+    with pytest.raises(RuntimeError, match="picklable"):
+        pool.evaluate(CallableSystemFactory(SPACE, lambda s: True), np.zeros((2, 2)))
+    assert flags(pool.evaluate(CallableSystemFactory(SPACE, slow_inside), np.zeros((1, 2)))) == [True]
+
+
+def test_batch_systems_go_in_chunks_with_the_same_outcomes(pool):
+    batch = ExperimentSystemFactory.from_experiment(load_experiment("analytic_ball"))  # has run_batch
+    for _ in range(2):  # the first call teaches the pool that the system is vectorised
+        assert flags(pool.evaluate(batch, PHYSICAL, stop_on_failure=False)) == truth(PHYSICAL)
+        want = truth(PHYSICAL)
+        assert flags(pool.evaluate(batch, PHYSICAL)) == want[: want.index(False) + 1]
+    assert pool._batch_keys[batch.key] is True
