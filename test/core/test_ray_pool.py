@@ -1,0 +1,150 @@
+"""Ray backend: the same minRad results as the process pool for the same seed, fair and
+correct under concurrent callers, build errors raised in the caller, cancel, shutdown."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from robustness_ros.core.experiment import ExperimentError, load_experiment  # noqa: E402
+from robustness_ros.core.minrad_service import MinRadRun, open_pool  # noqa: E402
+from robustness_ros.core.pool import ExperimentSystemFactory, ProcessPool, SerialPool  # noqa: E402
+from robustness_ros.core.ray_pool import RayPool  # noqa: E402
+
+pytestmark = [pytest.mark.ray, pytest.mark.timeout(120)]
+
+
+@pytest.fixture(scope="module")
+def ray_pool():
+    with RayPool(2) as pool:
+        yield pool
+
+
+@pytest.fixture(scope="module")
+def process_pool():
+    with ProcessPool(2) as pool:
+        yield pool
+
+
+def minrad(pool, experiment, **request):
+    return MinRadRun.from_request(experiment, log_mode="off", **request).execute(pool)
+
+
+def decided(result) -> dict:
+    """Everything a result says except simulations_total (wasted trials depend on timing)."""
+    out = result.to_dict()
+    out.pop("simulations_total")
+    return out
+
+
+@pytest.mark.parametrize("experiment, request_, truth", [
+    ("analytic_ball", {"samples": 16, "iterations": 7, "seed": 5}, 0.4),
+    ("ellipsoid", {"samples": 8, "iterations": 5, "seed": 2}, 0.5),          # shape 1: R* = min(1, 1/2)
+    ("pendulum", {"samples": 6, "iterations": 4, "seed": 11}, None),
+])
+def test_same_seed_same_result_as_the_process_pool(ray_pool, process_pool, experiment, request_, truth):
+    by_ray = minrad(ray_pool, experiment, **request_)
+    by_process = minrad(process_pool, experiment, **request_)
+    assert decided(by_ray) == decided(by_process)
+    assert by_ray.history, "no iteration ran"
+    if truth is not None:  # bisection never brackets above the truth (failures are real)
+        assert by_ray.radius <= truth + 1e-12
+        assert by_ray.radius_upper >= truth - 2 * by_ray.resolution
+
+
+def test_concurrent_callers_each_get_their_own_correct_result(ray_pool):
+    seeds = (1, 2, 3)
+    want = {s: decided(minrad(SerialPool(), "analytic_ball", samples=8, iterations=6, seed=s)) for s in seeds}
+    got, errors = {}, []
+
+    def goal(seed):
+        try:
+            got[seed] = decided(minrad(ray_pool, "analytic_ball", samples=8, iterations=6, seed=seed))
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=goal, args=(s,)) for s in seeds]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert not errors
+    assert got == want
+
+
+def test_stop_on_failure_returns_the_prefix_and_does_not_run_the_rest(ray_pool):
+    factory = ExperimentSystemFactory.from_experiment(
+        load_experiment("analytic_ball", {"system.settings.batch": False, "system.settings.sleep": 0.05}))
+    points = np.array([[10.0, 0.0], [0.0, 10.0], [190.0, 0.0]] + [[5.0, 5.0]] * 20)  # index 2 fails
+    ev = ray_pool.evaluate(factory, points)
+    assert [r.recovered for r in ev.results] == [True, True, False]
+    assert ev.results[2].reason == "outside_ellipsoid"
+    assert ev.executed <= 3 + ray_pool.workers, f"{ev.executed} trials run after the deciding failure"
+
+
+def test_should_stop_cancels_promptly(ray_pool):
+    factory = ExperimentSystemFactory.from_experiment(
+        load_experiment("analytic_ball", {"system.settings.batch": False, "system.settings.sleep": 0.2}))
+    stop_at = time.monotonic() + 0.5
+    start = time.monotonic()
+    ev = ray_pool.evaluate(factory, np.zeros((100, 2)), should_stop=lambda: time.monotonic() > stop_at)
+    assert ev.cancelled and len(ev.results) < 100
+    assert time.monotonic() - start < 2.0
+    # the pool is usable straight away
+    assert [r.recovered for r in ray_pool.evaluate(factory, np.zeros((2, 2))).results] == [True, True]
+
+
+def test_a_bad_experiment_raises_in_the_caller_naming_the_field(ray_pool):
+    bad = ExperimentSystemFactory.from_experiment(load_experiment("analytic_ball"))
+    bad.raw = {**bad.raw, "system": {**bad.raw["system"], "settings": {"semi_axes": [1.0]}}}
+    bad.key = ("experiment", "bad-for-ray")
+    with pytest.raises(ExperimentError, match="system.settings.semi_axes"):
+        ray_pool.evaluate(bad, np.zeros((2, 2)))
+
+
+def test_a_second_pool_on_a_full_instance_is_a_clear_error_not_a_hang(ray_pool):
+    start = time.monotonic()
+    with pytest.raises(RuntimeError, match="free CPUs"):
+        open_pool("ray", 1)  # the fixture's 2 actors hold both CPUs of the local instance
+    assert time.monotonic() - start < 15
+    assert ray.is_initialized(), "a failed second pool shut down Ray under the first"
+    assert minrad(ray_pool, "analytic_ball", samples=4, iterations=3).history
+
+
+def test_invalid_arguments_name_the_problem():
+    with pytest.raises(ValueError, match="workers"):
+        RayPool(0)
+    with pytest.raises(ValueError, match="trial_timeout"):
+        RayPool(1, trial_timeout=-1)
+    with pytest.raises(ValueError, match="address"):
+        RayPool(1, address="")
+
+
+def _gone(pid: int, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                if fh.read().rsplit(")", 1)[1].split()[0] == "Z":
+                    return True
+        except OSError:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_close_stops_the_actors_and_the_ray_instance_it_started(ray_pool):  # keep last: closes the fixture
+    pids = ray_pool.worker_pids()
+    assert all(isinstance(p, int) and p != os.getpid() for p in pids)
+    ray_pool.close()
+    assert not ray.is_initialized()
+    assert all(_gone(p) for p in pids)
+    with pytest.raises(RuntimeError, match="closed"):
+        ray_pool.evaluate(ExperimentSystemFactory.from_name("analytic_ball"), np.zeros((1, 2)))
+    ray_pool.close()  # idempotent
