@@ -40,6 +40,7 @@ del _ode_type
 
 
 register_system("analytic_ellipsoid", "robustness_ros.core.systems.analytic:build")
+register_system("faulty", "robustness_ros.core.systems.faulty:build")  # fault injection, for tests
 
 # --- pybullet systems (robustness_ros.core.systems.bullet) -----------------------------
 register_system("laikago", "robustness_ros.core.systems.bullet.laikago:build")
