@@ -192,3 +192,20 @@ def test_batch_systems_go_in_chunks_with_the_same_outcomes(pool):
         want = truth(PHYSICAL)
         assert flags(pool.evaluate(batch, PHYSICAL)) == want[: want.index(False) + 1]
     assert pool._batch_keys[batch.key] is True
+
+
+def test_dispatch_is_fair_a_later_small_job_does_not_wait_for_a_big_one(pool):
+    fac = CallableSystemFactory(SPACE, slow_inside)
+    done = {}
+
+    def big():
+        pool.evaluate(fac, np.zeros((16, 2)), stop_on_failure=False)  # 16 x 0.15 s / 2 workers = 1.2 s
+        done["big"] = time.monotonic()
+
+    t = threading.Thread(target=big)
+    t.start()
+    time.sleep(0.2)
+    pool.evaluate(fac, np.zeros((2, 2)), stop_on_failure=False)
+    done["small"] = time.monotonic()
+    t.join(10)
+    assert done["small"] < done["big"] - 0.3  # round-robin: the small job got workers at once
