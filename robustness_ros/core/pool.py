@@ -49,6 +49,7 @@ from .system import TrialResult
 OnResult = Callable[[int, TrialResult], None]
 ShouldStop = Callable[[], bool]
 POLL_INTERVAL = 0.02  # s, how often a waiting caller checks should_stop
+AFFINITY = 4  # a worker may stay with its system/parameters while that job is < AFFINITY * workers trials ahead
 
 
 # ---------------------------------------------------------------------------
@@ -341,6 +342,7 @@ class _Worker:
     started: float | None = None     # when the trial started (for trial_timeout)
     keys: set = field(default_factory=set)  # factories this worker already holds
     ready: bool = False              # the process started and reported in
+    state: tuple | None = None       # (factory key, parameters) of the last task sent
 
 
 class _Job:
@@ -362,6 +364,11 @@ class _Job:
         self.running = 0
         self.closed = False        # decided or cancelled: nothing more is dispatched
         self.error: BaseException | None = None
+        self.served = 0            # trials dispatched (for fair scheduling)
+        self.state = (factory.key, tuple(sorted(self.parameters.items())))
+
+    def has_work(self) -> bool:
+        return bool(self.retry) or self.next_index < self.limit()
 
     def limit(self) -> int:
         return self.min_failure if self.stop_on_failure else self.n
@@ -540,20 +547,29 @@ class ProcessPool(EvaluationPool):
         except (OSError, ValueError):
             pass
 
-    def _next_task(self):
-        """Round-robin over jobs with work left (fair to concurrent callers). A BatchSystem's
-        trials go in chunks (one share of the job per worker, vectorised by ``run_batch``),
-        others one at a time."""
-        jobs = [j for j in self._jobs if not j.closed]
+    def _next_task(self, worker: _Worker | None = None):
+        """The next task for an idle worker, fair to concurrent callers: the job served least
+        so far goes first, except that a job whose system and parameters the worker already
+        holds may go first while it is fewer than ``AFFINITY * workers`` trials ahead (so workers do not
+        re-apply parameters, and re-settle, on every trial of interleaved goals). A
+        BatchSystem's trials go in chunks (one share of the job per worker, vectorised by
+        ``run_batch``), others one at a time."""
+        jobs = [j for j in self._jobs if not j.closed and j.has_work()]
         if not jobs:
             return None
         start = next(self._turn) % len(jobs)
-        for job in jobs[start:] + jobs[:start]:
+        jobs = sorted(jobs[start:] + jobs[:start], key=lambda j: j.served)  # stable: ties rotate
+        if worker is not None and worker.state is not None:
+            near = [j for j in jobs if j.served < jobs[0].served + AFFINITY * len(self._workers)
+                    and j.state == worker.state]
+            jobs = near + [j for j in jobs if j not in near]
+        for job in jobs:
             size = 1
             if self._batch_keys.get(job.factory.key):
                 size = -(-(job.limit() - job.next_index) // len(self._workers))
             indices = job.next_chunk(size)
             if indices:
+                job.served += len(indices)
                 return job, indices
         return None
 
@@ -561,7 +577,7 @@ class ProcessPool(EvaluationPool):
         for w in self._workers:
             if w.task is not None:
                 continue
-            task = self._next_task()
+            task = self._next_task(w)
             if task is None:
                 return
             job, indices = task
@@ -579,6 +595,7 @@ class ProcessPool(EvaluationPool):
                 job.closed = True
                 continue
             w.keys.add(key)
+            w.state = job.state
             w.task = (job, indices)
             w.started = None
             job.executed += len(indices)

@@ -209,3 +209,48 @@ def test_dispatch_is_fair_a_later_small_job_does_not_wait_for_a_big_one(pool):
     done["small"] = time.monotonic()
     t.join(10)
     assert done["small"] < done["big"] - 0.3  # round-robin: the small job got workers at once
+
+
+class CountingSystem:
+    """Counts set_parameters calls (a re-settle in a real system) and reports them per trial."""
+
+    space = SPACE
+
+    def __init__(self):
+        self.calls = 0
+
+    def set_parameters(self, values):
+        self.calls += 1
+
+    def run_trial(self, disturbance, record=False):
+        time.sleep(0.02)
+        from robustness_ros.core.system import TrialResult
+        return TrialResult(True, info={"calls": self.calls, "pid": os.getpid()})
+
+
+class CountingFactory:
+    key = ("test", "counting")
+
+    def __call__(self):
+        return CountingSystem()
+
+
+def test_interleaved_goals_do_not_reapply_parameters_on_every_trial(pool):
+    results = {}
+
+    def goal(value):
+        results[value] = pool.evaluate(CountingFactory(), np.zeros((20, 2)), parameters={"k": value},
+                                       stop_on_failure=False).results
+
+    threads = [threading.Thread(target=goal, args=(v,)) for v in (1.0, 2.0, 3.0)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(20)
+    calls = {}
+    for rs in results.values():
+        for r in rs:
+            calls[r.info["pid"]] = max(calls.get(r.info["pid"], 0), r.info["calls"])
+    # measured: ~60 switches for 60 trials without worker affinity, ~10 with it
+    assert len(results) == 3 and all(len(r) == 20 for r in results.values())
+    assert sum(calls.values()) <= 20, calls
