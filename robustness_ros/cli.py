@@ -212,6 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=int, required=True, help="nodes per dimension")
     p.add_argument("--plot", metavar="PNG", help="save the map with the minRad bracket drawn over it")
     p.add_argument("--no-minrad", action="store_true", help="only the grid, no minRad run")
+    from .optimize_commands import add_optimize_commands  # optimize, variance (design optimisation)
+    add_optimize_commands(sub)
     return parser
 
 

@@ -1,0 +1,156 @@
+"""Evaluating a generation of design candidates: the contract and the pool implementation.
+
+The optimiser hands a generation to an *evaluator*, ``evaluate(candidates, should_stop) ->
+results``: a list of :class:`Candidate` (design in physical units plus the minRad seed) in,
+one :class:`CandidateResult` per candidate out, in order. :class:`PoolEvaluator` runs one
+thread per candidate calling :func:`run_experiment_minrad` on one shared evaluation pool
+(the pool dispatches their trials fairly, never more processes than workers); the ROS
+optimizer node implements the same call with MinRad goals.
+
+Scores: ``R*`` takes values on the grid ``h = max_radius 2^-n_i``, so many candidates tie
+and pycma's flat-fitness termination fires. :func:`score` adds a tie-breaker smaller than
+one step: ``h * simulations / (simulations cap + 1)``. Under common random numbers the
+candidates of a generation test the same sphere points, and with the same bracket they
+took the same up/down path, so more simulations means more of those points recovered
+before the first failure at the failing radii: a smaller failing cap, a design closer to
+the next grid value. Candidates with different radii keep their order.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .estimate import run_experiment_minrad
+from .experiment import Experiment
+from .mcap_log import OptimizationLog, make_run_info
+from .minrad import MinRadResult, TrialRecord
+from .pool import EvaluationPool
+
+ShouldStop = Callable[[], bool]
+MAX_THREADS = 64  # candidates of one generation in flight at once (each mostly waits on the pool)
+
+
+@dataclass
+class Candidate:
+    """One design to evaluate: ``index`` counts evaluations over the whole run."""
+
+    index: int
+    generation: int
+    x: list[float]                 # normalised P
+    parameters: dict[str, float]   # physical units
+    seed: int                      # minRad seed (common to the generation)
+
+
+@dataclass
+class CandidateResult:
+    """A candidate's robustness: ``R*`` in ``[radius, radius_upper]``."""
+
+    radius: float
+    radius_upper: float
+    resolution: float
+    simulations: int
+    cancelled: bool = False
+    log_path: str = ""
+    warnings: list[str] = field(default_factory=list)
+
+    @classmethod
+    def from_minrad(cls, result: MinRadResult, log_path: str = "") -> CandidateResult:
+        return cls(float(result.radius), float(result.radius_upper), float(result.resolution),
+                   int(result.simulations), bool(result.cancelled), log_path, list(result.warnings))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+Evaluate = Callable[[Sequence[Candidate], ShouldStop], list[CandidateResult]]
+
+
+def score(result: CandidateResult, samples: int, iterations: int, tie_break: bool = True) -> float:
+    """What the optimiser maximises: the radius plus (with ``tie_break``) less than one
+    resolution step growing with the simulations that recovered (module docstring)."""
+    if not tie_break:
+        return float(result.radius)
+    cap = 1 + samples * iterations
+    return float(result.radius) + result.resolution * min(result.simulations, cap) / (cap + 1)
+
+
+def map_threads(fn: Callable, items: Sequence, max_threads: int = MAX_THREADS) -> list:
+    """``[fn(item) for item in items]`` with one thread per item (at most ``max_threads``);
+    exceptions propagate after every thread finished."""
+    if len(items) <= 1:
+        return [fn(item) for item in items]
+    with ThreadPoolExecutor(max_workers=min(len(items), max_threads), thread_name_prefix="candidate") as ex:
+        futures = [ex.submit(fn, item) for item in items]
+        return [f.result() for f in futures]
+
+
+class PoolEvaluator:
+    """Evaluates candidates with minRad through one shared pool, concurrently, logging each
+    candidate to its own MCAP file via ``log`` (an :class:`OptimizationLog`, may be ``None``)."""
+
+    def __init__(self, experiment: Experiment, pool: EvaluationPool, *, samples: int, iterations: int,
+                 log: OptimizationLog | None = None, on_trial: Callable[[TrialRecord], None] | None = None):
+        self.experiment = experiment
+        self.pool = pool
+        self.samples = samples
+        self.iterations = iterations
+        self.log = log
+        self.on_trial = on_trial
+        self._trial_lock = threading.Lock()
+
+    def __call__(self, candidates: Sequence[Candidate], should_stop: ShouldStop) -> list[CandidateResult]:
+        return map_threads(lambda c: self.evaluate_one(c, should_stop), list(candidates))
+
+    def evaluate_one(self, c: Candidate, should_stop: ShouldStop) -> CandidateResult:
+        names = self.experiment.space.names
+        run_log = self.log.candidate(c.index, c.parameters, c.generation) if self.log is not None else None
+
+        def on_trial(rec: TrialRecord) -> None:
+            if run_log is not None:
+                run_log.trial(rec.trial_id, rec.iteration, rec.radius, names, rec.normalized, rec.disturbance,
+                              rec.result)
+            if self.on_trial is not None:
+                with self._trial_lock:
+                    self.on_trial(rec)
+
+        def on_iteration(rec) -> None:
+            if run_log is not None:
+                run_log.iteration(rec.iteration, rec.radius, rec.radius_lower, rec.radius_upper, rec.samples_done,
+                                  rec.samples_total, rec.failures, rec.all_recovered)
+
+        record = run_log is not None and run_log.record_trajectories
+        try:
+            result = run_experiment_minrad(
+                self.experiment, self.pool, parameters=c.parameters, samples=self.samples,
+                iterations=self.iterations, seed=c.seed, record=record, on_trial=on_trial,
+                on_iteration=on_iteration, should_stop=should_stop)
+        finally:
+            if run_log is not None:
+                run_log.close()
+        path = str(run_log.path) if run_log is not None and run_log.path else ""
+        if self.log is not None:
+            self.log.record(c.index, result.radius, radius_upper=float(result.radius_upper), seed=int(c.seed),
+                            simulations=int(result.simulations), cancelled=bool(result.cancelled))
+        return CandidateResult.from_minrad(result, path)
+
+
+def optimization_log(experiment: Experiment, directory, seed: int, mode: str, command: str = "") -> OptimizationLog:
+    """The per-candidate MCAP logs of an optimisation of ``experiment`` in ``directory``."""
+    info = make_run_info(experiment, seed=seed, command=command or None)
+    cfg = experiment.log
+    return OptimizationLog(directory, info, mode=mode, decimation=cfg.decimation, max_steps=cfg.max_steps,
+                           dt=experiment.system.dt)
+
+
+def parameters_of(experiment: Experiment, x) -> dict[str, float]:
+    """Physical design parameters (clipped into their bounds) of a normalised point."""
+    space = experiment.parameters
+    values = np.clip(space.to_physical(np.clip(np.asarray(x, dtype=float), 0.0, 1.0)),
+                     [p.lower for p in space.parameters], [p.upper for p in space.parameters])
+    return space.as_dict(values)
+

@@ -1,0 +1,198 @@
+"""``robustness optimize`` and ``robustness variance``: design optimisation from the command line.
+
+    robustness optimize EXPERIMENT [--method cmaes|grid] [--budget N] [--resolution N|N,M,..]
+        [--sigma0 S] [--popsize N] [--samples N] [--iterations N] [--seed S] [--generations N]
+        [--max-time S] [--log-mode M] [--workers N] [--out DIR | --resume DIR] [--landscape RESULT.json]
+        [--param name=start] [--set key=value] [--json] [--quiet]
+    robustness variance EXPERIMENT --samples 4,8,16,32 --repeats N [--iterations N] [--seed S]
+        [--param name=value] [--workers N] [--plot out.png] [--json]
+
+Thin over :mod:`robustness_ros.core.optimize` and :mod:`robustness_ros.core.variance`; the
+progress bar goes to stderr. Registered on the ``robustness`` parser by
+:func:`add_optimize_commands`; bad input exits 2 with one line naming the field.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def _ints(text: str, flag: str) -> list[int]:
+    from .cli import UsageError
+
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UsageError(f"{flag} {text!r}: expected an integer or a comma-separated list of integers") from None
+    if not values:
+        raise UsageError(f"{flag} {text!r}: expected at least one integer")
+    return values
+
+
+def _experiment(args, starts_as_defaults: bool):
+    """The experiment with --set overrides; --param values become parameter defaults (the
+    CMA-ES start) for optimize, the evaluated design for variance."""
+    from .cli import _key_values, _parameters
+    from .core.experiment import load_experiment
+
+    overrides = _key_values(args.set, "--set")
+    params = _parameters(args)
+    if starts_as_defaults:
+        overrides.update({f"parameters.{name}.default": value for name, value in params.items()})
+        params = {}
+    return load_experiment(args.experiment, overrides), params
+
+
+def _bar(total, desc: str, quiet: bool, unit: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, file=sys.stderr, disable=True if quiet else None, leave=False, unit=unit,
+                dynamic_ncols=True)
+
+
+def _fmt_params(values: dict) -> str:
+    return ", ".join(f"{k} = {v:.5g}" for k, v in values.items())
+
+
+def cmd_optimize(args) -> int:
+    """Maximise R* over the experiment's design parameters (grid or CMA-ES)."""
+    from .cli import UsageError
+    from .core.optimize import Optimization, resolve_optimize
+    from .core.pool import make_pool
+
+    limits = {"budget": args.budget, "max_generations": args.generations, "max_time": args.max_time}
+    limits = {k: v for k, v in limits.items() if v is not None}
+    if args.resume:
+        given = [flag for flag, value in (("--method", args.method), ("--resolution", args.resolution),
+                                          ("--sigma0", args.sigma0), ("--popsize", args.popsize),
+                                          ("--samples", args.samples), ("--iterations", args.iterations),
+                                          ("--seed", args.seed), ("--out", args.out), ("--log-mode", args.log_mode),
+                                          ("--set", args.set), ("--param", args.param)) if value is not None]
+        if given:
+            raise UsageError(f"{given[0]}: cannot be changed when resuming (the run keeps its settings); "
+                             "only --budget, --generations and --max-time may be given")
+        opt = Optimization.resume(args.resume, command=" ".join(sys.argv), **limits)
+    else:
+        experiment, _ = _experiment(args, starts_as_defaults=True)
+        settings = resolve_optimize(
+            experiment, method=args.method, resolution=None if args.resolution is None else
+            _ints(args.resolution, "--resolution"), sigma0=args.sigma0, popsize=args.popsize, samples=args.samples,
+            iterations=args.iterations, seed=args.seed, log_mode=args.log_mode, tie_break=not args.no_tie_break,
+            **limits)
+        opt = Optimization.create(settings, args.out, command=" ".join(sys.argv))
+    landscape = None
+    if args.landscape:
+        try:
+            landscape = json.loads(Path(args.landscape).read_text())["landscape"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise UsageError(f"--landscape {args.landscape}: not a grid result.json ({exc})") from None
+    s = opt.settings
+    with make_pool(args.workers or s.experiment.minrad.workers) as pool, \
+            _bar(s.budget, f"optimize {s.experiment.name} ({s.method})", args.quiet, "eval") as bar:
+        bar.update(opt.state["evaluations"])
+        sims = [opt.state["simulations"]]
+
+        def on_trial(_rec):
+            sims[0] += 1
+            if sims[0] % 25 == 0:
+                bar.set_postfix_str(_postfix(opt.state["history"][-1] if opt.state["history"] else None, sims[0]),
+                                    refresh=True)
+
+        def on_generation(rec):
+            bar.update(rec.evaluations - bar.n)
+            bar.set_postfix_str(_postfix(rec.__dict__, sims[0]), refresh=True)
+
+        result = opt.run(opt.pool_evaluator(pool, on_trial=on_trial), on_generation=on_generation,
+                         landscape=landscape)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=1))
+    else:
+        print(optimize_summary(result))
+    return 0
+
+
+def _postfix(rec, sims: int) -> str:
+    if rec is None:
+        return f"sims {sims}"
+    return f"gen {rec['generation']} best R* {rec['best_radius']:.4g} sigma {rec['sigma']:.3g} sims {sims}"
+
+
+def optimize_summary(result) -> str:
+    """A human-readable account of an optimisation result."""
+    lines = [f"experiment      {result.experiment} ({result.method}, seed {result.settings['seed']})"]
+    if result.best is not None:
+        b = result.best
+        lines.append(f"best            {_fmt_params(b['parameters'])}: R* in [{b['radius']:.5g}, "
+                     f"{b['radius_upper']:.5g}] (candidate {b['index']}, generation {b['generation']})")
+    if result.mean is not None:
+        lines.append(f"CMA-ES mean     {_fmt_params(result.mean['parameters'])} (sigma {result.mean['sigma']:.3g})")
+    lines.append(f"evaluations     {result.evaluations} in {result.generations} generations, "
+                 f"{result.simulations} simulations, {result.elapsed:.1f} s")
+    lines.append("history         " + " ".join(f"{h.best_radius:.4g}" for h in result.history))
+    lines.append(f"stopped         {', '.join(result.stop_reasons) or '-'}")
+    lines += [f"warning         {w}" for w in result.warnings]
+    lines.append(f"report          {result.report_path}")
+    lines += [f"plot            {p}" for p in result.plots.values()]
+    return "\n".join(lines)
+
+
+def cmd_variance(args) -> int:
+    """Spread of R* over seeds against samples per radius (to choose n_s)."""
+    from .core.pool import make_pool
+    from .core.variance import radius_spread
+
+    experiment, params = _experiment(args, starts_as_defaults=False)
+    samples = _ints(args.samples, "--samples")
+    with make_pool(args.workers or experiment.minrad.workers) as pool, \
+            _bar(len(samples) * args.repeats, f"variance {experiment.name}", args.quiet, "run") as bar:
+        study = radius_spread(experiment, pool, samples, args.repeats, parameters=params, iterations=args.iterations,
+                              seed=args.seed, on_run=lambda *_: bar.update(1))
+    plot = None
+    if args.plot:
+        from .core.optimize_plots import plot_variance
+
+        plot = str(plot_variance(study, args.plot))
+    if args.json:
+        print(json.dumps({**study.to_dict(), "plot": plot}, indent=1))
+        return 0
+    print(f"experiment {study.experiment}, {_fmt_params(study.parameters) or 'no parameters'}, "
+          f"{study.iterations} iterations, seeds {study.seeds[0]}..{study.seeds[-1]}")
+    print(f"{'n_s':>5} {'mean':>8} {'std':>8} {'min':>8} {'max':>8} {'IQR':>8} {'sims/run':>9}")
+    for r in study.rows:
+        print(f"{r.samples:>5} {r.mean:>8.4f} {r.std:>8.4f} {r.min:>8.4f} {r.max:>8.4f} {r.iqr:>8.4f} "
+              f"{r.mean_simulations:>9.1f}")
+    if plot:
+        print(f"plot {plot}")
+    return 0
+
+
+def add_optimize_commands(subparsers) -> None:
+    """Register ``optimize`` and ``variance`` on the ``robustness`` subparsers."""
+    from .cli import _experiment_args, add_command
+
+    p = add_command(subparsers, "optimize", cmd_optimize, "maximise R* over the design parameters (grid or CMA-ES)")
+    _experiment_args(p)
+    p.add_argument("--method", help="cmaes or grid (default: the experiment's optimize.method)")
+    p.add_argument("--budget", type=int, help="maximum robustness evaluations")
+    p.add_argument("--resolution", help="grid points per parameter: N or N,M,... (1 keeps a parameter at its default)")
+    p.add_argument("--sigma0", type=float, help="CMA-ES initial step size in normalised P (0, 1]")
+    p.add_argument("--popsize", type=int, help="CMA-ES population (default pycma's 4 + 3 ln m); grid batch size")
+    p.add_argument("--samples", type=int, help="minRad samples per radius n_s")
+    p.add_argument("--iterations", type=int, help="minRad bisection iterations n_i")
+    p.add_argument("--seed", type=int, help="random seed (>= 0)")
+    p.add_argument("--generations", type=int, help="stop after this many generations")
+    p.add_argument("--max-time", type=float, help="stop after this many seconds (checked between generations)")
+    p.add_argument("--log-mode", help="per-candidate MCAP logs: off, trials, failures or all")
+    p.add_argument("--out", help="run directory (default: a new one under out/optimize)")
+    p.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR")
+    p.add_argument("--landscape", metavar="RESULT_JSON", help="a grid run's result.json to draw the CMA-ES path over")
+    p.add_argument("--no-tie-break", action="store_true", help="optimise the quantised R* alone (see docs)")
+    p = add_command(subparsers, "variance", cmd_variance, "spread of R* over seeds against samples per radius")
+    _experiment_args(p)
+    p.add_argument("--samples", required=True, help="samples per radius to compare, e.g. 4,8,16,32")
+    p.add_argument("--repeats", type=int, default=10, help="seeds per samples value (>= 2, default 10)")
+    p.add_argument("--iterations", type=int, help="minRad bisection iterations n_i")
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--plot", metavar="PNG", help="save the spread plot")
