@@ -10,12 +10,13 @@ Strategies differ only in *which* points an iteration tests, so the bracket logi
 counting and the determinism are shared:
 
 - ``"bisection"``: the seed's ``n_s`` iid uniform points.
-- ``"adaptive"``: remembers failing directions. An iteration first re-tests the latest
-  failing direction rescaled to the new radius, a step extrapolated along the last
-  improvement, the centroid of the failing directions near it and points scattered around
-  it (the scatter angle grows on a hit and shrinks on a miss), then ``n_s`` fresh uniform
-  points. Near an anisotropic minimum the failing set is a small cap that uniform points
-  almost never hit; following the failures walks into it.
+- ``"adaptive"``: remembers where it failed. After a failure away from the known centre it
+  locates the centre of the failing cap on that sphere (chord midpoints along great circles,
+  see :meth:`_Adaptive.refine`; these *probe* simulations are counted). Later iterations
+  test the centre first (caps shrink towards it as the radius drops), then a few points
+  scattered around it, then ``n_s`` fresh iid uniform points. Near an anisotropic minimum
+  the failing set is a small cap that uniform points almost never hit; centring on the
+  failures walks into it (bench/bench_minrad.py: 50-100x fewer simulations in d = 4-6).
 
 Determinism with parallel evaluation: an iteration's points are drawn before any is
 simulated, in a fixed order, from a generator seeded by ``seed``; the outcome is decided by
@@ -130,7 +131,18 @@ class _Bisection:
         return random_directions(self.samples, self.d, rng), self.samples
 
     def observe(self, directions: np.ndarray, failed_index: int | None) -> None:
-        pass
+        """Learn from an iteration's outcome (the index of its deciding failure, or None)."""
+
+    def needs_refine(self, failed_index: int) -> bool:
+        """Whether to call :meth:`refine` after this failure."""
+        return False
+
+    def refine(self, direction: np.ndarray, simulate, rng: np.random.Generator) -> None:
+        """Extra simulations on the current sphere after a failure (none for the seed's)."""
+
+
+class _Cancelled(Exception):
+    """should_stop fired during a strategy's extra simulations."""
 
 
 class _Adaptive(_Bisection):
@@ -145,14 +157,12 @@ class _Adaptive(_Bisection):
         self.center: np.ndarray | None = None  # centre of the closest failing cap found
         self.angle = math.pi / 2                # that cap's angular radius, rad
         self.scatter = max(2, samples // 4)     # points around the centre per iteration
-        self._n_exploit = 0
 
     def propose(self, radius, rng):
         exploit = np.zeros((0, self.d))
         if self.center is not None:
             # caps shrink towards their centre as the radius drops: look there first
             exploit = np.vstack([self.center, directions_near(self.center, 0.5 * self.angle, self.scatter, rng)])
-        self._n_exploit = len(exploit)
         return np.vstack([exploit, random_directions(self.samples, self.d, rng)]), self.samples
 
     def observe(self, directions, failed_index):
@@ -321,14 +331,18 @@ def minimal_radius(
             closest = points[failed].copy()
         sampler.observe(directions, failed)
         n_probes = 0
-        if failed is not None and hasattr(sampler, "refine") and sampler.needs_refine(failed):
+        if failed is not None and sampler.needs_refine(failed):
             def simulate(dirs, it=it, radius=radius):
-                nonlocal n_probes, cancelled
+                nonlocal n_probes
                 pev = run(radius * dirs, it, radius, stop_on_failure=False)
                 n_probes += len(pev.results)
-                cancelled = cancelled or pev.cancelled or len(pev.results) < len(dirs)
-                return np.array([not r.recovered for r in pev.results] + [False] * (len(dirs) - len(pev.results)))
-            sampler.refine(directions[failed], simulate, rng)
+                if pev.cancelled or len(pev.results) < len(dirs):
+                    raise _Cancelled
+                return np.array([not r.recovered for r in pev.results])
+            try:
+                sampler.refine(directions[failed], simulate, rng)
+            except _Cancelled:
+                cancelled = True
         rec = IterationRecord(it, radius, failed is None, len(ev.results), len(points), int(failed is not None),
                               r_lo, r_hi, counts["counted"], n_probes)
         history.append(rec)

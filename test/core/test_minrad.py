@@ -171,3 +171,12 @@ def test_through_a_pool_factory_equals_the_public_api():
 def test_invalid_settings_are_named(kwargs, field):
     with pytest.raises(MinRadError, match=f"^{field}:"):
         estimate_min_radius(lambda s: True, space_of(2), **kwargs)
+
+
+def test_cancel_during_adaptive_centring_is_prompt_and_partial():
+    space, system = anisotropic(6)
+    trials = []
+    res = estimate_min_radius(batch=system._inside, space=space, samples=8, iterations=8, seed=0,
+                              strategy="adaptive", on_trial=trials.append, should_stop=lambda: len(trials) >= 20)
+    assert res.cancelled
+    assert res.simulations == len(trials) < 30  # stopped inside the first centring sweep (~125 probes)
