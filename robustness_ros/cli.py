@@ -14,8 +14,10 @@ bounds) prints one line naming what is wrong and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
+import os
 import sys
 from collections.abc import Callable
 
@@ -62,6 +64,25 @@ def _progress(total: int | None, desc: str, quiet: bool):
 
     return tqdm(total=total, desc=desc, file=sys.stderr, disable=True if quiet else None, leave=False,
                 unit="sim", dynamic_ncols=True)
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """Keep stdout for the result: simulators that print from C (pybullet's ``argv[0]=``)
+    write to file descriptor 1, in this process and in the workers it spawns."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real stdout (embedded use): nothing to protect
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _run_minrad(args, experiment, pool, params) -> MinRadResult:
@@ -124,7 +145,7 @@ def cmd_minrad(args) -> int:
     """Estimate R* of an experiment."""
     experiment = _load(args)
     params = experiment.parameters.resolve(_parameters(args))
-    with make_pool(args.workers or experiment.minrad.workers) as pool:
+    with _stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
         result = _run_minrad(args, experiment, pool, params)
     if args.json:
         print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict()}, indent=2))
@@ -141,7 +162,7 @@ def cmd_grid(args) -> int:
         raise UsageError(f"disturbances: grid needs a 2-D disturbance space, {experiment.name} has "
                          f"{experiment.space.dim} ({', '.join(experiment.space.names)})")
     factory = ExperimentSystemFactory.from_experiment(experiment)
-    with make_pool(args.workers or experiment.minrad.workers) as pool:
+    with _stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
         evaluate = functools.partial(pool.evaluate, factory, parameters=params)
         with _progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
             grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))

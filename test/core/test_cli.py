@@ -80,3 +80,14 @@ def test_grid_needs_two_dimensions(tmp_path):
     path.write_text(yaml.safe_dump(doc))
     out = robustness("grid", str(path), "--resolution", "5")
     assert out.returncode == 2 and "disturbances" in out.stderr and "3" in out.stderr
+
+
+def test_json_stdout_stays_clean_when_a_simulator_prints_from_c():
+    pytest.importorskip("pybullet")  # pybullet prints "argv[0]=" to file descriptor 1 on connect
+    from robustness_ros.core.experiment import available_experiments
+    if "bullet_pendulum" not in available_experiments():
+        pytest.skip("no bullet_pendulum experiment")
+    out = robustness("minrad", "bullet_pendulum", "--samples", "3", "--iterations", "2", "--json", "--quiet",
+                     "--workers", "2")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["experiment"] == "bullet_pendulum"
