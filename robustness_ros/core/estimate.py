@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 from collections.abc import Callable, Mapping
 
 from .experiment import Experiment
@@ -32,7 +33,7 @@ def estimate_min_radius(
     trial_timeout: float | None = None,
     on_trial: Callable[[TrialRecord], None] | None = None,
     on_iteration: Callable[[IterationRecord], None] | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: Callable[[], bool] | threading.Event | None = None,
 ) -> MinRadResult:
     """Minimal radius of the set where ``recovers`` (physical units) is true.
 
@@ -66,7 +67,7 @@ def run_experiment_minrad(
     record: bool = False,
     on_trial: Callable[[TrialRecord], None] | None = None,
     on_iteration: Callable[[IterationRecord], None] | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: Callable[[], bool] | threading.Event | None = None,
     factory=None,
 ) -> MinRadResult:
     """minRad on ``experiment``'s system through ``pool``. ``None`` settings take the

@@ -28,13 +28,14 @@ simulations and closest failure are therefore identical for any number of worker
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from .confidence import clopper_pearson_upper
-from .pool import Evaluation
+from .pool import Evaluation, as_should_stop
 from .sampling import directions_near, random_directions, random_rotation
 from .spaces import DisturbanceSpace
 from .system import TrialResult
@@ -259,12 +260,14 @@ def minimal_radius(
     confidence: float = 0.95,
     on_trial: Callable[[TrialRecord], None] | None = None,
     on_iteration: Callable[[IterationRecord], None] | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: Callable[[], bool] | threading.Event | None = None,
 ) -> MinRadResult:
     """Run minRad. ``evaluate(physical (n, d), on_result=, should_stop=) -> Evaluation``
     simulates a batch with minRad's stop-on-first-failure rule (e.g. a partial
-    :meth:`EvaluationPool.evaluate`)."""
+    :meth:`EvaluationPool.evaluate`; it is also called with ``stop_on_failure=False`` for
+    the adaptive strategy's probes). ``should_stop`` is a callable or a ``threading.Event``."""
     check_settings(samples, iterations, max_radius, strategy, seed)
+    should_stop = as_should_stop(should_stop)
     max_radius = float(max_radius)
     d = space.dim
     rng = np.random.default_rng(int(seed))

@@ -244,6 +244,15 @@ class EvaluationPool:
         self.close()
 
 
+def as_should_stop(stop) -> ShouldStop | None:
+    """Accept a ``should_stop()`` callable or a ``threading.Event`` (set = stop)."""
+    if stop is None or callable(stop):
+        return stop
+    if hasattr(stop, "is_set"):
+        return stop.is_set
+    raise TypeError(f"should_stop must be a callable or a threading.Event, got {stop!r}")
+
+
 def _as_batch(disturbances) -> np.ndarray:
     arr = np.asarray(disturbances, dtype=float)
     if arr.ndim != 2:
@@ -263,6 +272,7 @@ class SerialPool(EvaluationPool):
     def evaluate(self, factory, disturbances, *, parameters=None, record=False, stop_on_failure=True,
                  should_stop=None, on_result=None) -> Evaluation:
         disturbances = _as_batch(disturbances)
+        should_stop = as_should_stop(should_stop)
         out = Evaluation()
         with self._lock:
             if should_stop is not None and should_stop():
@@ -451,6 +461,7 @@ class ProcessPool(EvaluationPool):
     def evaluate(self, factory, disturbances, *, parameters=None, record=False, stop_on_failure=True,
                  should_stop=None, on_result=None) -> Evaluation:
         disturbances = _as_batch(disturbances)
+        should_stop = as_should_stop(should_stop)
         job = _Job(factory, disturbances, parameters, record, stop_on_failure)
         out = Evaluation()
         if job.n == 0:

@@ -6,6 +6,8 @@ in two small caps near R*: the seed's bisection misses them with few samples, th
 strategy must not (checked over fixed seeds with an explicit success count).
 """
 
+import threading
+
 import numpy as np
 import pytest
 
@@ -153,6 +155,10 @@ def test_callbacks_see_every_counted_trial_in_order_and_cancel_returns_partial()
                                on_iteration=seen.append, should_stop=lambda: len(seen) >= 2)
     assert part.cancelled and len(part.history) == 2
     assert part.history == res.history[:2]
+    stop = threading.Event()
+    stop.set()
+    early = estimate_min_radius(batch=Ball(space, 0.3), space=space, should_stop=stop)
+    assert early.cancelled and early.simulations == 0 and early.history == []
 
 
 def test_through_a_pool_factory_equals_the_public_api():
