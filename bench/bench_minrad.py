@@ -52,7 +52,7 @@ def main() -> None:
     args = ap.parse_args()
     seeds = args.seeds or (30 if args.quick else 100)
     dims = args.dims or ([4] if args.quick else [2, 4, 6])
-    ladders = {"bisection": [16, 64, 256, 1024] + ([] if args.quick else [4096]),
+    ladders = {"bisection": [16, 32, 64, 128, 256, 512, 1024] + ([] if args.quick else [2048, 4096]),
                "adaptive": [4, 8, 16, 32] + ([] if args.quick else [64])}
     print(f"anisotropic ellipsoid, R* = {R_STAR}, other semi-axes 1.5, n_i = {args.iterations} "
           f"(h = {2.0 ** -args.iterations:.4g}), {seeds} seeds per cell, target success {args.target:.0%}")

@@ -16,7 +16,7 @@ counting and the determinism are shared:
   test the centre first (caps shrink towards it as the radius drops), then a few points
   scattered around it, then ``n_s`` fresh iid uniform points. Near an anisotropic minimum
   the failing set is a small cap that uniform points almost never hit; centring on the
-  failures walks into it (bench/bench_minrad.py: 50-100x fewer simulations in d = 4-6).
+  failures walks into it (bench/bench_minrad.py: > 50x fewer simulations in d = 4 and 6).
 
 Determinism with parallel evaluation: an iteration's points are drawn before any is
 simulated, in a fixed order, from a generator seeded by ``seed``; the outcome is decided by
