@@ -427,7 +427,8 @@ class _Job:
 
 
 class ProcessPool(EvaluationPool):
-    """``workers`` processes, one trial at a time each, shared fairly by concurrent callers.
+    """``workers`` processes, one task (a trial, or a chunk for a BatchSystem) at a time each,
+    shared fairly by concurrent callers.
 
     ``trial_timeout`` (s, wall clock, measured from the trial's start inside the worker)
     kills a hung trial's worker and counts the trial as failed ``"timeout_wall"``.
@@ -454,7 +455,7 @@ class ProcessPool(EvaluationPool):
         self._broken: PoolError | None = None
         self._thread = threading.Thread(target=self._dispatch_loop, name="robustness-pool", daemon=True)
         self._thread.start()
-        self._finalizer = weakref.finalize(self, ProcessPool._kill_all, list(self._workers))
+        self._finalizer = weakref.finalize(self, ProcessPool._kill_all, self._workers)  # replacements too
 
     # -- public -------------------------------------------------------------
 
