@@ -11,6 +11,7 @@ NODES = {
     "simulator_node": "robustness_ros.nodes.simulator_node:main",
     "minrad_server": "robustness_ros.nodes.minrad_server:main",
     "replay_node": "robustness_ros.nodes.replay_node:main",
+    "optimizer_node": "robustness_ros.nodes.optimizer_node:main",
 }
 
 setup(

@@ -1,0 +1,237 @@
+"""optimizer_node: the ``Optimize`` action, each candidate's robustness a ``MinRad`` goal.
+
+A goal names an experiment and optional overrides; the node validates it with the core
+(an invalid goal ends ABORTED at once, the message naming the field), then runs the core
+optimiser (:class:`~robustness_ros.core.optimize.Optimization`) with an evaluator that sends
+a generation's candidates as MinRad goals to the minrad server all at once (common random
+numbers: the generation's seed in every goal) and waits for their results. Feedback after
+every generation; cancel cancels the outstanding MinRad goals and returns the best so far;
+the report (result.json, plots, checkpoints) goes to ``output_directory``. No algorithm
+lives here.
+
+    ros2 run robustness_ros minrad_server --ros-args -p workers:=2
+    ros2 run robustness_ros optimizer_node
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from robustness_interfaces.action import MinRad, Optimize
+
+from ..core.optimize import DEFAULT_RUNS_DIR, Optimization, resolve_optimize
+from ..core.optimize_eval import CandidateResult
+from ..core.requests import RequestError
+from .runtime import declare, run_node
+
+POLL = 0.05  # s, how often a waiting evaluation checks for cancel
+
+
+class MinRadGoalEvaluator:
+    """Evaluates a generation by sending one MinRad goal per candidate (all in flight at
+    once) and waiting on their result futures with a threading event (never spinning: the
+    node's executor spins in other threads)."""
+
+    def __init__(self, client: ActionClient, experiment: str, samples: int, iterations: int, log_mode: str = "off",
+                 cancel_timeout: float = 15.0):
+        self.client = client
+        self.experiment = experiment
+        self.samples = samples
+        self.iterations = iterations
+        self.log_mode = log_mode
+        self.cancel_timeout = cancel_timeout
+
+    def __call__(self, candidates, should_stop) -> list[CandidateResult]:
+        n = len(candidates)
+        handles: list = [None] * n
+        responses: list = [None] * n
+        errors: list[str] = []
+        lock = threading.Lock()
+        changed = threading.Event()
+
+        def on_result(i, future):
+            with lock:
+                responses[i] = future.result()
+            changed.set()
+
+        def on_goal(i, future):
+            handle = future.result()
+            with lock:
+                handles[i] = handle
+                if not handle.accepted:
+                    errors.append(f"candidate {candidates[i].index}: the minrad server rejected the goal")
+            if handle.accepted:
+                handle.get_result_async().add_done_callback(lambda f, i=i: on_result(i, f))
+            changed.set()
+
+        for i, c in enumerate(candidates):
+            names = list(c.parameters)
+            goal = MinRad.Goal(experiment=self.experiment, parameter_names=names,
+                               parameter_values=[float(c.parameters[k]) for k in names], samples=self.samples,
+                               iterations=self.iterations, seed=int(c.seed), log_mode=self.log_mode)
+            self.client.send_goal_async(goal).add_done_callback(lambda f, i=i: on_goal(i, f))
+
+        cancelled = False
+        while True:
+            with lock:
+                done = sum(r is not None for r in responses) + len(errors)
+            if done >= n:
+                break
+            if errors:
+                break
+            if should_stop():
+                cancelled = True
+                break
+            changed.wait(POLL)
+            changed.clear()
+        if cancelled or errors:
+            self._cancel_outstanding(handles, responses, lock)
+        if errors:
+            raise RuntimeError(errors[0])
+        out = []
+        for c, response in zip(candidates, responses, strict=True):
+            if response is None:  # cancelled before it answered
+                out.append(CandidateResult(0.0, 0.0, 0.0, 0, cancelled=True))
+                continue
+            r = response.result
+            if not r.success and not r.cancelled:
+                raise RuntimeError(f"MinRad goal for candidate {c.index} failed: {r.message}")
+            out.append(CandidateResult(float(r.radius_lower), float(r.radius_upper), float(r.resolution),
+                                       int(r.simulations), bool(r.cancelled) or cancelled, r.log_path,
+                                       list(r.warnings)))
+        return out
+
+    def _cancel_outstanding(self, handles, responses, lock) -> None:
+        """Cancel every accepted goal without a result and wait (bounded) until they end."""
+        with lock:
+            pending = [(i, h) for i, h in enumerate(handles) if h is not None and h.accepted and responses[i] is None]
+        for _, h in pending:
+            h.cancel_goal_async()
+        deadline = time.monotonic() + self.cancel_timeout
+        while time.monotonic() < deadline:
+            with lock:
+                if all(responses[i] is not None for i, _ in pending):
+                    return
+            time.sleep(POLL)
+
+
+class OptimizerNode(Node):
+    """Serves ``optimize`` (robustness_interfaces/action/Optimize) over the ``minrad`` action."""
+
+    def __init__(self):
+        super().__init__("optimizer_node")
+        self.minrad_action = declare(self, "minrad_action", "minrad", "MinRad action the candidates are sent to",
+                                     read_only=True)
+        self.output_directory = declare(self, "output_directory", DEFAULT_RUNS_DIR,
+                                        "parent of the run directories (report, plots, checkpoints)")
+        self.log_mode = declare(self, "log_mode", "off",
+                                "log_mode of the candidates' MinRad goals ('' = the experiment's)")
+        self.server_timeout = declare(self, "server_timeout", 30.0, "s to wait for the minrad server",
+                                      float_range=(0.0, 3600.0))
+        self._stopping = threading.Event()
+        self._active = 0
+        self._active_lock = threading.Lock()
+        group = ReentrantCallbackGroup()
+        self._client = ActionClient(self, MinRad, self.minrad_action, callback_group=group)
+        self._server = ActionServer(
+            self, Optimize, "optimize", execute_callback=self._execute,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda _handle: CancelResponse.ACCEPT, callback_group=group)
+        self.get_logger().info(f"optimize action server ready (candidates via '{self.minrad_action}')")
+
+    def _execute(self, goal_handle):
+        with self._active_lock:
+            self._active += 1
+        try:
+            return self._run_goal(goal_handle, goal_handle.request)
+        finally:
+            with self._active_lock:
+                self._active -= 1
+
+    def _run_goal(self, goal_handle, goal):
+        log = self.get_logger()
+        try:
+            settings = resolve_optimize(
+                goal.experiment, method=goal.method or None, budget=None if goal.budget == -1 else goal.budget,
+                resolution=None if goal.resolution == -1 else goal.resolution,
+                sigma0=None if goal.sigma0 == -1.0 else goal.sigma0,
+                samples=None if goal.samples == -1 else goal.samples,
+                iterations=None if goal.iterations == -1 else goal.iterations,
+                seed=None if goal.seed == -1 else goal.seed)
+            opt = Optimization.create(settings, parent=self.output_directory,
+                                      command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}")
+        except RequestError as exc:
+            log.warning(f"rejected Optimize goal: goal.{exc}")
+            goal_handle.abort()
+            return Optimize.Result(success=False, message=f"goal rejected: goal.{exc}")
+        if not self._client.wait_for_server(timeout_sec=self.server_timeout):
+            goal_handle.abort()
+            return Optimize.Result(success=False, message=f"no MinRad server on '{self.minrad_action}' within "
+                                                          f"{self.server_timeout:g} s")
+        names = settings.experiment.parameters.names
+        log.info(f"Optimize goal: {settings.experiment.name} by {settings.method}, budget {settings.budget}, "
+                 f"seed {settings.seed}, run directory {opt.run_dir}")
+
+        def on_generation(rec):
+            goal_handle.publish_feedback(Optimize.Feedback(
+                generation=rec.generation, evaluations=rec.evaluations, budget=settings.budget,
+                best_radius=float(rec.best_radius), best_parameters=[float(rec.best_parameters[k]) for k in names],
+                sigma=float(rec.sigma)))
+
+        def should_stop():
+            return goal_handle.is_cancel_requested or self._stopping.is_set()
+
+        evaluator = MinRadGoalEvaluator(self._client, goal.experiment, settings.samples, settings.iterations,
+                                        self.log_mode)
+        try:
+            result = opt.run(evaluator, on_generation=on_generation, should_stop=should_stop)
+        except Exception as exc:  # a failing candidate goal or report: this goal fails, the node lives on
+            log.error(f"Optimize goal failed: {exc!r}")
+            goal_handle.abort()
+            return Optimize.Result(success=False, message=f"optimisation failed: {exc}",
+                                   report_path=str(opt.run_dir))
+        best = result.best
+        msg = Optimize.Result(
+            cancelled=bool(result.cancelled), parameter_names=names,
+            best_parameters=[float(best["parameters"][k]) for k in names] if best else [],
+            best_radius_lower=float(best["radius"]) if best else 0.0,
+            best_radius_upper=float(best["radius_upper"]) if best else 0.0,
+            mean_parameters=[float(result.mean["parameters"][k]) for k in names] if result.mean else [],
+            evaluations=result.evaluations, generations=result.generations,
+            history_best=[float(h.best_radius) for h in result.history], report_path=result.report_path,
+            warnings=list(result.warnings), message="; ".join(result.stop_reasons))
+        if result.cancelled and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+            msg.message = "cancelled; the result is the best so far"
+        elif result.cancelled:
+            goal_handle.abort()
+            msg.message = "node shutting down; the result is the best so far"
+        else:
+            goal_handle.succeed()
+            msg.success = True
+        log.info(f"Optimize {settings.experiment.name}: best R* in [{msg.best_radius_lower:.4f}, "
+                 f"{msg.best_radius_upper:.4f}] after {result.evaluations} evaluations ({msg.message})")
+        return msg
+
+    def destroy_node(self):
+        """Stop running goals (their MinRad goals are cancelled), then the servers."""
+        self._stopping.set()
+        deadline = time.monotonic() + 20.0
+        while self._active and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self._server.destroy()
+        self._client.destroy()
+        return super().destroy_node()
+
+
+def main(args=None):
+    return run_node(OptimizerNode, args=args, threads=8)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

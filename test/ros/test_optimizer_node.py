@@ -1,0 +1,170 @@
+"""optimizer_node over real DDS against a real minrad server (both subprocesses): it improves
+on the default design of the ellipsoid (default shape 1.0 has R* = 0.5, the optimum 2/3 has
+R* = 2/3) and agrees with the core run of the same request; cancel ends every MinRad goal
+it had in flight (CANCELED on the server's status topic, its workers go idle); invalid goals
+are rejected naming the field."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+from action_msgs.msg import GoalStatus, GoalStatusArray
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+
+from robustness_interfaces.action import Optimize
+
+from .nodes import Spinner, children_of, node_process, wait_for, wait_future
+
+pytestmark = pytest.mark.ros
+
+EXPERIMENT = "ellipsoid"
+
+
+@pytest.fixture(scope="module")
+def nodes(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("optimizer_node")
+    with node_process("robustness_ros.nodes.minrad_server", "workers:=2",
+                      stderr_path=tmp / "server.err") as server, \
+            node_process("robustness_ros.nodes.optimizer_node", f"output_directory:={tmp / 'runs'}",
+                         stderr_path=tmp / "optimizer.err") as optimizer:
+        yield server, optimizer
+
+
+@pytest.fixture
+def client(ros_context, nodes):
+    node = Node("test_optimize_client", context=ros_context)
+    action = ActionClient(node, Optimize, "optimize")
+    statuses: dict[bytes, int] = {}
+    lock = threading.Lock()
+
+    def on_status(msg: GoalStatusArray):
+        with lock:
+            for s in msg.status_list:
+                statuses[bytes(s.goal_info.goal_id.uuid)] = s.status
+
+    qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(GoalStatusArray, "/minrad/_action/status", on_status, qos)
+    spinner = Spinner(MultiThreadedExecutor(context=ros_context))
+    spinner.executor.add_node(node)
+    assert action.wait_for_server(timeout_sec=30.0), "optimizer node not discovered over DDS"
+    action.minrad_statuses = (statuses, lock)
+    yield action
+    action.destroy()
+    spinner.stop()
+    node.destroy_node()
+
+
+def send(action, goal, feedback=None):
+    handle = wait_future(action.send_goal_async(goal, feedback_callback=feedback), 20.0)
+    assert handle.accepted
+    return handle, handle.get_result_async()
+
+
+def test_improves_on_the_default_design_and_matches_the_core(client, tmp_path):
+    from robustness_ros.core.optimize import optimize_experiment
+    from robustness_ros.core.pool import SerialPool
+
+    feedback = []
+    goal = Optimize.Goal(experiment=EXPERIMENT, method="cmaes", budget=12, samples=32, iterations=6, seed=3)
+    _, future = send(client, goal, feedback=lambda m: feedback.append(m.feedback))
+    result = wait_future(future, 150.0).result
+    assert result.success, result.message
+    assert list(result.parameter_names) == ["shape"]
+    h = 2.0 ** -6
+    # the default design shape = 1.0 has R* = 0.5 exactly; the optimum R* = 2/3
+    assert result.best_radius_lower >= 0.5 + 2 * h, f"no improvement on the default: {result.best_radius_lower}"
+    shape = result.best_parameters[0]
+    assert min(shape, (2 - shape) / 2) >= result.best_radius_lower - h  # the radius is true for that design
+    assert result.evaluations == 12 and result.generations == 3
+    assert [f.generation for f in feedback] == [0, 1, 2]
+    assert [f.evaluations for f in feedback] == [4, 8, 12]
+    assert all(f.budget == 12 and f.sigma > 0 for f in feedback)
+    assert list(result.history_best) == [f.best_radius for f in feedback]
+    assert len(result.mean_parameters) == 1
+    assert result.report_path.endswith("result.json")
+    # the same request through the core's pool gives the same answer (MinRad goals = core minRad)
+    with SerialPool() as pool:
+        core = optimize_experiment(EXPERIMENT, pool, out=tmp_path / "core", method="cmaes", budget=12, samples=32,
+                                   iterations=6, seed=3, log_mode="off", report=False)
+    assert result.best_parameters[0] == pytest.approx(core.best_parameters["shape"], abs=1e-12)
+    assert (result.best_radius_lower, result.best_radius_upper) == (core.best_radius, core.best_radius_upper)
+    assert result.mean_parameters[0] == pytest.approx(core.mean_parameters["shape"], abs=1e-12)
+
+
+def _cpu_ticks(pids):
+    total = 0
+    for pid in pids:
+        try:
+            fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])
+        except OSError:
+            pass
+    return total
+
+
+def test_cancel_cancels_every_minrad_goal(client, nodes):
+    server, _ = nodes
+    statuses, lock = client.minrad_statuses
+    # candidates large enough to still run when cancelled: 4 MinRad goals in flight
+    goal = Optimize.Goal(experiment=EXPERIMENT, method="cmaes", budget=8, samples=3000, iterations=30, seed=1)
+    time.sleep(0.5)  # statuses of earlier tests' goals arrive first (transient local)
+    with lock:
+        earlier = set(statuses)
+    handle, future = send(client, goal)
+
+    def mine():
+        with lock:
+            return {k: v for k, v in statuses.items() if k not in earlier}
+
+    def executing():
+        return sum(s == GoalStatus.STATUS_EXECUTING for s in mine().values())
+
+    assert wait_for(lambda: executing() >= 4, 60.0), f"MinRad goals not all running: {statuses}"
+    workers = children_of(server.pid)
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    wait_future(handle.cancel_goal_async(), 10.0)
+    response = wait_future(future, 30.0)
+    elapsed = time.monotonic() - t0
+    assert response.status == GoalStatus.STATUS_CANCELED
+    assert response.result.cancelled and not response.result.success
+    assert response.result.evaluations == 0  # the generation in progress is discarded
+    assert elapsed < 10.0, f"cancel took {elapsed:.1f} s"
+
+    def all_canceled():
+        goals = mine()
+        return len(goals) == 4 and all(s == GoalStatus.STATUS_CANCELED for s in goals.values())
+
+    assert wait_for(all_canceled, 10.0), f"MinRad goals left: {mine()}"
+    time.sleep(1.0)
+    before = _cpu_ticks(workers)
+    time.sleep(1.0)
+    assert _cpu_ticks(workers) - before < 20, "minrad workers still busy after the optimisation was cancelled"
+
+
+@pytest.mark.parametrize("goal, field", [
+    (Optimize.Goal(experiment="no_such_experiment"), "goal.experiment"),
+    (Optimize.Goal(experiment=EXPERIMENT, method="simplex"), "goal.method"),
+    (Optimize.Goal(experiment=EXPERIMENT, budget=0), "goal.budget"),
+    (Optimize.Goal(experiment=EXPERIMENT, method="cmaes", budget=2), "goal.budget"),
+    (Optimize.Goal(experiment=EXPERIMENT, method="grid", resolution=0), "goal.resolution"),
+    (Optimize.Goal(experiment=EXPERIMENT, sigma0=2.0), "goal.sigma0"),
+    (Optimize.Goal(experiment=EXPERIMENT, samples=0), "goal.samples"),
+    (Optimize.Goal(experiment=EXPERIMENT, seed=-5), "goal.seed"),
+])
+def test_invalid_goal_is_rejected_with_its_reason(client, goal, field):
+    t0 = time.monotonic()
+    _, future = send(client, goal)
+    response = wait_future(future, 30.0)
+    assert response.status == GoalStatus.STATUS_ABORTED
+    assert not response.result.success
+    assert response.result.message.startswith("goal rejected: ")
+    assert field in response.result.message
+    assert response.result.evaluations == 0
+    assert time.monotonic() - t0 < 10.0
