@@ -22,9 +22,9 @@ import sys
 from collections.abc import Callable
 
 from .core.brute_force import grid_map
-from .core.estimate import run_experiment_minrad
-from .core.experiment import ExperimentError, available_experiments, load_experiment
+from .core.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
 from .core.minrad import STRATEGIES, MinRadError, MinRadResult
+from .core.minrad_service import MinRadRun
 from .core.pool import ExperimentSystemFactory, make_pool
 from .core.spaces import SpaceError
 
@@ -67,7 +67,7 @@ def _progress(total: int | None, desc: str, quiet: bool):
 
 
 @contextlib.contextmanager
-def _stdout_to_stderr():
+def stdout_to_stderr():
     """Keep stdout for the result: simulators that print from C (pybullet's ``argv[0]=``)
     write to file descriptor 1, in this process and in the workers it spawns."""
     sys.stdout.flush()
@@ -86,16 +86,18 @@ def _stdout_to_stderr():
 
 
 def _run_minrad(args, experiment, pool, params) -> MinRadResult:
-    iterations = args.iterations or experiment.minrad.iterations
+    """minRad with a progress bar; logged to MCAP as ``--log-mode``/the experiment says."""
+    run = MinRadRun.from_request(
+        experiment, params, samples=args.samples, iterations=args.iterations, max_radius=args.max_radius,
+        strategy=args.strategy, seed=args.seed, log_mode=getattr(args, "log_mode", None) or "off",
+        log_directory=getattr(args, "log_dir", None), command=" ".join(["robustness", *sys.argv[1:]]))
+    iterations = run.settings.iterations
     with _progress(None, f"minRad {experiment.name}", args.quiet) as bar:
         def on_iteration(rec):
             bar.set_postfix_str(f"it {rec.iteration + 1}/{iterations} R in [{rec.radius_lower:.4g}, "
                                 f"{rec.radius_upper:.4g}]", refresh=False)
 
-        return run_experiment_minrad(
-            experiment, pool, parameters=params, samples=args.samples, iterations=args.iterations,
-            max_radius=args.max_radius, strategy=args.strategy, seed=args.seed,
-            on_trial=lambda rec: bar.update(1), on_iteration=on_iteration)
+        return run.execute(pool, on_trial=lambda rec: bar.update(1), on_iteration=on_iteration)
 
 
 def summary(result: MinRadResult, experiment) -> str:
@@ -116,6 +118,8 @@ def summary(result: MinRadResult, experiment) -> str:
     lines.append("history         " + " ".join(
         f"{h.radius:.4g}{'+' if h.all_recovered else '-'}" for h in result.history))
     lines += [f"warning         {w}" for w in result.warnings]
+    if result.log_path:
+        lines.append(f"log             {result.log_path}")
     if result.cancelled:
         lines.append("cancelled       the result is partial")
     return "\n".join(lines)
@@ -142,10 +146,11 @@ def cmd_experiments(args) -> int:
 
 
 def cmd_minrad(args) -> int:
-    """Estimate R* of an experiment."""
+    """Estimate R* of an experiment (logged to MCAP unless --log-mode off)."""
     experiment = _load(args)
     params = experiment.parameters.resolve(_parameters(args))
-    with _stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
+    args.log_mode = args.log_mode or experiment.log.mode
+    with stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
         result = _run_minrad(args, experiment, pool, params)
     if args.json:
         print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict()}, indent=2))
@@ -162,7 +167,7 @@ def cmd_grid(args) -> int:
         raise UsageError(f"disturbances: grid needs a 2-D disturbance space, {experiment.name} has "
                          f"{experiment.space.dim} ({', '.join(experiment.space.names)})")
     factory = ExperimentSystemFactory.from_experiment(experiment)
-    with _stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
+    with stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
         evaluate = functools.partial(pool.evaluate, factory, parameters=params)
         with _progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
             grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))
@@ -187,6 +192,21 @@ def cmd_grid(args) -> int:
     return 0
 
 
+def cmd_replay(args) -> int:
+    """Run the replay node on a log (needs the ROS 2 environment)."""
+    if not args.rate > 0:
+        raise UsageError(f"--rate: must be > 0, got {args.rate}")
+    from .core.log_reader import open_log
+
+    with open_log(args.log) as log:  # a missing or broken log is a usage error, before ROS starts
+        if args.trial >= 0:
+            log.trial(args.trial)
+    from .nodes.replay_node import main as replay_main
+
+    return replay_main(["replay", "--ros-args", "-p", f"log:={args.log}", "-p", f"trial:={args.trial}",
+                        "-p", f"rate:={float(args.rate)}", "-p", f"loop:={'true' if args.loop else 'false'}"])
+
+
 # ---------------------------------------------------------------------------
 # parser
 
@@ -208,6 +228,10 @@ def _minrad_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-radius", type=float, help="R_max, normalised")
     p.add_argument("--strategy", help=f"one of {', '.join(STRATEGIES)}")
     p.add_argument("--seed", type=int, help="random seed (>= 0)")
+    p.add_argument("--log-mode", choices=LOG_MODES,
+                   help="MCAP log: off, trials (records only), failures (+ failed trajectories), all "
+                        "(default: the experiment's log.mode for minrad, off for grid)")
+    p.add_argument("--log-dir", metavar="DIR", help="where logs go (default: the experiment's log.directory)")
 
 
 def add_command(subparsers, name: str, func: Callable, help: str) -> argparse.ArgumentParser:
@@ -235,6 +259,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-minrad", action="store_true", help="only the grid, no minRad run")
     from .optimize_commands import add_optimize_commands  # optimize, variance (design optimisation)
     add_optimize_commands(sub)
+    from .log_commands import add_log_commands  # inspect, plot, recover (MCAP logs)
+    add_log_commands(sub)
+    p = add_command(sub, "replay", cmd_replay, "republish logged trials on joint_states over ROS 2 (replay_node)")
+    p.add_argument("log", help="MCAP log of a run")
+    p.add_argument("--trial", type=int, default=-1, help="trial id (default: every trial with a trajectory)")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed (default: recorded timing)")
+    p.add_argument("--loop", action="store_true", help="start again at the end")
     return parser
 
 

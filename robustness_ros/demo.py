@@ -2,9 +2,11 @@
 
 Starts ``minrad_server`` as its own process, sends a ``MinRad`` goal from a client node,
 prints feedback as it arrives and the result, draws the bisection history to a PNG, then
-stops the server with SIGINT and checks that it exited cleanly.
+stops the server with SIGINT and checks that it exited cleanly. For a 2-D disturbance space
+it also simulates a brute-force grid (core, same worker count) and draws the recover/fail
+map with the minRad bracket over it, the check that the estimate is right.
 
-    ./run.sh demo [--experiment NAME] [--workers N] [--samples N] [--iterations N] [--out DIR]
+    ./run.sh demo [--experiment NAME] [--workers N] [--samples N] [--iterations N] [--grid N] [--out DIR]
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ def _parse(argv):
     p.add_argument("--iterations", type=int, default=-1, help="bisection iterations (default: the experiment's)")
     p.add_argument("--seed", type=int, default=-1, help="random seed (default: the experiment's)")
     p.add_argument("--out", default="out", help="directory for the PNG and the log (default: %(default)s)")
+    p.add_argument("--grid", type=int, default=11, help="brute-force map nodes per dimension, 0 = none "
+                   "(default: %(default)s)")
     p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
     return p.parse_args(argv)
 
@@ -45,9 +49,10 @@ def main(argv=None) -> int:
 
     from robustness_interfaces.action import MinRad
 
-    server = subprocess.Popen(
+    server = subprocess.Popen(  # its log goes to stderr; stdout only has pybullet's banner
         [sys.executable, "-m", "robustness_ros.nodes.minrad_server", "--ros-args",
          "-p", f"workers:={args.workers}", "-p", f"log_directory:={out / 'logs'}"],
+        stdout=subprocess.DEVNULL,
     )
     print(f"[demo] started minrad_server (pid {server.pid}, {args.workers} workers, "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, discovery {os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']})")
@@ -65,12 +70,14 @@ def main(argv=None) -> int:
         goal = MinRad.Goal(experiment=args.experiment, samples=args.samples, iterations=args.iterations,
                            seed=args.seed, log_mode="all")
         t0 = time.monotonic()
-        last_iteration = [-1]
+        last = [None]
 
         def on_feedback(msg):
             fb = msg.feedback
-            if fb.iteration != last_iteration[0] or fb.samples_done == fb.samples_total:
-                last_iteration[0] = fb.iteration
+            key = (fb.iteration, fb.samples_done, fb.radius_lower, fb.radius_upper)
+            if key == last[0]:
+                return
+            last[0] = key
             print(f"[feedback] iteration {fb.iteration + 1}/{fb.iterations}  radius {fb.radius:.4f}  "
                   f"bracket [{fb.radius_lower:.4f}, {fb.radius_upper:.4f}]  samples {fb.samples_done}/{fb.samples_total}"
                   f"  failures {fb.failures}  simulations {fb.simulations}", flush=True)
@@ -97,6 +104,8 @@ def main(argv=None) -> int:
         png = out / f"{args.experiment}_minrad_history.png"
         _plot_history(result, png, args.experiment)
         print(f"[demo] radius history: {png}")
+        if args.grid:
+            _grid_map(args, result, out)
         status = 0
     finally:
         client.destroy()
@@ -129,6 +138,38 @@ def _plot_history(result, path: Path, experiment: str) -> None:
 
     plot_bisection_history(list(result.history), list(result.history_recovered), result.radius_lower,
                            result.radius_upper, path, title=f"{experiment}: minRad bisection")
+
+
+def _grid_map(args, result, out: Path) -> None:
+    """Brute-force map of a 2-D D with the goal's bracket over it (core calls, no ROS)."""
+    import functools
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from .core.brute_force import grid_map
+    from .core.experiment import load_experiment
+    from .core.plots import plot_grid
+    from .core.pool import ExperimentSystemFactory, make_pool
+
+    experiment = load_experiment(args.experiment)
+    if experiment.space.dim != 2:
+        return
+    t0 = time.monotonic()
+    factory = ExperimentSystemFactory.from_experiment(experiment)
+    from .cli import stdout_to_stderr
+
+    with stdout_to_stderr(), make_pool(args.workers) as pool:  # keep pybullet's banner out of the output
+        evaluate = functools.partial(pool.evaluate, factory, parameters=experiment.parameters.defaults())
+        grid = grid_map(evaluate, experiment.space, args.grid)
+    closest = np.asarray(result.closest_failure) if len(result.closest_failure) else None
+    bracket = SimpleNamespace(radius=result.radius_lower, radius_upper=result.radius_upper, closest_failure=closest)
+    png = plot_grid(grid, out / f"{args.experiment}_map.png", bracket,
+                    title=f"{args.experiment}: {args.grid}x{args.grid} brute-force grid and the minRad bracket")
+    fails = int((~grid.recovered).sum())
+    cf = grid.closest_failure_norm
+    print(f"[demo] brute-force map: {fails} of {grid.recovered.size} grid nodes fail, the closest at "
+          f"|u| = {'none' if cf is None else f'{cf:.4f}'} ({time.monotonic() - t0:.1f} s): {png}")
 
 
 def _stop(server: subprocess.Popen, status: int) -> int:

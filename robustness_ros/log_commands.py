@@ -163,7 +163,7 @@ def plot_trial(log, trial_id: int, out: Path, velocity: bool = False) -> Path:
                                                                        "base yaw [rad]"))]
     ncols = 3 if len(series) > 4 else max(1, len(series))
     nrows = math.ceil(len(series) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.6 * ncols, 1.9 * nrows + 0.8), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(3.6 * ncols, 7.2), 1.9 * nrows + 1.0), sharex=True, squeeze=False)
     for ax, (name, values, _unit) in zip(axes.flat, series, strict=False):
         ax.plot(traj.t, values, lw=1.0)
         ax.set_title(name, fontsize=8)
@@ -176,7 +176,7 @@ def plot_trial(log, trial_id: int, out: Path, velocity: bool = False) -> Path:
     dist = ", ".join(f"{n}={v:.3g}" for n, v in zip(info.names, info.physical, strict=False))
     what = "velocity" if velocity else "position"
     fig.suptitle(f"{log.run_info.experiment} trial {info.trial_id} ({what}): {info.outcome} "
-                 f"after {info.sim_duration:.2f} s; radius {info.radius:.3g}; {dist}", fontsize=9)
+                 f"after {info.sim_duration:.2f} s\nradius {info.radius:.3g}; {dist}", fontsize=9)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

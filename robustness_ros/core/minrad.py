@@ -108,6 +108,7 @@ class MinRadResult:
     max_radius: float
     dimension_names: list[str] = field(default_factory=list)
     origin_recovered: bool = True
+    log_path: str | None = None  # the run's MCAP log, when one was written (MinRadRun)
 
     def to_dict(self) -> dict:
         """JSON-ready (lists instead of arrays)."""

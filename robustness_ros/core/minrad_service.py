@@ -65,10 +65,12 @@ class MinRadRun:
                 on_iteration(record)
 
         with log:
-            return run_experiment_minrad(
+            result = run_experiment_minrad(
                 s.experiment, pool, parameters=s.parameters, samples=s.samples, iterations=s.iterations,
                 max_radius=s.max_radius, strategy=s.strategy, seed=s.seed, record=log.record_trajectories,
                 on_trial=trial, on_iteration=iteration, should_stop=should_stop)
+        result.log_path = self.log_path
+        return result
 
 
 def open_pool(backend: str = "process", workers: int = 1, address: str | None = None) -> EvaluationPool:

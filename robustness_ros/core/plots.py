@@ -2,7 +2,8 @@
 
 ``plot_grid`` draws the brute-force recover/fail map in physical units with the minRad
 bracket over it: the circle ``|u| = R`` in normalised D is an ellipse (piecewise, for
-asymmetric bounds) in physical units.
+asymmetric bounds) in physical units. ``plot_bisection_history`` draws the radius tested
+in each bisection iteration and whether it held, with the final bracket.
 """
 
 from __future__ import annotations
@@ -52,6 +53,33 @@ def plot_grid(grid: GridMap, path: str | Path, result=None, title: str = "") -> 
     ax.set_ylabel(f"{d1.name} [{d1.unit}]" if d1.unit else d1.name)
     ax.set_title(title or "recover/fail map")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_bisection_history(radii, recovered, radius_lower: float, radius_upper: float, path: str | Path,
+                           title: str = "") -> Path:
+    """Save the bisection history: radius per iteration (green = every sample recovered,
+    red = a sample failed) converging on the shaded bracket ``[radius_lower, radius_upper]``."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    its = np.arange(1, len(radii) + 1)
+    ax.axhspan(radius_lower, radius_upper, color="0.85", label=f"R* in [{radius_lower:.4g}, {radius_upper:.4g}]")
+    ax.plot(its, radii, "-", c="0.5", lw=1.0)
+    ok = np.asarray(recovered, dtype=bool)
+    ax.scatter(its[ok], np.asarray(radii)[ok], c="tab:green", marker="o", zorder=3, label="all samples recovered")
+    ax.scatter(its[~ok], np.asarray(radii)[~ok], c="tab:red", marker="x", zorder=3, label="a sample failed")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("radius (normalised)")
+    ax.set_xticks(its)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "minRad bisection")
+    ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
