@@ -14,9 +14,11 @@ actor that dies (SIGKILL, segfault, node lost) is replaced and its trial retried
 second death is ``"worker_died"``); with ``trial_timeout`` a hung trial's actor is killed
 and the trial is ``"timeout_wall"``. A system that cannot be built raises in the caller.
 
-``address=None`` starts a local Ray instance bound to 127.0.0.1 (no dashboard) unless Ray
-is already initialised in this process; ``"auto"`` or ``"ray://host:port"`` joins an existing
-cluster (its nodes need ``robustness_ros`` importable). :meth:`close` kills the actors and
+``address=None`` starts a local Ray instance listening on 127.0.0.1 only (no dashboard)
+unless Ray is already initialised in this process; ``"host:port"`` (the head's GCS) or
+``"auto"`` joins an existing cluster, ``"ray://host:port"`` too with ``ray[client]``
+installed (its nodes need ``robustness_ros`` importable). Actors take 1 CPU each: a cluster
+without ``workers`` free CPUs is an error at once. :meth:`close` kills the actors and
 shuts Ray down only if this pool started it.
 """
 
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import socket
 import threading
 import time
 from dataclasses import dataclass, field
@@ -50,15 +53,39 @@ _ray_users = 0            # open RayPools in this process
 _ray_started_here = False  # this module called ray.init (so the last pool shuts Ray down)
 
 
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Fail fast on a ``host:port`` nobody listens on (ray.init would retry for minutes)."""
+    host, sep, port = address.rpartition(":")
+    if address == "auto" or address.startswith("ray://") or not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ConnectionError(f"nothing answers at {address}: {exc.strerror or exc}") from None
+
+
+def _init_local(workers: int) -> None:
+    """A local instance on loopback only: Ray turns 127.0.0.1 into the machine's address
+    unless it believes clusters are disabled, so say so for the duration of ray.init."""
+    from ray._private import ray_constants
+
+    cluster = ray_constants.ENABLE_RAY_CLUSTER
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = cluster
+
+
 def _acquire_ray(address: str | None, workers: int) -> None:
     global _ray_users, _ray_started_here
     with _ray_lock:
         if not ray.is_initialized():
             if address:
+                _check_reachable(address)
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
             else:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                         _node_ip_address="127.0.0.1")
+                _init_local(workers)
             _ray_started_here = True
         _ray_users += 1
 
