@@ -3,6 +3,7 @@
     robustness experiments
     robustness minrad EXPERIMENT [--samples N] [--iterations N] [--max-radius R] [--strategy S]
                                  [--workers N] [--seed S] [--set key=value ...] [--param name=value ...] [--json]
+                                 [--backend serial|process|ray [--ray-address ADDR]]
     robustness grid EXPERIMENT --resolution N [--plot out.png] [--workers N] [--json]
 
 Each subcommand is one function; :func:`build_parser` returns the parser so other modules
@@ -24,8 +25,8 @@ from collections.abc import Callable
 from .core.brute_force import grid_map
 from .core.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
 from .core.minrad import STRATEGIES, MinRadError, MinRadResult
-from .core.minrad_service import MinRadRun
-from .core.pool import ExperimentSystemFactory, make_pool
+from .core.minrad_service import MinRadRun, open_pool
+from .core.pool import ExperimentSystemFactory, PoolError, make_pool
 from .core.spaces import SpaceError
 
 USAGE_ERRORS = (ExperimentError, SpaceError, MinRadError)
@@ -57,6 +58,16 @@ def _parameters(args) -> dict[str, float]:
 
 def _load(args):
     return load_experiment(args.experiment, _key_values(args.set, "--set"))
+
+
+def _pool(args, experiment):
+    """The pool --backend/--ray-address/--workers ask for (default: serial for 1 worker, else processes)."""
+    workers = args.workers or experiment.minrad.workers
+    if args.ray_address and args.backend != "ray":
+        raise UsageError("--ray-address: only with --backend ray")
+    if args.backend is None:
+        return make_pool(workers)
+    return open_pool(args.backend, workers, address=args.ray_address)
 
 
 def _progress(total: int | None, desc: str, quiet: bool):
@@ -150,7 +161,7 @@ def cmd_minrad(args) -> int:
     experiment = _load(args)
     params = experiment.parameters.resolve(_parameters(args))
     args.log_mode = args.log_mode or experiment.log.mode
-    with stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
+    with stdout_to_stderr(), _pool(args, experiment) as pool:
         result = _run_minrad(args, experiment, pool, params)
     if args.json:
         print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict()}, indent=2))
@@ -167,7 +178,7 @@ def cmd_grid(args) -> int:
         raise UsageError(f"disturbances: grid needs a 2-D disturbance space, {experiment.name} has "
                          f"{experiment.space.dim} ({', '.join(experiment.space.names)})")
     factory = ExperimentSystemFactory.from_experiment(experiment)
-    with stdout_to_stderr(), make_pool(args.workers or experiment.minrad.workers) as pool:
+    with stdout_to_stderr(), _pool(args, experiment) as pool:
         evaluate = functools.partial(pool.evaluate, factory, parameters=params)
         with _progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
             grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))
@@ -234,6 +245,13 @@ def _minrad_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log-dir", metavar="DIR", help="where logs go (default: the experiment's log.directory)")
 
 
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("serial", "process", "ray"),
+                   help="evaluation pool (default: serial for 1 worker, else process)")
+    p.add_argument("--ray-address", metavar="ADDR",
+                   help="with --backend ray: join this cluster (host:port, auto, ray://host:port); default local")
+
+
 def add_command(subparsers, name: str, func: Callable, help: str) -> argparse.ArgumentParser:
     """Add a subcommand whose ``func(args) -> exit status`` runs it."""
     p = subparsers.add_parser(name, help=help, description=help)
@@ -251,12 +269,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command(sub, "minrad", cmd_minrad, "estimate the minimal radius R* of an experiment")
     _experiment_args(p)
     _minrad_args(p)
+    _backend_args(p)
     p = add_command(sub, "grid", cmd_grid, "brute-force recover/fail map over a 2-D disturbance space")
     _experiment_args(p)
     _minrad_args(p)
     p.add_argument("--resolution", type=int, required=True, help="nodes per dimension")
     p.add_argument("--plot", metavar="PNG", help="save the map with the minRad bracket drawn over it")
     p.add_argument("--no-minrad", action="store_true", help="only the grid, no minRad run")
+    _backend_args(p)
     from .optimize_commands import add_optimize_commands  # optimize, variance (design optimisation)
     add_optimize_commands(sub)
     from .log_commands import add_log_commands  # inspect, plot, recover (MCAP logs)
@@ -277,6 +297,9 @@ def main(argv: list[str] | None = None) -> int:
     except (UsageError, *USAGE_ERRORS, ValueError) as exc:
         print(f"robustness {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except PoolError as exc:  # e.g. a Ray cluster that cannot be joined or has no free CPUs
+        print(f"robustness {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"robustness {args.command}: interrupted", file=sys.stderr)
         return 130
