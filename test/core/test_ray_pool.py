@@ -148,3 +148,20 @@ def test_close_stops_the_actors_and_the_ray_instance_it_started(ray_pool):  # ke
     with pytest.raises(RuntimeError, match="closed"):
         ray_pool.evaluate(ExperimentSystemFactory.from_name("analytic_ball"), np.zeros((1, 2)))
     ray_pool.close()  # idempotent
+
+
+def test_cli_backend_ray_gives_the_process_pool_answer():
+    import json
+    import subprocess
+    import sys
+
+    def cli(*flags):
+        proc = subprocess.run([sys.executable, "-m", "robustness_ros.cli", "minrad", "analytic_ball", "--samples", "8",
+                               "--iterations", "5", "--seed", "9", "--workers", "2", "--json", "--quiet",
+                               "--log-mode", "off", *flags], capture_output=True, text=True, timeout=90)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        out = json.loads(proc.stdout)
+        out.pop("simulations_total")
+        return out
+
+    assert cli("--backend", "ray") == cli("--backend", "process")
