@@ -61,6 +61,16 @@ class MinRadServer(Node):
             self._active += 1
         try:
             return self._run_goal(goal_handle, goal)
+        except Exception:
+            if self.context.ok():
+                raise
+            # shut down mid-goal (SIGINT/SIGTERM end the context first): nobody can be told any more;
+            # abort still ends the goal's state, only publishing it fails
+            try:
+                goal_handle.abort()
+            except Exception:
+                pass
+            return MinRad.Result(success=False, message="server shut down during the goal")
         finally:
             with self._active_lock:
                 self._active -= 1
