@@ -388,6 +388,10 @@ def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | Non
             doc = yaml.safe_load(fh)
     except yaml.YAMLError as exc:
         raise ExperimentError(f"{path}: not valid YAML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ExperimentError(f"{path}: not a text (UTF-8) file: {exc.reason} at byte {exc.start}") from None
+    except OSError as exc:
+        raise ExperimentError(f"{path}: cannot read: {exc.strerror or exc}") from None
     if overrides:
         doc = apply_overrides(doc if isinstance(doc, dict) else {}, overrides)
     try:
