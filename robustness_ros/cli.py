@@ -281,6 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_optimize_commands(sub)
     from .log_commands import add_log_commands  # inspect, plot, recover (MCAP logs)
     add_log_commands(sub)
+    from .ros_commands import add_ros_commands  # send, echo (to running nodes over DDS)
+    add_ros_commands(sub)
     p = add_command(sub, "replay", cmd_replay, "republish logged trials on joint_states over ROS 2 (replay_node)")
     p.add_argument("log", help="MCAP log of a run")
     p.add_argument("--trial", type=int, default=-1, help="trial id (default: every trial with a trajectory)")

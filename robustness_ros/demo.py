@@ -42,12 +42,10 @@ def main(argv=None) -> int:
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
 
-    import rclpy
-    from rclpy.action import ActionClient
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-
     from robustness_interfaces.action import MinRad
+
+    from .nodes.client import send_minrad_goal
+    from .ros_commands import feedback_line, result_lines
 
     server = subprocess.Popen(  # its log goes to stderr; stdout only has pybullet's banner
         [sys.executable, "-m", "robustness_ros.nodes.minrad_server", "--ros-args",
@@ -56,51 +54,31 @@ def main(argv=None) -> int:
     )
     print(f"[demo] started minrad_server (pid {server.pid}, {args.workers} workers, "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, discovery {os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']})")
-    rclpy.init()
-    node = Node("robustness_demo")
-    client = ActionClient(node, MinRad, "minrad")
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     status = 1
     try:
-        if not client.wait_for_server(timeout_sec=60.0):
-            print("[demo] minrad action server did not appear over DDS within 60 s", file=sys.stderr)
-            return 1
-        print("[demo] found the minrad action server over DDS; sending a goal")
         goal = MinRad.Goal(experiment=args.experiment, samples=args.samples, iterations=args.iterations,
                            seed=args.seed, log_mode="all")
-        t0 = time.monotonic()
         last = [None]
 
-        def on_feedback(msg):
-            fb = msg.feedback
+        def on_feedback(fb):
             key = (fb.iteration, fb.samples_done, fb.radius_lower, fb.radius_upper)
-            if key == last[0]:
-                return
-            last[0] = key
-            print(f"[feedback] iteration {fb.iteration + 1}/{fb.iterations}  radius {fb.radius:.4f}  "
-                  f"bracket [{fb.radius_lower:.4f}, {fb.radius_upper:.4f}]  samples {fb.samples_done}/{fb.samples_total}"
-                  f"  failures {fb.failures}  simulations {fb.simulations}", flush=True)
+            if key != last[0]:
+                last[0] = key
+                print(feedback_line(fb), flush=True)
 
-        send = client.send_goal_async(goal, feedback_callback=on_feedback)
-        executor.spin_until_future_complete(send, timeout_sec=30.0)
-        handle = send.result()
-        if handle is None or not handle.accepted:
-            print("[demo] the goal was not accepted", file=sys.stderr)
+        print("[demo] sending a MinRad goal over DDS")
+        t0 = time.monotonic()
+        try:
+            result = send_minrad_goal(goal, on_feedback, timeout=args.timeout)
+        except (TimeoutError, RuntimeError) as exc:
+            print(f"[demo] {exc}", file=sys.stderr)
             return 1
-        result_future = handle.get_result_async()
-        executor.spin_until_future_complete(result_future, timeout_sec=args.timeout)
-        if not result_future.done():
-            print(f"[demo] no result within {args.timeout} s; cancelling", file=sys.stderr)
-            cancel = handle.cancel_goal_async()
-            executor.spin_until_future_complete(cancel, timeout_sec=10.0)
-            return 1
-        result = result_future.result().result
         elapsed = time.monotonic() - t0
         if not result.success:
             print(f"[demo] MinRad failed: {result.message}", file=sys.stderr)
             return 1
-        print(_summary(args.experiment, result, elapsed))
+        print("\n".join(result_lines(args.experiment, result)))
+        print(f"[demo] the goal took {elapsed:.1f} s")
         png = out / f"{args.experiment}_minrad_history.png"
         _plot_history(result, png, args.experiment)
         print(f"[demo] radius history: {png}")
@@ -108,29 +86,8 @@ def main(argv=None) -> int:
             _grid_map(args, result, out)
         status = 0
     finally:
-        client.destroy()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
         status = _stop(server, status)
     return status
-
-
-def _summary(experiment, result, elapsed) -> str:
-    lines = [
-        f"[result] {experiment}: minimal radius R* in [{result.radius_lower:.4f}, {result.radius_upper:.4f}] "
-        f"(resolution {result.resolution:.4f}), {result.simulations} simulations, {elapsed:.1f} s",
-        f"[result] at R = {result.radius_lower:.4f} the failing fraction is below {result.failure_fraction_bound:.3f} "
-        f"with {result.confidence:.0%} confidence",
-    ]
-    if len(result.closest_failure):
-        pairs = ", ".join(f"{n}={v:.3g}" for n, v in zip(result.dimension_names, result.closest_failure, strict=True))
-        lines.append(f"[result] closest failing disturbance: {pairs} (normalised norm {result.closest_failure_norm:.4f})")
-    for w in result.warnings:
-        lines.append(f"[result] warning: {w}")
-    if result.log_path:
-        lines.append(f"[result] trajectories logged to {result.log_path}")
-    return "\n".join(lines)
 
 
 def _plot_history(result, path: Path, experiment: str) -> None:

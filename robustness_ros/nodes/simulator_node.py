@@ -61,6 +61,7 @@ class SimulatorNode(Node):
                                           float_range=(p.lower, p.upper))
         self.add_on_set_parameters_callback(self._check_parameters)
         self._lock = threading.Lock()  # one trial at a time
+        self._stopping = threading.Event()  # set by destroy_node: playback ends, no new trials
         self._frames: list[tuple[float, list[float], list[float], list[float], np.ndarray | None]] = []
         self._settled_frame = None
         self._state = SimulatorStatus.SETTLING
@@ -112,7 +113,9 @@ class SimulatorNode(Node):
         self._settled_frame = frames[-1] if frames else None
         self._set_state(SimulatorStatus.SETTLED)
 
-    def _run(self, disturbance: np.ndarray, play: bool) -> TrialOutcome:
+    def _run(self, disturbance: np.ndarray, play: bool) -> TrialOutcome | None:
+        if self._stopping.is_set():
+            return None
         with self._lock:
             self._trial_id += 1
             self._set_state(SimulatorStatus.RECOVERING)
@@ -130,7 +133,7 @@ class SimulatorNode(Node):
             outcome.radius = float(np.linalg.norm(outcome.normalized))
             outcome.header.stamp = self.get_clock().now().to_msg()
             self._set_state(SimulatorStatus.RECOVERED if result.recovered else SimulatorStatus.FAILED, result.reason)
-            self.outcome_pub.publish(outcome)
+            self._publish(self.outcome_pub, outcome)
             return outcome
 
     def _play(self, frames):
@@ -141,6 +144,8 @@ class SimulatorNode(Node):
         start = time.monotonic()
         next_t = 0.0
         for k, frame in enumerate(frames):
+            if self._stopping.is_set() or not self.context.ok():
+                return
             t = frame[0]
             if rtf > 0:
                 if t < next_t and k < len(frames) - 1:
@@ -159,7 +164,10 @@ class SimulatorNode(Node):
             self.get_logger().warning(f"ignored disturbance: {exc}")
             return
         outcome = self._run(vector, play=True)
-        self.get_logger().info(f"disturbance {list(vector)}: {'recovered' if outcome.recovered else 'failed: ' + outcome.reason}")
+        if outcome is None or not self.context.ok():
+            return
+        values = ", ".join(f"{n}={v:.4g}" for n, v in zip(self.experiment.space.names, vector, strict=True))
+        self.get_logger().info(f"disturbance {values}: {'recovered' if outcome.recovered else 'failed: ' + outcome.reason}")
 
     def _on_wrench(self, msg: WrenchStamped):
         space = self.experiment.space
@@ -190,7 +198,11 @@ class SimulatorNode(Node):
             response.success = False
             response.message = f"disturbance: {exc}"
             return response
-        response.outcome = self._run(vector, play=False)
+        outcome = self._run(vector, play=False)
+        if outcome is None:
+            response.success, response.message = False, "simulator is shutting down"
+            return response
+        response.outcome = outcome
         response.success = True
         return response
 
@@ -204,11 +216,21 @@ class SimulatorNode(Node):
 
     # --- publishing --------------------------------------------------------------------
 
+    def _publish(self, publisher, msg):
+        """Publish unless ROS is shutting down (Ctrl-C may land mid-playback)."""
+        if not self.context.ok():
+            return
+        try:
+            publisher.publish(msg)
+        except Exception:
+            if self.context.ok():
+                raise
+
     def _set_state(self, state, reason=""):
         self._state, self._reason = state, reason
         msg = SimulatorStatus(experiment=self.experiment.name, state=state, reason=reason, sim_time=self._sim_time)
         msg.header.stamp = self.get_clock().now().to_msg()
-        self.status_pub.publish(msg)
+        self._publish(self.status_pub, msg)
 
     def _publish_tick(self):
         if not self._lock.locked() and self._settled_frame is not None:
@@ -219,14 +241,22 @@ class SimulatorNode(Node):
         stamp = self.get_clock().now().to_msg()
         js = JointState(name=names, position=position, velocity=velocity, effort=effort)
         js.header.stamp = stamp
-        self.joint_pub.publish(js)
+        self._publish(self.joint_pub, js)
         if pose is not None:
             msg = PoseStamped()
             msg.header.stamp = stamp
             msg.header.frame_id = "world"
             p, o = msg.pose.position, msg.pose.orientation
             p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in pose)
-            self.pose_pub.publish(msg)
+            self._publish(self.pose_pub, msg)
+
+
+    def destroy_node(self):
+        """Stop playback, let a running trial finish, then destroy the node."""
+        self._stopping.set()
+        if self._lock.acquire(timeout=30.0):
+            self._lock.release()
+        return super().destroy_node()
 
 
 def _frames(traj):

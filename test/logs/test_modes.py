@@ -167,11 +167,13 @@ def test_inconsistent_trajectory_is_rejected_and_the_log_goes_on(tmp_path):
 
     bad, good = make_trials(2, steps=10)
     bad.result.trajectory.position = bad.result.trajectory.position[:, :5]
+    before = signal.getsignal(signal.SIGTERM)  # rclpy (an earlier test in this process) may own SIGTERM
     with RunLog(tmp_path / "s.mcap", run_info(), mode="all") as log:
-        assert signal.getsignal(signal.SIGTERM) is _on_sigterm  # finalise on SIGTERM while open
+        # finalise on SIGTERM while open, unless another handler (e.g. rclpy's) was there first
+        assert signal.getsignal(signal.SIGTERM) is (_on_sigterm if before is signal.SIG_DFL else before)
         with pytest.raises(ValueError, match=r"trial 0: trajectory of 10 steps and 12 names"):
             log.trial(0, 0, 0.5, DIMS, bad.normalized, bad.physical, bad.result)
         log.trial(1, 0, 0.5, DIMS, good.normalized, good.physical, good.result)
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # given back once no log is open
+    assert signal.getsignal(signal.SIGTERM) is before  # given back once no log is open
     with open_log(tmp_path / "s.mcap") as reader:
         assert [t.trial_id for t in reader.trials] == [1]

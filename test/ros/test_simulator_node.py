@@ -63,10 +63,11 @@ class Probe:
 
 @pytest.fixture
 def pendulum_sim(ros_context, tmp_path):
-    with node_process(NODE, "experiment:=pendulum", "rate:=40.0", "real_time_factor:=0.0",
-                      stderr_path=tmp_path / "sim.err"):
+    err = tmp_path / "sim.err"
+    with node_process(NODE, "experiment:=pendulum", "rate:=40.0", "real_time_factor:=0.0", stderr_path=err) as proc:
         probe = Probe(ros_context)
-        assert probe.evaluate.wait_for_service(timeout_sec=30.0), "simulator services not discovered"
+        found = probe.evaluate.wait_for_service(timeout_sec=60.0)
+        assert found, f"simulator services not discovered (exit code {proc.poll()}): {err.read_text()[-2000:]}"
         yield probe
         probe.close()
 

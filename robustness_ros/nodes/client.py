@@ -1,0 +1,118 @@
+"""Client side of the project's nodes: send a MinRad goal, a disturbance, an Evaluate request,
+or echo a topic. Used by the demo and by ``robustness send`` / ``robustness echo`` (the
+embedded set-up's stand-ins for ``ros2 action send_goal`` / ``ros2 topic pub`` /
+``ros2 service call`` / ``ros2 topic echo``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+
+class ClientNode:
+    """A short-lived node with its own executor, spun by the calling thread only."""
+
+    def __init__(self, name: str):
+        self._owns_context = not rclpy.ok()
+        if self._owns_context:
+            rclpy.init()
+        self.node = Node(name)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+
+    def spin_until(self, future, timeout: float):
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        return future.result() if future.done() else None
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        if self._owns_context:
+            rclpy.try_shutdown()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str = "minrad",
+                     discovery_timeout: float = 60.0, timeout: float = 3600.0):
+    """Send a ``MinRad`` goal and wait for its result (cancelling it on timeout or Ctrl-C).
+    Returns the result message; raises ``TimeoutError`` / ``RuntimeError`` with a reason."""
+    from robustness_interfaces.action import MinRad
+
+    with ClientNode("robustness_minrad_client") as client:
+        action_client = ActionClient(client.node, MinRad, action)
+        try:
+            if not action_client.wait_for_server(timeout_sec=discovery_timeout):
+                raise TimeoutError(f"no {action} action server found over DDS within {discovery_timeout:g} s")
+            feedback = (lambda msg: on_feedback(msg.feedback)) if on_feedback else None
+            handle = client.spin_until(action_client.send_goal_async(goal, feedback_callback=feedback), 30.0)
+            if handle is None or not handle.accepted:
+                raise RuntimeError("the goal was not accepted")
+            result_future = handle.get_result_async()
+            try:
+                response = client.spin_until(result_future, timeout)
+            except KeyboardInterrupt:
+                response = None
+            if response is None:
+                client.spin_until(handle.cancel_goal_async(), 10.0)
+                response = client.spin_until(result_future, 10.0)
+                if response is None:
+                    raise TimeoutError(f"no result within {timeout:g} s; the goal was cancelled")
+            return response.result
+        finally:
+            action_client.destroy()
+
+
+def publish_once(topic: str, message, *, wait_for_subscriber: float = 10.0) -> bool:
+    """Publish ``message`` on ``topic`` once a subscriber is matched; True when one was."""
+    with ClientNode("robustness_publisher") as client:
+        publisher = client.node.create_publisher(type(message), topic, 10)
+        deadline = time.monotonic() + wait_for_subscriber
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            client.executor.spin_once(timeout_sec=0.05)
+        matched = publisher.get_subscription_count() > 0
+        publisher.publish(message)
+        client.executor.spin_once(timeout_sec=0.2)  # let DDS send it before the node goes
+        return matched
+
+
+def call_service(srv_type, name: str, request, *, timeout: float = 600.0):
+    """Call a service and return its response; raises ``TimeoutError`` with the reason."""
+    with ClientNode("robustness_service_client") as client:
+        cli = client.node.create_client(srv_type, name)
+        if not cli.wait_for_service(timeout_sec=30.0):
+            raise TimeoutError(f"service {name} not found over DDS within 30 s")
+        response = client.spin_until(cli.call_async(request), timeout)
+        if response is None:
+            raise TimeoutError(f"service {name} did not answer within {timeout:g} s")
+        return response
+
+
+def echo(topic: str, msg_type, on_message: Callable, *, count: int = 0, timeout: float = 0.0) -> int:
+    """Call ``on_message`` for messages on ``topic`` until ``count`` arrived (0 = forever) or
+    ``timeout`` seconds passed (0 = no limit); returns how many arrived."""
+    received = [0]
+
+    def callback(msg):
+        received[0] += 1
+        on_message(msg)
+
+    with ClientNode("robustness_echo") as client:
+        client.node.create_subscription(msg_type, topic, callback, 10)
+        deadline = time.monotonic() + timeout if timeout > 0 else float("inf")
+        try:
+            while (count == 0 or received[0] < count) and time.monotonic() < deadline:
+                client.executor.spin_once(timeout_sec=0.1)
+        except KeyboardInterrupt:
+            pass
+    return received[0]

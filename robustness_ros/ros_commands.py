@@ -1,0 +1,166 @@
+"""``robustness send ...`` and ``robustness echo ...``: talk to running nodes over DDS.
+
+The embedded set-up has no ``ros2`` tool; these are its equivalents of
+``ros2 action send_goal /minrad``, ``ros2 topic pub /disturbance``, ``ros2 service call
+/evaluate`` and ``ros2 topic echo``. They need the ROS 2 environment (``./run.sh -- ...``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+TOPICS = {  # topic -> (package.module, type name)
+    "status": ("robustness_interfaces.msg", "SimulatorStatus"),
+    "outcome": ("robustness_interfaces.msg", "TrialOutcome"),
+    "joint_states": ("sensor_msgs.msg", "JointState"),
+    "base_pose": ("geometry_msgs.msg", "PoseStamped"),
+}
+
+
+def _name_values(items: list[str]) -> tuple[list[str], list[float]]:
+    names, values = [], []
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = math.nan
+        if not sep or not name or not math.isfinite(number):
+            raise ValueError(f"disturbance {item!r}: expected NAME=NUMBER, e.g. push_x=150")
+        names.append(name)
+        values.append(number)
+    return names, values
+
+
+def feedback_line(fb) -> str:
+    return (f"[feedback] iteration {fb.iteration + 1}/{fb.iterations}  radius {fb.radius:.4f}  "
+            f"bracket [{fb.radius_lower:.4f}, {fb.radius_upper:.4f}]  samples {fb.samples_done}/{fb.samples_total}  "
+            f"failures {fb.failures}  simulations {fb.simulations}")
+
+
+def result_lines(experiment: str, result) -> list[str]:
+    lines = [f"[result] {experiment}: minimal radius R* in [{result.radius_lower:.4f}, {result.radius_upper:.4f}] "
+             f"(resolution {result.resolution:.4f}), {result.simulations} simulations",
+             f"[result] at R = {result.radius_lower:.4f} the failing fraction is below "
+             f"{result.failure_fraction_bound:.3f} with {result.confidence:.0%} confidence"]
+    if len(result.closest_failure):
+        pairs = ", ".join(f"{n}={v:.3g}" for n, v in zip(result.dimension_names, result.closest_failure, strict=True))
+        lines.append(f"[result] closest failing disturbance: {pairs} (normalised norm {result.closest_failure_norm:.4f})")
+    lines += [f"[result] warning: {w}" for w in result.warnings]
+    if result.log_path:
+        lines.append(f"[result] trajectories logged to {result.log_path}")
+    return lines
+
+
+def cmd_send_minrad(args) -> int:
+    from robustness_interfaces.action import MinRad
+
+    from .nodes.client import send_minrad_goal
+
+    params = [p.partition("=") for p in args.param or []]
+    goal = MinRad.Goal(experiment=args.experiment, parameter_names=[n for n, _, _ in params],
+                       parameter_values=[float(v) for _, _, v in params],
+                       samples=-1 if args.samples is None else args.samples,
+                       iterations=-1 if args.iterations is None else args.iterations,
+                       max_radius=-1.0 if args.max_radius is None else args.max_radius,
+                       strategy=args.strategy or "", seed=-1 if args.seed is None else args.seed,
+                       log_mode=args.log_mode or "")
+    last = [None]
+
+    def on_feedback(fb):
+        key = (fb.iteration, fb.samples_done, fb.radius_lower, fb.radius_upper)
+        if key != last[0] and not args.json:
+            last[0] = key
+            print(feedback_line(fb), flush=True)
+
+    result = send_minrad_goal(goal, on_feedback, timeout=args.timeout)
+    if args.json:
+        fields = result.get_fields_and_field_types()
+        print(json.dumps({k: _plain(getattr(result, k)) for k in fields}, indent=2))
+    elif result.success:
+        print("\n".join(result_lines(args.experiment, result)))
+    else:
+        print(f"[result] {result.message}")
+    return 0 if result.success else 1
+
+
+def _plain(value):
+    if isinstance(value, (str, bool, int, float)):
+        return value
+    return [_plain(v) for v in value]
+
+
+def cmd_send_disturbance(args) -> int:
+    from robustness_interfaces.msg import Disturbance
+
+    from .nodes.client import publish_once
+
+    names, values = _name_values(args.values)
+    matched = publish_once(args.topic, Disturbance(names=names, values=values))
+    print(f"published on {args.topic}" + ("" if matched else " (no subscriber was found within 10 s)"))
+    return 0 if matched else 1
+
+
+def cmd_send_evaluate(args) -> int:
+    from robustness_interfaces.msg import Disturbance
+    from robustness_interfaces.srv import Evaluate
+
+    from .nodes.client import call_service
+
+    names, values = _name_values(args.values)
+    response = call_service(Evaluate, args.service, Evaluate.Request(disturbance=Disturbance(names=names,
+                                                                                            values=values)))
+    if not response.success:
+        print(f"rejected: {response.message}")
+        return 1
+    o = response.outcome
+    verdict = "recovered" if o.recovered else f"failed ({o.reason})"
+    print(f"{verdict} after {o.sim_duration:.3f} s simulated ({o.wall_duration:.3f} s wall); |u| = {o.radius:.4f}")
+    return 0
+
+
+def cmd_echo(args) -> int:
+    import importlib
+
+    if args.topic not in TOPICS:
+        raise ValueError(f"topic {args.topic!r}: one of {sorted(TOPICS)}")
+    module, name = TOPICS[args.topic]
+    msg_type = getattr(importlib.import_module(module), name)
+    from .nodes.client import echo
+
+    n = echo(args.topic, msg_type, lambda m: print(m, flush=True), count=args.count, timeout=args.timeout)
+    return 0 if n or not args.count else 1
+
+
+def add_ros_commands(subparsers) -> None:
+    """Register ``send`` (minrad / disturbance / evaluate) and ``echo``."""
+    send = subparsers.add_parser("send", help="send a MinRad goal, a disturbance or an Evaluate request to "
+                                 "running nodes over DDS", description=__doc__.split("\n\n")[0])
+    kinds = send.add_subparsers(dest="what", required=True, metavar="WHAT")
+    p = kinds.add_parser("minrad", help="a MinRad goal to minrad_server; prints feedback and the result")
+    p.set_defaults(func=cmd_send_minrad)
+    p.add_argument("experiment")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="design parameter (repeatable)")
+    p.add_argument("--samples", type=int)
+    p.add_argument("--iterations", type=int)
+    p.add_argument("--max-radius", type=float)
+    p.add_argument("--strategy")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--log-mode", choices=("off", "trials", "failures", "all"))
+    p.add_argument("--timeout", type=float, default=3600.0, help="cancel the goal after this many seconds")
+    p.add_argument("--json", action="store_true", help="print the result message as JSON")
+    p = kinds.add_parser("disturbance", help="publish a Disturbance for simulator_node")
+    p.set_defaults(func=cmd_send_disturbance)
+    p.add_argument("values", nargs="+", metavar="NAME=VALUE", help="physical values, e.g. push_x=150")
+    p.add_argument("--topic", default="disturbance")
+    p = kinds.add_parser("evaluate", help="call simulator_node's Evaluate service and print the outcome")
+    p.set_defaults(func=cmd_send_evaluate)
+    p.add_argument("values", nargs="+", metavar="NAME=VALUE")
+    p.add_argument("--service", default="evaluate")
+    p = subparsers.add_parser("echo", help="print messages a node publishes (status, outcome, joint_states, "
+                              "base_pose)")
+    p.set_defaults(func=cmd_echo)
+    p.add_argument("topic", help=f"one of {', '.join(sorted(TOPICS))}")
+    p.add_argument("--count", type=int, default=0, help="stop after N messages (0 = until Ctrl-C)")
+    p.add_argument("--timeout", type=float, default=0.0, help="stop after S seconds (0 = no limit)")
