@@ -151,3 +151,29 @@ def test_signal_shuts_down_cleanly(ros_context, tmp_path, sig):
             node.destroy_node()
     assert wait_for(lambda: not any(alive(p) for p in workers), 10.0), "worker processes left behind"
     assert "terminate called" not in err.read_text()
+
+
+def test_parameter_file_configures_the_server(ros_context, tmp_path):
+    """The shipped parameter file loads (--params-file) and sets the pool size."""
+    import subprocess
+    import sys
+
+    from .nodes import ROOT
+
+    params = tmp_path / "server.yaml"
+    params.write_text((ROOT / "config" / "ros" / "minrad_server.yaml").read_text().replace("workers: 2", "workers: 1"))
+    proc = subprocess.Popen([sys.executable, "-m", SERVER, "--ros-args", "--params-file", str(params)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        node = Node("test_params_client", context=ros_context)
+        action = ActionClient(node, MinRad, "minrad")
+        assert action.wait_for_server(timeout_sec=30.0)
+        assert wait_for(lambda: len(children_of(proc.pid)) >= 1, 20.0)
+        time.sleep(1.0)
+        workers = [p for p in children_of(proc.pid) if "resource_tracker" not in open(f"/proc/{p}/cmdline").read()]
+        assert len(workers) == 1, f"expected the 1 worker of the parameter file, found {len(workers)}"
+        action.destroy()
+        node.destroy_node()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0

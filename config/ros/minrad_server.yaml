@@ -1,0 +1,8 @@
+# ros2 run robustness_ros minrad_server --ros-args --params-file config/ros/minrad_server.yaml
+minrad_server:
+  ros__parameters:
+    workers: 2            # simulator worker processes shared by all goals
+    backend: process      # process | serial | ray
+    ray_address: ""       # with backend ray: "" starts a local Ray, or ray://host:10001 / auto
+    log_directory: ""     # "" = each experiment's log.directory
+    log_mode: ""          # default for goals that give none: off | trials | failures | all ("" = experiment)

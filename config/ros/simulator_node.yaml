@@ -1,0 +1,7 @@
+# ros2 run robustness_ros simulator_node --ros-args --params-file config/ros/simulator_node.yaml
+simulator:
+  ros__parameters:
+    experiment: laikago_push   # any experiment in config/
+    rate: 50.0                 # joint_states Hz
+    real_time_factor: 1.0      # trial playback speed; 0 = one recorded step per tick
+    design.kp: 0.3             # design parameters of the experiment (design.<name>), applied at reset
