@@ -79,7 +79,7 @@ def cmd_optimize(args) -> int:
         settings = resolve_optimize(
             experiment, method=args.method, resolution=None if args.resolution is None else
             _ints(args.resolution, "--resolution"), sigma0=args.sigma0, popsize=args.popsize, samples=args.samples,
-            iterations=args.iterations, seed=args.seed, log_mode=args.log_mode, tie_break=not args.no_tie_break,
+            iterations=args.iterations, seed=args.seed, log_mode=args.log_mode, tie_break=args.tie_break,
             **limits)
         opt = Optimization.create(settings, args.out, command=" ".join(sys.argv))
     landscape = None
@@ -188,7 +188,8 @@ def add_optimize_commands(subparsers) -> None:
     p.add_argument("--out", help="run directory (default: a new one under out/optimize)")
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR")
     p.add_argument("--landscape", metavar="RESULT_JSON", help="a grid run's result.json to draw the CMA-ES path over")
-    p.add_argument("--no-tie-break", action="store_true", help="optimise the quantised R* alone (see docs)")
+    p.add_argument("--tie-break", action="store_true",
+                   help="break ties of the quantised R* by simulations survived (see docs/optimization.md)")
     p = add_command(subparsers, "variance", cmd_variance, "spread of R* over seeds against samples per radius")
     _experiment_args(p)
     p.add_argument("--samples", required=True, help="samples per radius to compare, e.g. 4,8,16,32")

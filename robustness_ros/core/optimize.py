@@ -69,7 +69,8 @@ class OptimizeSettings:
     max_generations: int | None = None
     max_time: float | None = None
     log_mode: str = "off"
-    tie_break: bool = True
+    tie_break: bool = False
+    cma_options: dict | None = None  # extra pycma options (JSON values), e.g. {"tolflatfitness": 1}
 
     @property
     def x0(self) -> np.ndarray:
@@ -113,7 +114,7 @@ def resolve_optimize(
     resolution: int | Sequence[int] | None = None, sigma0: float | None = None, popsize: int | None = None,
     samples: int | None = None, iterations: int | None = None, seed: int | None = None,
     max_generations: int | None = None, max_time: float | None = None, log_mode: str | None = None,
-    tie_break: bool = True,
+    tie_break: bool = False, cma_options: Mapping[str, Any] | None = None,
 ) -> OptimizeSettings:
     """Validate a request; ``None`` fields take the experiment's ``optimize``/``minrad``/``log``
     defaults. Raises :class:`RequestError` naming the first invalid field."""
@@ -152,7 +153,7 @@ def resolve_optimize(
                                          f"(popsize {lam}); raise budget or lower popsize")
     return OptimizeSettings(exp, method, budget, resolution, float(sigma0), popsize, mr.samples, mr.iterations,
                             int(seed), max_generations, None if max_time is None else float(max_time), mr.log_mode,
-                            bool(tie_break))
+                            bool(tie_break), None if cma_options is None else dict(cma_options))
 
 
 # ---------------------------------------------------------------------------
@@ -295,7 +296,7 @@ class Optimization:
         s = self.settings
         if s.method == "grid":
             return GridSearch(list(s.resolution), s.x0, batch=s.popsize or GRID_BATCH)
-        return CmaesSearch(s.x0, s.sigma0, s.seed, popsize=s.popsize, maxfevals=s.budget)
+        return CmaesSearch(s.x0, s.sigma0, s.seed, popsize=s.popsize, maxfevals=s.budget, options=s.cma_options)
 
     def _limits(self, elapsed: float) -> list[str]:
         s, st = self.settings, self.state

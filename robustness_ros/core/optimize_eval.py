@@ -7,13 +7,15 @@ thread per candidate calling :func:`run_experiment_minrad` on one shared evaluat
 (the pool dispatches their trials fairly, never more processes than workers); the ROS
 optimizer node implements the same call with MinRad goals.
 
-Scores: ``R*`` takes values on the grid ``h = max_radius 2^-n_i``, so many candidates tie
-and pycma's flat-fitness termination fires. :func:`score` adds a tie-breaker smaller than
-one step: ``h * simulations / (simulations cap + 1)``. Under common random numbers the
-candidates of a generation test the same sphere points, and with the same bracket they
-took the same up/down path, so more simulations means more of those points recovered
-before the first failure at the failing radii: a smaller failing cap, a design closer to
-the next grid value. Candidates with different radii keep their order.
+Scores: ``R*`` takes values on the grid ``h = max_radius 2^-n_i``, so candidates tie. The
+optional tie-breaker of :func:`score` (off by default) adds less than one step,
+``h * simulations / (simulations cap + 1)``: under common random numbers candidates with the
+same bracket tested the same points, so more simulations means more points recovered before
+the first failure at the failing radii. That measures the *size* of the failing set above R*,
+not R*: on the ellipsoid it prefers unbalanced designs over the balanced optimum (both axes
+fail there) and did not improve the optimum found (docs/optimization.md). Under bisection the
+closest failure's norm is always ``radius_upper``, so it carries nothing either. The default
+handling of flat fitness is therefore pycma's own, made tolerant (:mod:`.optimize_search`).
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ class CandidateResult:
 Evaluate = Callable[[Sequence[Candidate], ShouldStop], list[CandidateResult]]
 
 
-def score(result: CandidateResult, samples: int, iterations: int, tie_break: bool = True) -> float:
+def score(result: CandidateResult, samples: int, iterations: int, tie_break: bool = False) -> float:
     """What the optimiser maximises: the radius plus (with ``tie_break``) less than one
     resolution step growing with the simulations that recovered (module docstring)."""
     if not tie_break:

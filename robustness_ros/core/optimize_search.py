@@ -13,6 +13,11 @@ its state, random stream included, so a pickled search resumes exactly where it 
   the clock"): that stream is shared by every optimisation in a process and not part of a
   pickled strategy. So the strategy gets its own ``RandomState(seed)`` through pycma's
   ``randn`` option instead; it lives in the pickle and resumes bit-identically.
+  Flat fitness: R* is quantised (steps of ``max_radius 2^-n_i``), so a generation whose
+  candidates share one value is a plateau of the estimate, not convergence; pycma's default
+  ``tolflatfitness = 1`` ends the run after two such generations. Here ``tolflatfitness``
+  is :data:`TOLFLATFITNESS` (10) so the step-size adaptation gets a chance to leave the
+  plateau within the budget; ``tolfun`` etc. stay pycma's.
   For a 1-D P, pycma 4.6 raises in ``tell`` when the step size exceeds its default cap
   (``maxstd_boundrange`` = 1/3 of the bound range: ``DiagonalDecoding.set_i`` cannot
   initialise a 1-element scaling); there the cap is applied here instead (the same
@@ -28,6 +33,7 @@ import warnings
 import numpy as np
 
 GRID_BATCH = 16  # grid nodes evaluated together (one "generation") unless popsize is set
+TOLFLATFITNESS = 10  # flat generations tolerated (pycma's default 1 ends a run on a quantisation plateau)
 MAXSTD_BOUNDRANGE = 1 / 3  # pycma's default step-size cap relative to the bound range
 
 
@@ -86,7 +92,7 @@ class CmaesSearch:
         import cma
 
         opts = {"bounds": [0.0, 1.0], "randn": np.random.RandomState(int(seed)).randn, "seed": np.nan,
-                "verbose": -9, "verb_log": 0, "verb_disp": 0}
+                "tolflatfitness": TOLFLATFITNESS, "verbose": -9, "verb_log": 0, "verb_disp": 0}
         if popsize is not None:
             opts["popsize"] = int(popsize)
         if maxfevals is not None:
