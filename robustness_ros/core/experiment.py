@@ -29,16 +29,22 @@ class ExperimentError(ValueError):
     """An invalid experiment file, field or override; the message names the field."""
 
 
-def config_dirs() -> list[Path]:
-    """Where experiments are looked up: the source tree's ``config/``, then the installed
-    ``share/robustness_ros/config`` of every prefix on ``AMENT_PREFIX_PATH``."""
+def share_dirs(name: str) -> list[Path]:
+    """Existing folders named ``name`` (``config``, ``urdf``) of this package: the source
+    tree's first, then ``share/robustness_ros/<name>`` of every prefix on
+    ``AMENT_PREFIX_PATH`` (a colcon or pip install)."""
     import os
 
-    dirs = [CONFIG_DIR]
+    dirs = [CONFIG_DIR.parent / name]
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
         if prefix:
-            dirs.append(Path(prefix) / "share" / "robustness_ros" / "config")
+            dirs.append(Path(prefix) / "share" / "robustness_ros" / name)
     return [d for d in dict.fromkeys(dirs) if d.is_dir()]
+
+
+def config_dirs() -> list[Path]:
+    """Where experiments are looked up (see :func:`share_dirs`)."""
+    return share_dirs("config")
 
 
 def available_experiments() -> dict[str, Path]:

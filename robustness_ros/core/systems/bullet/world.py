@@ -16,15 +16,16 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-URDF_DIR = Path(__file__).resolve().parents[4] / "urdf"
-
-
 def resolve_urdf(name: str) -> str:
-    """A URDF path: absolute, this package's ``urdf/``, or ``pybullet_data`` (in that order)."""
-    for candidate in (Path(name), URDF_DIR / name, Path(pybullet_data.getDataPath()) / name):
+    """A URDF path: absolute, this package's ``urdf/`` (source tree or installed share), or
+    ``pybullet_data`` (in that order)."""
+    from ...experiment import share_dirs
+
+    places = share_dirs("urdf")
+    for candidate in [Path(name), *(d / name for d in places), Path(pybullet_data.getDataPath()) / name]:
         if candidate.is_file():
             return str(candidate)
-    raise FileNotFoundError(f"URDF {name!r} is neither a file, in {URDF_DIR} nor in pybullet_data")
+    raise FileNotFoundError(f"URDF {name!r} is neither a file, in {[str(d) for d in places]} nor in pybullet_data")
 
 
 class BulletWorld:
