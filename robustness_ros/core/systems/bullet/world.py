@@ -16,6 +16,7 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+
 def resolve_urdf(name: str) -> str:
     """A URDF path: absolute, this package's ``urdf/`` (source tree or installed share), or
     ``pybullet_data`` (in that order)."""
