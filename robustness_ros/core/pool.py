@@ -31,6 +31,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import signal
 import threading
 import time
 import traceback
@@ -306,7 +307,11 @@ class SerialPool(EvaluationPool):
 
 
 def _worker_main(conn) -> None:
-    """Worker process loop: receive a task, build/cache the system, run, send the result."""
+    """Worker process loop: receive a task, build/cache the system, run, send the result.
+
+    Ctrl-C in a terminal signals the whole process group; the pool's owner decides what a
+    stop means (cancel, close), so a worker ignores SIGINT instead of dying mid-trial."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     cache = SystemCache()
     factories: dict = {}
     conn.send(("ready",))

@@ -177,3 +177,37 @@ def test_parameter_file_configures_the_server(ros_context, tmp_path):
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
+
+
+def test_ctrl_c_to_the_process_group_is_clean(ros_context, tmp_path):
+    """Ctrl-C in a terminal signals the server *and* its workers; all end quietly, exit 0."""
+    import os
+    import subprocess
+    import sys
+
+    from .nodes import ROOT
+
+    err = tmp_path / "server.err"
+    with open(err, "w") as stderr:
+        proc = subprocess.Popen([sys.executable, "-m", SERVER, "--ros-args", "-p", "workers:=2"], cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    try:
+        node = Node("test_ctrl_c_client", context=ros_context)
+        action = ActionClient(node, MinRad, "minrad")
+        spinner = Spinner(MultiThreadedExecutor(context=ros_context))
+        spinner.executor.add_node(node)
+        assert action.wait_for_server(timeout_sec=30.0)
+        handle, _ = send(action, MinRad.Goal(experiment=EXPERIMENT, samples=400, iterations=30, log_mode="off"))
+        time.sleep(2.0)  # the goal is running on both workers
+        workers = children_of(proc.pid)
+        os.killpg(proc.pid, signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+        action.destroy()
+        spinner.stop()
+        node.destroy_node()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert wait_for(lambda: not any(alive(p) for p in workers), 10.0), "worker processes left behind"
+    text = err.read_text()
+    assert "Traceback" not in text and "terminate called" not in text, text[-3000:]
