@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
@@ -27,7 +28,7 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:  # invalid parameters at start-up: say what, no traceback
+    except (ValueError, ParameterException) as exc:  # invalid parameters at start-up: say what, no traceback
         print(f"{exc}", file=sys.stderr)
         return 2
     finally:

@@ -134,3 +134,14 @@ def test_replay_node_on_broken_logs_exits_2_with_one_line(tmp_path):
         assert "Traceback" not in out.stderr
         errors = [line for line in out.stderr.splitlines() if line.strip()]
         assert len(errors) == 1 and name in errors[0], out.stderr
+
+
+@pytest.mark.parametrize("param, word", [("workers:=0", "workers"), ("workers:=two", "workers"),
+                                         ("log_mode:=off", "log_mode"), ("backend:=cluster", "backend")])
+def test_server_with_a_bad_parameter_exits_2_with_one_line(param, word):
+    out = subprocess.run([sys.executable, "-m", SERVER, "--ros-args", "-p", param], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2, (param, out.returncode, out.stderr[-1500:])
+    assert "Traceback" not in out.stderr
+    lines = [line for line in out.stderr.splitlines() if line.strip() and not line.startswith("[")]
+    assert len(lines) == 1 and word in lines[0], out.stderr
