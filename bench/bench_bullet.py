@@ -14,6 +14,8 @@
 from __future__ import annotations
 
 import argparse
+import faulthandler
+import functools
 import statistics
 import time
 
@@ -26,6 +28,8 @@ from robustness_ros.core.estimate import run_experiment_minrad
 from robustness_ros.core.experiment import load_experiment
 from robustness_ros.core.pool import ExperimentSystemFactory, ProcessPool
 from robustness_ros.core.systems import build_system
+
+print = functools.partial(print, flush=True)  # noqa: A001  (progress visible through pipes)
 
 
 def trial_set(system, n: int) -> np.ndarray:
@@ -139,7 +143,10 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer trials and repeats (about 1 min)")
     ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--watchdog", type=float, default=900.0,
+                    help="s; dump every thread's stack and exit if the bench is still running")
     args = ap.parse_args(argv)
+    faulthandler.dump_traceback_later(args.watchdog, exit=True)
     repeats = args.repeats or (2 if args.quick else 5)
     grid = 3 if args.quick else 5
 
