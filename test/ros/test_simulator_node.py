@@ -157,3 +157,23 @@ def test_wrench_push_runs_a_trial_on_the_quadruped(ros_context, tmp_path):
             assert outcome.physical[0] == pytest.approx(5000.0)
         finally:
             probe.close()
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_signal_during_playback_shuts_down_cleanly(ros_context, tmp_path, sig):
+    import signal
+
+    err = tmp_path / "sim.err"
+    with node_process(NODE, "experiment:=pendulum", "rate:=40.0", "real_time_factor:=1.0", stderr_path=err) as proc:
+        probe = Probe(ros_context)
+        try:
+            assert probe.evaluate.wait_for_service(timeout_sec=60.0)
+            probe.disturbance.publish(Disturbance(names=["angle"], values=[1.0]))
+            assert wait_for(lambda: any(s.state == SimulatorStatus.RECOVERING for s in probe.status), 30.0)
+            time.sleep(0.5)  # mid-playback (real time)
+            proc.send_signal(getattr(signal, sig))
+            assert proc.wait(timeout=20) == 0
+        finally:
+            probe.close()
+    text = err.read_text()
+    assert "Traceback" not in text and "terminate called" not in text and "never retrieved" not in text, text
