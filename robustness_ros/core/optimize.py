@@ -13,7 +13,8 @@ generation the designs are compared on the same sphere points).
 Budget and limits: at most ``budget`` evaluations (CMA-ES runs whole generations while one
 more fits; a grid must fit in the budget), ``max_generations``, ``max_time`` seconds of
 wall time (checked between generations), ``should_stop`` (cancel: the generation in
-progress is discarded). After every generation the run directory gets a checkpoint
+progress is discarded). A design whose evaluation raises (its system finds no attractor)
+scores R* = 0 with a warning; if no candidate at all could be evaluated the run raises. After every generation the run directory gets a checkpoint
 (:mod:`.optimize_checkpoint`); :meth:`Optimization.resume` continues an interrupted run and
 gives the same result as an uninterrupted one with the same seed. The result names the
 best evaluated candidate and (CMA-ES) the distribution mean; :func:`write_report` saves
@@ -339,6 +340,8 @@ class Optimization:
             if stop() or any(r.cancelled for r in results):
                 cancelled = True  # a partial generation is discarded; resuming re-runs it
                 break
+            if all(r.error for r in results) and not any(not c.get("error") for c in st["candidates"]):
+                raise RuntimeError(f"no candidate could be evaluated; first error: {results[0].error}")
             scores = [score(r, s.samples, s.iterations, s.tie_break) for r in results]
             self.search.tell(xs, scores)
             self._record(generation, seed, sigma, mean, candidates, results, scores, elapsed0 + time.monotonic() - t0)

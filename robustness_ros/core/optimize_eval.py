@@ -59,6 +59,12 @@ class CandidateResult:
     cancelled: bool = False
     log_path: str = ""
     warnings: list[str] = field(default_factory=list)
+    error: str = ""  # the design could not be evaluated (e.g. no attractor): scored R* = 0
+
+    @classmethod
+    def failed(cls, message: str, log_path: str = "") -> CandidateResult:
+        """A design whose evaluation raised (its system did not settle, ...): R* = 0."""
+        return cls(0.0, 0.0, 0.0, 0, log_path=log_path, warnings=[message], error=message)
 
     @classmethod
     def from_minrad(cls, result: MinRadResult, log_path: str = "") -> CandidateResult:
@@ -131,6 +137,11 @@ class PoolEvaluator:
                 self.experiment, self.pool, parameters=c.parameters, samples=self.samples,
                 iterations=self.iterations, seed=c.seed, record=record, on_trial=on_trial,
                 on_iteration=on_iteration, should_stop=should_stop)
+        except Exception as exc:  # a design the system cannot run is a bad design, not a crashed optimisation
+            message = f"candidate {c.index}: {type(exc).__name__}: {exc}"[:500]
+            if self.log is not None:
+                self.log.record(c.index, 0.0, error=message)
+            return CandidateResult.failed(message, str(run_log.path) if run_log is not None and run_log.path else "")
         finally:
             if run_log is not None:
                 run_log.close()

@@ -100,7 +100,10 @@ class MinRadGoalEvaluator:
                 continue
             r = response.result
             if not r.success and not r.cancelled:
-                raise RuntimeError(f"MinRad goal for candidate {c.index} failed: {r.message}")
+                if r.message.startswith("goal rejected"):  # a request error: the optimisation is wrong
+                    raise RuntimeError(f"MinRad goal for candidate {c.index}: {r.message}")
+                out.append(CandidateResult.failed(f"candidate {c.index}: {r.message}", r.log_path))
+                continue
             out.append(CandidateResult(float(r.radius_lower), float(r.radius_upper), float(r.resolution),
                                        int(r.simulations), bool(r.cancelled) or cancelled, r.log_path,
                                        list(r.warnings)))
