@@ -72,3 +72,22 @@ def test_replay_of_a_missing_log_says_so(tmp_path):
                           timeout=60)
     assert proc.returncode == 2
     assert "none.mcap" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_looping_replay_stops_cleanly_on_a_signal(pendulum_log, sig):
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
+                             "-p", f"log:={pendulum_log}", "-p", "loop:=true", "-p", "rate:=5.0"],
+                            cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(3.0)
+        assert proc.poll() is None, "a looping replay ended by itself"
+        proc.send_signal(getattr(signal, sig))
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = proc.stderr.read()
+    assert "Traceback" not in err and "terminate called" not in err, err
