@@ -95,3 +95,41 @@ def test_core_imports_no_ros():
             for name in names:
                 assert not (name.startswith("rclpy") or name.endswith("_msgs") or name.startswith("robustness_interfaces")), \
                     f"{path.relative_to(ROOT)} imports {name}"
+
+
+# top-level import name -> the package.xml key that provides it (rosdep names for pip packages)
+IMPORT_KEYS = {
+    "numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm",
+    "pybullet": "python3-pybullet-pip", "pybullet_data": "python3-pybullet-pip",
+    "pybullet_utils": "python3-pybullet-pip", "cma": "python3-cma-pip", "mcap": "python3-mcap-pip",
+    "mcap_ros2": "python3-mcap-ros2-support-pip", "zstandard": "python3-mcap-pip",  # mcap's zstd dependency
+}
+OPTIONAL_IMPORTS = {"ray"}  # the Ray backend: an optional extra, imported only when selected
+
+
+def test_package_xml_declares_every_third_party_import():
+    """What the code imports at run time is what package.xml declares (and requirements.in pins)."""
+    from catkin_pkg.package import parse_package
+
+    pkg = parse_package(str(ROOT / "package.xml"))
+    declared = {d.name for d in pkg.exec_depends}
+    stdlib = set(sys.stdlib_module_names)
+    missing = {}
+    for path in (ROOT / "robustness_ros").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module.split(".")[0]]
+            else:
+                continue
+            for name in names:
+                if name in stdlib or name == "robustness_ros" or name in OPTIONAL_IMPORTS:
+                    continue
+                key = IMPORT_KEYS.get(name, name)
+                if key not in declared:
+                    missing.setdefault(key, str(path.relative_to(ROOT)))
+    assert not missing, f"imports not declared in package.xml: {missing}"
+    requirements = (ROOT / "requirements.in").read_text()
+    for pip_name in ("pybullet", "cma", "mcap", "mcap-ros2-support", "numpy", "pyyaml", "matplotlib", "tqdm"):
+        assert re.search(rf"^{re.escape(pip_name)}\b", requirements, re.M), f"{pip_name} missing from requirements.in"
