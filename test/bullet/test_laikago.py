@@ -51,9 +51,32 @@ def test_undisturbed_trial_recovers_after_one_window(push):
 
 
 def test_huge_push_fails_early(push):
-    result = push.run_trial(np.array([3000.0, 0.0]))
+    result = push.run_trial(np.array([3000.0, 0.0]), record=True)
     assert not result.recovered and result.reason in FALLS
     assert result.sim_duration < 0.5 * push.t_max
+    assert result.trajectory.t[-1] == pytest.approx(result.sim_duration)   # the fall is in the log
+
+
+def test_non_finite_or_huge_states_are_nan():
+    from robustness_ros.core.systems.bullet.base_system import BulletSystem
+
+    assert BulletSystem.non_finite([0.0, float("nan")], 1e3)
+    assert BulletSystem.non_finite([0.0, float("-inf")], 1e3)
+    assert BulletSystem.non_finite([0.0, 2e3], 1e3)
+    assert not BulletSystem.non_finite([0.3, -0.2, 0.01], 1e3)
+
+
+def test_upward_push_lifts_the_trunk():
+    """push_z: 600 N up for 0.1 s on a 25.6 kg robot (weight 251 N) lifts it off the ground."""
+    dims = [{"name": "lift", "kind": "push_z", "lower": 0.0, "upper": 600.0, "unit": "N"}]
+    system = build_system(experiment_with("laikago_push", dims, parameters=None, **{"log.decimation": 1}))
+    try:
+        z0 = system.attractor.states[0, 0]
+        tr = system.run_trial(np.array([600.0]), record=True).trajectory
+        assert tr.base_pose[:, 2].max() > z0 + 0.01
+        assert system.run_trial(np.array([100.0])).recovered
+    finally:
+        system.close()
 
 
 def test_push_boundary_is_inside_the_bounds(push):
@@ -72,8 +95,9 @@ def test_restore_gives_bit_identical_trials(push):
     assert first.sim_duration == second.sim_duration and first.reason == second.reason
     assert np.array_equal(a.position, b.position) and np.array_equal(a.base_pose, b.base_pose)
     assert np.array_equal(a.velocity, b.velocity) and np.array_equal(a.effort, b.effort)
-    # decimation: every log.decimation-th step after the first row
-    assert np.allclose(np.diff(a.t), push.experiment.log.decimation * push.dt)
+    # decimation: every log.decimation-th step after the first row, and the deciding step last
+    assert np.allclose(np.diff(a.t[:-1]), push.experiment.log.decimation * push.dt)
+    assert a.t[-1] == pytest.approx(first.sim_duration)
 
 
 def test_push_momentum_matches_impulse_on_frictionless_ground():

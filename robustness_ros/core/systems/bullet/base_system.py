@@ -119,6 +119,8 @@ class BulletSystem:
             if step > forcing and (monitor.inside[0] or not far_outside(x)) and monitor.update(step, x[None, :])[0]:
                 recovered, reason = True, ""
                 break
+        if record and step % self.decimation and len(rows) < self.max_record:
+            rows.append(self.record_row(step * self.dt))      # the deciding state is always in the log
         info = {"distance": float(monitor.last_distance[0])}
         return TrialResult(recovered=recovered, reason=reason, sim_duration=step * self.dt,
                            wall_duration=time.perf_counter() - wall0,
