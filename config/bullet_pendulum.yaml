@@ -8,7 +8,7 @@ description: >
 system:
   type: bullet_pendulum
   dt: 0.002        # pybullet semi-implicit Euler; 1/240 s also works (see docs/bullet.md)
-  t_max: 20.0
+  t_max: 40.0     # s: slow enough for the least damped design (damping 0.5)
   settings:
     mass: 1.0        # kg, point mass m
     length: 1.0      # m, rod length l
@@ -19,7 +19,7 @@ attractor:
   coordinates: [theta, theta_dot]
   eps: 0.01
   window: 1.0
-  settle_time: 30.0
+  settle_time: 60.0
   expected: [0.0, 0.0]
   expected_tolerance: 0.01
 failure:
@@ -28,7 +28,7 @@ disturbances:
   - {name: angle, kind: initial_angle, lower: -3.0, upper: 3.0, unit: rad}
   - {name: velocity, kind: initial_velocity, lower: -10.0, upper: 10.0, unit: rad/s}
 parameters:
-  - {name: damping, lower: 0.2, upper: 3.0, default: 1.0, unit: N m s/rad}
+  - {name: damping, lower: 0.5, upper: 3.0, default: 1.0, unit: N m s/rad}
   - {name: length, lower: 0.5, upper: 2.0, default: 1.0, unit: m}
 minrad:
   samples: 32

@@ -61,15 +61,15 @@ def test_free_swing_matches_rk4(bullet):
 
 
 def test_length_changes_the_damped_period():
-    """Small swings: period 2 pi / sqrt(g/l - (c / 2 m l^2)^2) for l = 2."""
+    """Small swings: period 2 pi / sqrt(g/l - (c / 2 m l^2)^2) for l = 2 m, c = 0.5."""
     system = build_system(load_experiment("bullet_pendulum", {
-        "system.dt": DT, "parameters.damping.default": 0.2, "parameters.length.default": 2.0, "log.decimation": 1,
+        "system.dt": DT, "parameters.damping.default": 0.5, "parameters.length.default": 2.0, "log.decimation": 1,
         "system.settings.initial_angle": 0.0}))
     try:
         theta = system.run_trial(np.array([0.05, 0.0]), record=True).trajectory.position[:, 0]
         up = np.flatnonzero((theta[:-1] < 0) & (theta[1:] >= 0)) * DT
         measured = np.diff(up).mean()
-        zeta = 0.2 / (2 * 1.0 * 2.0 ** 2)
+        zeta = 0.5 / (2 * 1.0 * 2.0 ** 2)
         expected = 2 * np.pi / np.sqrt(9.81 / 2.0 - zeta ** 2)
         assert measured == pytest.approx(expected, rel=0.01)
     finally:

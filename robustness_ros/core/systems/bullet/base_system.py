@@ -22,6 +22,12 @@ from ...system import Trajectory, TrialResult
 from .disturbances import Disturbance, check_kinds
 from .world import BulletWorld
 
+POLISH = 1e-4   # a settled fixed point is stepped on until rms(velocity, acceleration) < POLISH * eps
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x)))
+
 
 class SettleError(RuntimeError):
     """The undisturbed system did not reach a fixed point within ``attractor.settle_time``."""
@@ -150,8 +156,18 @@ class BulletSystem:
             raise SettleError(f"{self.system_type}: no fixed point within attractor.settle_time = "
                               f"{att.settle_time} s (eps {self.eps}, window {att.window} s) with parameters "
                               f"{self.parameters}; state {dict(zip(self.coordinates, self.tracked(), strict=True))}")
+        # polish: keep settling (within settle_time) so trials start on the equilibrium itself,
+        # not eps away from it (that offset would shift a basin boundary; as the ODE systems do)
+        a = (v - v_prev) / self.dt
+        for _ in range(steps - detector.steps):
+            if max(_rms(v), _rms(a)) < POLISH * self.eps:
+                break
+            self.before_step(None, 0)
+            self.world.step()
+            v_prev, v = v, self.velocities()
+            a = (v - v_prev) / self.dt
         self._state_id = self.world.save()
-        self.attractor = Attractor("fixed_point", self.coordinates, detector.state[None, :],
+        self.attractor = Attractor("fixed_point", self.coordinates, self.tracked()[None, :],
                                    found_at=(detector.step + 1) * self.dt, info={"parameters": dict(self.parameters)})
         self.settle_warning = check_expected(self.attractor, att.expected, att.expected_tolerance)
         if self.settle_warning:
