@@ -108,6 +108,7 @@ def soak(rounds: int, goals: int, workers: int, samples: int, iterations: int, m
     from rclpy.action import ActionClient
     from rclpy.executors import MultiThreadedExecutor
     from rclpy.node import Node
+    from rclpy.qos import QoSProfile
 
     from robustness_interfaces.action import MinRad
 
@@ -123,7 +124,9 @@ def soak(rounds: int, goals: int, workers: int, samples: int, iterations: int, m
     threading.Thread(target=lambda: stderr_lines.extend(server.stderr), daemon=True).start()
     rclpy.init()
     node = Node("soak_client")
-    action = ActionClient(node, MinRad, "minrad")
+    queue = QoSProfile(depth=256)  # the default 10 drops responses to a burst of more goals
+    action = ActionClient(node, MinRad, "minrad", goal_service_qos_profile=queue, result_service_qos_profile=queue,
+                          cancel_service_qos_profile=queue)
     executor = MultiThreadedExecutor()
     executor.add_node(node)
     spin = threading.Thread(target=executor.spin)

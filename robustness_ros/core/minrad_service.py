@@ -86,5 +86,10 @@ def open_pool(backend: str = "process", workers: int = 1, address: str | None = 
             from .ray_pool import RayPool
         except ImportError as exc:
             raise ValueError(f"backend ray is not available: {exc}") from None
-        return RayPool(workers, address=address)
+        from .pool import PoolError
+
+        try:
+            return RayPool(workers, address=address)
+        except PoolError as exc:  # no cluster at that address, too few free CPUs: a setting to fix
+            raise ValueError(f"backend ray: {exc}") from None
     raise ValueError(f"parameter backend: {backend!r} is not one of ['process', 'serial', 'ray']")

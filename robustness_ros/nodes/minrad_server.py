@@ -17,6 +17,7 @@ import time
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 
 from robustness_interfaces.action import MinRad
 
@@ -25,6 +26,9 @@ from ..core.requests import RequestError
 from .runtime import declare, run_node
 
 FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
+# goal/result/cancel requests waiting to be taken: rclpy's default keeps 10, so a burst of
+# more goals than that silently lost some (the soak test sends 16 at once)
+REQUEST_QUEUE = QoSProfile(depth=256)
 
 
 class MinRadServer(Node):
@@ -50,6 +54,9 @@ class MinRadServer(Node):
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=lambda _handle: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup(),
+            goal_service_qos_profile=REQUEST_QUEUE,
+            result_service_qos_profile=REQUEST_QUEUE,
+            cancel_service_qos_profile=REQUEST_QUEUE,
         )
         self.get_logger().info(f"minrad action server ready ({self.backend} pool, {self.workers} workers)")
 

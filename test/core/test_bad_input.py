@@ -194,7 +194,8 @@ def test_random_bad_flags_exit_2_with_one_line_naming_the_problem(capsys, flags)
 def test_the_real_entry_point_reports_bad_flags_in_one_line():
     for args, word in ((["--samples", "0"], "samples"), (["--max-radius", "nan"], "max_radius"),
                        (["--seed", "-3"], "seed"), (["--workers", "-1"], "workers"),
-                       (["--ray-address", "auto"], "--ray-address")):
+                       (["--ray-address", "auto"], "--ray-address"),
+                       (["--backend", "ray", "--ray-address", "127.0.0.1:9"], "127.0.0.1:9")):
         out = subprocess.run([sys.executable, "-m", "robustness_ros.cli", "minrad", "analytic_ball", "--quiet", *args],
                              capture_output=True, text=True, timeout=60)
         assert out.returncode == 2, (args, out.stderr)

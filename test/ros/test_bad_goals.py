@@ -136,12 +136,14 @@ def test_replay_node_on_broken_logs_exits_2_with_one_line(tmp_path):
         assert len(errors) == 1 and name in errors[0], out.stderr
 
 
-@pytest.mark.parametrize("param, word", [("workers:=0", "workers"), ("workers:=two", "workers"),
-                                         ("log_mode:=off", "log_mode"), ("backend:=cluster", "backend")])
-def test_server_with_a_bad_parameter_exits_2_with_one_line(param, word):
-    out = subprocess.run([sys.executable, "-m", SERVER, "--ros-args", "-p", param], cwd=ROOT, capture_output=True,
+@pytest.mark.parametrize("params, word", [(["workers:=0"], "workers"), (["workers:=two"], "workers"),
+                                          (["log_mode:=off"], "log_mode"), (["backend:=cluster"], "backend"),
+                                          (["backend:=ray", "ray_address:=127.0.0.1:9"], "127.0.0.1:9")])
+def test_server_with_a_bad_parameter_exits_2_with_one_line(params, word):
+    args = [a for p in params for a in ("-p", p)]
+    out = subprocess.run([sys.executable, "-m", SERVER, "--ros-args", *args], cwd=ROOT, capture_output=True,
                          text=True, timeout=60)
-    assert out.returncode == 2, (param, out.returncode, out.stderr[-1500:])
+    assert out.returncode == 2, (params, out.returncode, out.stderr[-1500:])
     assert "Traceback" not in out.stderr
     lines = [line for line in out.stderr.splitlines() if line.strip() and not line.startswith("[")]
     assert len(lines) == 1 and word in lines[0], out.stderr
