@@ -245,3 +245,20 @@ def test_an_unexpected_attractor_is_reported():
         assert len(system.warnings) == 1 and "not the expected one" in system.warnings[0]
     finally:
         system.close()
+
+
+def test_shaken_robot_slides_only_above_the_friction_limit():
+    """Coulomb friction: on a ground accelerating at peak A (2 pi f)^2, a body with friction
+    coefficient mu = 0.1 (toes 0.1 x plane 1.0) sticks below mu g = 0.98 m/s^2 and slides above."""
+    exp = load_experiment("laikago_swing", {"parameters": None, "system.settings.foot_friction": 0.1,
+                                            "log.decimation": 1})
+    system = build_system(exp)
+    try:
+        def slide(amplitude, frequency):
+            x = system.run_trial(np.array([amplitude, frequency]), record=True).trajectory.base_pose[:, 0]
+            return np.ptp(x)
+
+        assert slide(0.02, 0.9) < 0.002       # peak 0.64 m/s^2
+        assert slide(0.02, 1.5) > 0.01        # peak 1.78 m/s^2
+    finally:
+        system.close()
