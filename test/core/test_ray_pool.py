@@ -110,8 +110,10 @@ def test_a_bad_experiment_raises_in_the_caller_naming_the_field(ray_pool):
 
 def test_a_second_pool_on_a_full_instance_is_a_clear_error_not_a_hang(ray_pool):
     start = time.monotonic()
-    with pytest.raises(RuntimeError, match="free CPUs"):
+    with pytest.raises(ValueError, match="backend ray: .*0 free CPUs for 1 workers"):
         open_pool("ray", 1)  # the fixture's 2 actors hold both CPUs of the local instance
+    with pytest.raises(RuntimeError, match="free CPUs"):
+        RayPool(1)
     assert time.monotonic() - start < 15
     assert ray.is_initialized(), "a failed second pool shut down Ray under the first"
     assert minrad(ray_pool, "analytic_ball", samples=4, iterations=3).history
