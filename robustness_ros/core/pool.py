@@ -477,6 +477,8 @@ class ProcessPool(EvaluationPool):
                 raise PoolError("the pool is closed")
             if self._broken is not None:
                 raise self._broken
+            if not self._thread.is_alive():
+                raise PoolError("the evaluation pool's dispatcher stopped")
             self._jobs.append(job)
         self._wake()
         reported = 0
@@ -503,6 +505,8 @@ class ProcessPool(EvaluationPool):
                     break
                 if self._closing:
                     raise PoolError("the pool was closed during an evaluation")
+                if not self._thread.is_alive():
+                    raise self._broken or PoolError("the evaluation pool's dispatcher stopped")
         finally:
             with self._cond:
                 job.closed = True
@@ -695,6 +699,18 @@ class ProcessPool(EvaluationPool):
         return True
 
     def _dispatch_loop(self) -> None:
+        """Run the dispatcher; if it ever fails, fail every waiting evaluation with the reason
+        instead of leaving its caller waiting forever."""
+        try:
+            self._dispatch()
+        except BaseException as exc:
+            with self._cond:
+                self._broken = PoolError(f"the evaluation pool's dispatcher failed: {exc!r}")
+                for job in self._jobs:
+                    job.error = job.error or self._broken
+                self._cond.notify_all()
+
+    def _dispatch(self) -> None:
         while True:
             with self._cond:
                 if self._closing:
