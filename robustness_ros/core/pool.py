@@ -491,6 +491,10 @@ class ProcessPool(EvaluationPool):
                     done = job.decided()
                     new = [(i, job.results[i]) for i in range(reported, k)]
                     error = job.error
+                    if not done and error is None and job.running == 0 and not job.has_work():
+                        missing = [i for i in range(job.limit()) if i not in job.results]
+                        error = PoolError(f"internal error: trials {missing[:10]} were dispatched but no result "
+                                          "came back")
                 if error is not None:
                     raise error
                 for i, r in new:
