@@ -31,6 +31,14 @@ def _ints(text: str, flag: str) -> list[int]:
     return values
 
 
+def _resolution(text: str | None):
+    """``N`` (every parameter) or ``N,M,...`` (one per parameter)."""
+    if text is None:
+        return None
+    values = _ints(text, "--resolution")
+    return values[0] if len(values) == 1 else values
+
+
 def _experiment(args, starts_as_defaults: bool):
     """The experiment with --set overrides; --param values become parameter defaults (the
     CMA-ES start) for optimize, the evaluated design for variance."""
@@ -77,8 +85,7 @@ def cmd_optimize(args) -> int:
     else:
         experiment, _ = _experiment(args, starts_as_defaults=True)
         settings = resolve_optimize(
-            experiment, method=args.method, resolution=None if args.resolution is None else
-            _ints(args.resolution, "--resolution"), sigma0=args.sigma0, popsize=args.popsize, samples=args.samples,
+            experiment, method=args.method, resolution=_resolution(args.resolution), sigma0=args.sigma0, popsize=args.popsize, samples=args.samples,
             iterations=args.iterations, seed=args.seed, log_mode=args.log_mode, tie_break=args.tie_break,
             **limits)
         opt = Optimization.create(settings, args.out, command=" ".join(sys.argv))

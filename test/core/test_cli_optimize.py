@@ -73,6 +73,8 @@ def test_variance_json_and_plot(tmp_path):
     (["optimize", "ellipsoid", "--budget", "0"], "budget"),
     (["optimize", "ellipsoid", "--method", "grid", "--resolution", "3,3"], "resolution"),
     (["optimize", "ellipsoid", "--method", "grid", "--resolution", "x"], "--resolution"),
+    (["optimize", "pendulum", "--method", "grid", "--resolution", "3,3,3"], "resolution"),
+    (["optimize", "pendulum", "--method", "grid", "--resolution", "9"], "resolution"),  # 81 > budget 40
     (["optimize", "ellipsoid", "--sigma0", "1.5"], "sigma0"),
     (["optimize", "ellipsoid", "--samples", "0"], "samples"),
     (["optimize", "ellipsoid", "--param", "shape=9"], "shape"),
