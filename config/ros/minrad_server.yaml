@@ -6,3 +6,4 @@ minrad_server:
     ray_address: ""       # with backend ray: "" starts a local Ray, or ray://host:10001 / auto
     log_directory: ""     # "" = each experiment's log.directory
     log_mode: ""          # default for goals that give none: off | trials | failures | all ("" = experiment)
+    trial_timeout: 0.0    # s of wall clock before a hung trial is stopped and counted failed (0 = no limit)

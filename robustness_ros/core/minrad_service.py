@@ -73,14 +73,17 @@ class MinRadRun:
         return result
 
 
-def open_pool(backend: str = "process", workers: int = 1, address: str | None = None) -> EvaluationPool:
-    """The evaluation pool a long-running service owns: ``serial``, ``process`` or ``ray``."""
+def open_pool(backend: str = "process", workers: int = 1, address: str | None = None,
+              trial_timeout: float | None = None) -> EvaluationPool:
+    """The evaluation pool a long-running service owns: ``serial``, ``process`` or ``ray``.
+    ``trial_timeout`` (s, wall clock; process and ray) stops a hung trial as failed
+    ``"timeout_wall"`` so one bad trial cannot hold a worker forever."""
     if backend == "serial":
         return make_pool(1)
     if backend == "process":
         from .pool import ProcessPool
 
-        return ProcessPool(workers)
+        return ProcessPool(workers, trial_timeout=trial_timeout)
     if backend == "ray":
         try:
             from .ray_pool import RayPool
@@ -89,7 +92,7 @@ def open_pool(backend: str = "process", workers: int = 1, address: str | None = 
         from .pool import PoolError
 
         try:
-            return RayPool(workers, address=address)
+            return RayPool(workers, address=address, trial_timeout=trial_timeout)
         except PoolError as exc:  # no cluster at that address, too few free CPUs: a setting to fix
             raise ValueError(f"backend ray: {exc}") from None
     raise ValueError(f"parameter backend: {backend!r} is not one of ['process', 'serial', 'ray']")

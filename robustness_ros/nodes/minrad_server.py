@@ -47,7 +47,11 @@ class MinRadServer(Node):
         self._stopping = threading.Event()
         self._active = 0  # goals running
         self._active_lock = threading.Lock()
-        self.pool = open_pool(self.backend, self.workers, address=self.ray_address or None)
+        self.trial_timeout = declare(self, "trial_timeout", 0.0, "wall-clock seconds after which a hung trial is "
+                                     "stopped and counted failed (0 = no limit)", float_range=(0.0, 86400.0),
+                                     read_only=True)
+        self.pool = open_pool(self.backend, self.workers, address=self.ray_address or None,
+                              trial_timeout=self.trial_timeout or None)
         self._server = ActionServer(
             self, MinRad, "minrad",
             execute_callback=self._execute,
