@@ -3,7 +3,7 @@ minrad_server:
   ros__parameters:
     workers: 2            # simulator worker processes shared by all goals
     backend: process      # process | serial | ray
-    ray_address: ""       # with backend ray: "" starts a local Ray, or ray://host:10001 / auto
+    ray_address: ""       # with backend ray: "" starts a local Ray (127.0.0.1); host:6379 or auto joins a cluster
     log_directory: ""     # "" = each experiment's log.directory
     log_mode: ""          # default for goals that give none: off | trials | failures | all ("" = experiment)
     trial_timeout: 0.0    # s of wall clock before a hung trial is stopped and counted failed (0 = no limit)
