@@ -310,8 +310,14 @@ def _worker_main(conn) -> None:
     """Worker process loop: receive a task, build/cache the system, run, send the result.
 
     Ctrl-C in a terminal signals the whole process group; the pool's owner decides what a
-    stop means (cancel, close), so a worker ignores SIGINT instead of dying mid-trial."""
+    stop means (cancel, close), so a worker ignores SIGINT instead of dying mid-trial. What
+    simulators print from C (pybullet's banner) goes to stderr: the owner's stdout is for
+    results (``--json``)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.dup2(2, 1)
+    except OSError:  # no stderr to send it to: leave stdout as it is
+        pass
     cache = SystemCache()
     factories: dict = {}
     conn.send(("ready",))
