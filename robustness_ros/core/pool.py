@@ -437,38 +437,40 @@ class _Job:
             self.stop_on_failure and k > 0 and not self.results[k - 1].recovered)
 
 
-class ProcessPool(EvaluationPool):
-    """``workers`` processes, one task (a trial, or a chunk for a BatchSystem) at a time each,
-    shared fairly by concurrent callers.
+class DispatchedPool(EvaluationPool):
+    """The caller side shared by the process and Ray backends: ``evaluate`` queues a
+    :class:`_Job` and reports its decided prefix while a dispatcher thread (``_dispatch``,
+    written by the backend) hands trials to workers and records their results under
+    ``_cond``. A dispatcher that fails fails every waiting caller with the reason."""
 
-    ``trial_timeout`` (s, wall clock, measured from the trial's start inside the worker)
-    kills a hung trial's worker and counts the trial as failed ``"timeout_wall"``.
-    """
-
-    def __init__(self, workers: int = 2, *, start_method: str = "spawn", trial_timeout: float | None = None):
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be a positive integer, got {workers!r}")
-        if trial_timeout is not None and not trial_timeout > 0:
-            raise ValueError(f"trial_timeout must be > 0 s, got {trial_timeout!r}")
-        self.workers = workers
-        self.trial_timeout = trial_timeout
-        self._ctx = get_context(start_method)
+    def _init_dispatch(self) -> None:
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
         self._jobs: list[_Job] = []
         self._turn = itertools.count()
         self._closing = False
-        self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
-        self._workers: list[_Worker] = [self._spawn() for _ in range(workers)]
-        self.replaced = 0  # workers replaced after a death or a timeout
-        self._batch_keys: dict = {}  # factory key -> the system has run_batch (learnt from workers)
-        self._startup_deaths = 0
         self._broken: PoolError | None = None
-        self._thread = threading.Thread(target=self._dispatch_loop, name="robustness-pool", daemon=True)
-        self._thread.start()
-        self._finalizer = weakref.finalize(self, ProcessPool._kill_all, self._workers)  # replacements too
 
-    # -- public -------------------------------------------------------------
+    def _start_dispatcher(self, name: str) -> None:
+        self._thread = threading.Thread(target=self._dispatch_loop, name=name, daemon=True)
+        self._thread.start()
+
+    def _dispatch(self) -> None:
+        raise NotImplementedError
+
+    def _notify_dispatcher(self) -> None:
+        """Tell the dispatcher a job arrived (called under ``_cond``)."""
+        self._cond.notify_all()
+
+    def _dispatch_loop(self) -> None:
+        try:
+            self._dispatch()
+        except BaseException as exc:
+            with self._cond:
+                self._broken = PoolError(f"the evaluation pool's dispatcher failed: {exc!r}")
+                for job in self._jobs:
+                    job.error = job.error or self._broken
+                self._cond.notify_all()
 
     def evaluate(self, factory, disturbances, *, parameters=None, record=False, stop_on_failure=True,
                  should_stop=None, on_result=None) -> Evaluation:
@@ -486,7 +488,7 @@ class ProcessPool(EvaluationPool):
             if not self._thread.is_alive():
                 raise PoolError("the evaluation pool's dispatcher stopped")
             self._jobs.append(job)
-        self._wake()
+            self._notify_dispatcher()
         reported = 0
         try:
             while True:
@@ -524,6 +526,34 @@ class ProcessPool(EvaluationPool):
                 if job in self._jobs:
                     self._jobs.remove(job)
         return out
+
+
+class ProcessPool(DispatchedPool):
+    """``workers`` processes, one task (a trial, or a chunk for a BatchSystem) at a time each,
+    shared fairly by concurrent callers.
+
+    ``trial_timeout`` (s, wall clock, measured from the trial's start inside the worker)
+    kills a hung trial's worker and counts the trial as failed ``"timeout_wall"``.
+    """
+
+    def __init__(self, workers: int = 2, *, start_method: str = "spawn", trial_timeout: float | None = None):
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        if trial_timeout is not None and not trial_timeout > 0:
+            raise ValueError(f"trial_timeout must be > 0 s, got {trial_timeout!r}")
+        self.workers = workers
+        self.trial_timeout = trial_timeout
+        self._ctx = get_context(start_method)
+        self._init_dispatch()
+        self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
+        self._workers: list[_Worker] = [self._spawn() for _ in range(workers)]
+        self.replaced = 0  # workers replaced after a death or a timeout
+        self._batch_keys: dict = {}  # factory key -> the system has run_batch (learnt from workers)
+        self._startup_deaths = 0
+        self._start_dispatcher("robustness-pool")
+        self._finalizer = weakref.finalize(self, ProcessPool._kill_all, self._workers)  # replacements too
+
+    # -- public -------------------------------------------------------------
 
     def worker_pids(self) -> list[int]:
         """Process ids of the current workers (for tests and diagnostics)."""
@@ -571,6 +601,9 @@ class ProcessPool(EvaluationPool):
         proc.start()
         child.close()
         return _Worker(proc, parent)
+
+    def _notify_dispatcher(self) -> None:
+        self._wake()
 
     def _wake(self) -> None:
         try:
@@ -707,18 +740,6 @@ class ProcessPool(EvaluationPool):
             job.error = exc
             w.keys.discard(job.factory.key)
         return True
-
-    def _dispatch_loop(self) -> None:
-        """Run the dispatcher; if it ever fails, fail every waiting evaluation with the reason
-        instead of leaving its caller waiting forever."""
-        try:
-            self._dispatch()
-        except BaseException as exc:
-            with self._cond:
-                self._broken = PoolError(f"the evaluation pool's dispatcher failed: {exc!r}")
-                for job in self._jobs:
-                    job.error = job.error or self._broken
-                self._cond.notify_all()
 
     def _dispatch(self) -> None:
         while True:

@@ -24,7 +24,6 @@ shuts Ray down only if this pool started it.
 
 from __future__ import annotations
 
-import itertools
 import os
 import socket
 import threading
@@ -34,15 +33,11 @@ from dataclasses import dataclass, field
 import ray
 
 from .pool import (
-    POLL_INTERVAL,
-    Evaluation,
-    EvaluationPool,
+    DispatchedPool,
     PoolError,
     SystemCache,
     TrialResult,
-    _as_batch,
     _exception_reason,
-    _Job,
     run_one,
 )
 
@@ -146,7 +141,7 @@ class _Actor:
     state: tuple | None = None    # (key, parameters) it last prepared
 
 
-class RayPool(EvaluationPool):
+class RayPool(DispatchedPool):
     """``workers`` Ray actors, one trial at a time each, shared fairly by concurrent callers."""
 
     def __init__(self, workers: int = 2, *, address: str | None = None, trial_timeout: float | None = None,
@@ -164,11 +159,7 @@ class RayPool(EvaluationPool):
             _acquire_ray(address, workers)
         except Exception as exc:
             raise PoolError(f"cannot start or join Ray (address {address or 'local'}): {exc}") from None
-        self._lock = threading.Lock()
-        self._cond = threading.Condition(self._lock)
-        self._jobs: list[_Job] = []
-        self._turn = itertools.count()
-        self._closing = False
+        self._init_dispatch()
         self._closed = False
         self.replaced = 0
         self._actors = []
@@ -178,54 +169,9 @@ class RayPool(EvaluationPool):
             self._kill_actors()
             _release_ray()
             raise
-        self._thread = threading.Thread(target=self._dispatch_loop, name="robustness-ray-pool", daemon=True)
-        self._thread.start()
+        self._start_dispatcher("robustness-ray-pool")
 
     # -- public -------------------------------------------------------------
-
-    def evaluate(self, factory, disturbances, *, parameters=None, record=False, stop_on_failure=True,
-                 should_stop=None, on_result=None) -> Evaluation:
-        disturbances = _as_batch(disturbances)
-        job = _Job(factory, disturbances, parameters, record, stop_on_failure)
-        out = Evaluation()
-        if job.n == 0:
-            return out
-        with self._cond:
-            if self._closing:
-                raise PoolError("the pool is closed")
-            self._jobs.append(job)
-            self._cond.notify_all()
-        reported = 0
-        try:
-            while True:
-                with self._cond:
-                    if not job.decided():
-                        self._cond.wait(POLL_INTERVAL)
-                    k = job.prefix()
-                    done = job.decided()
-                    new = [(i, job.results[i]) for i in range(reported, k)]
-                    error = job.error
-                if error is not None:
-                    raise error
-                for i, r in new:
-                    out.results.append(r)
-                    if on_result is not None:
-                        on_result(i, r)
-                reported = k
-                if done:
-                    break
-                if should_stop is not None and should_stop():
-                    out.cancelled = True
-                    break
-                if self._closing:
-                    raise PoolError("the pool was closed during an evaluation")
-        finally:
-            with self._cond:
-                job.closed = True
-                out.executed = job.executed
-                if job in self._jobs:
-                    self._jobs.remove(job)
-        return out
 
     def worker_pids(self) -> list[int]:
         """Process ids of the current actors (for tests and diagnostics; local Ray only)."""
@@ -362,7 +308,7 @@ class RayPool(EvaluationPool):
             return
         self._finish(a, value)
 
-    def _dispatch_loop(self) -> None:
+    def _dispatch(self) -> None:
         while True:
             with self._cond:
                 if self._closing:
