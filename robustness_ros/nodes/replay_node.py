@@ -11,18 +11,15 @@ without it the node exits when the replay is done.
 
 from __future__ import annotations
 
-import sys
 import time
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from ..core.log_reader import LogReadError, open_log
-from .runtime import declare
+from .runtime import declare, run_node
 
 
 def replay_frames(path: str, trial: int = -1, gap: float = 0.5):
@@ -109,25 +106,8 @@ class ReplayNode(Node):
 
 
 def main(args=None) -> int:
-    """Spin until the replay is done (or forever with loop), Ctrl-C/SIGTERM end it cleanly."""
-    rclpy.init(args=args)
-    executor = SingleThreadedExecutor()
-    node = None
-    try:
-        node = ReplayNode()
-        executor.add_node(node)
-        executor.spin_until_future_complete(node.done)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(exc, file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-    return 0
+    """Spin until the replay is done (or forever with loop); Ctrl-C/SIGTERM end it cleanly."""
+    return run_node(ReplayNode, args=args, threads=1, until=lambda node: node.done)
 
 
 if __name__ == "__main__":

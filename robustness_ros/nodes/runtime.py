@@ -13,19 +13,26 @@ from collections.abc import Callable
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 
-def run_node(make_node: Callable[[], Node], args=None, threads: int | None = None) -> int:
-    """Create the node, spin it on a MultiThreadedExecutor, shut down cleanly; returns 0."""
+def run_node(make_node: Callable[[], Node], args=None, threads: int | None = None,
+             until: Callable[[Node], Future] | None = None) -> int:
+    """Create the node, spin it (on a MultiThreadedExecutor with ``threads``, or a
+    single-threaded one for ``threads=1``) until shutdown or until the future ``until(node)``
+    is done, then shut down cleanly; returns 0 (2 for invalid parameters at start-up)."""
     rclpy.init(args=args)
     node = None
-    executor = MultiThreadedExecutor(num_threads=threads)
+    executor = SingleThreadedExecutor() if threads == 1 else MultiThreadedExecutor(num_threads=threads)
     try:
         node = make_node()
         executor.add_node(node)
-        executor.spin()
+        if until is None:
+            executor.spin()
+        else:
+            executor.spin_until_future_complete(until(node))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:  # invalid parameters at start-up: say what, no traceback
