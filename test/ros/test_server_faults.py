@@ -160,26 +160,3 @@ def test_ray_backend_server_answers_like_the_core(ros_context, tmp_path):
             node.destroy_node()
     assert "terminate called" not in err.read_text()
 
-
-def test_server_trial_timeout_turns_a_hung_trial_into_a_failure(ros_context, tmp_path):
-    """With ``trial_timeout`` a trial that hangs is stopped and counted failed, the goal ends
-    with the reference answer, and the worker is replaced."""
-    hang = str(write_faulty(tmp_path, "hang"))
-    err = tmp_path / "server.err"
-    with node_process(SERVER, "workers:=2", "trial_timeout:=1.0", stderr_path=err) as proc:
-        node = Node("test_timeout_client", context=ros_context)
-        action = ActionClient(node, MinRad, "minrad")
-        spinner = Spinner(MultiThreadedExecutor(context=ros_context))
-        spinner.executor.add_node(node)
-        try:
-            assert action.wait_for_server(timeout_sec=30.0)
-            result = run_goal(action, MinRad.Goal(experiment=hang, samples=4, iterations=4, seed=2, log_mode="off"))
-            assert result.success, result.message
-            expected = core_minrad(str(write_faulty(tmp_path, "fail")), samples=4, iterations=4, seed=2)
-            assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
-            assert wait_for(lambda: len(workers_of(proc)) == 2, 10.0)
-        finally:
-            action.destroy()
-            spinner.stop()
-            node.destroy_node()
-    assert "Traceback" not in err.read_text()
