@@ -35,6 +35,9 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
             executor.spin_until_future_complete(until(node))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:  # rclpy's RCLError when a signal shuts the context down mid-wait
+        if rclpy.ok():
+            raise
     except (ValueError, ParameterException) as exc:  # invalid parameters at start-up: say what, no traceback
         print(f"{exc}", file=sys.stderr)
         return 2
