@@ -4,6 +4,7 @@
 #   ./run.sh demo     set up, then run the main job (MinRad demo over DDS on the default experiment)
 #   ./run.sh test     set up, then run the whole test suite
 #   ./run.sh setup    only set up (idempotent: a second run with nothing changed takes seconds)
+#   ./run.sh lock     after changing requirements.in: install it and re-pin requirements.lock
 #   ./run.sh shell    a shell with the environment sourced
 #   ./run.sh -- CMD   run CMD inside the environment (e.g. ./run.sh -- robustness experiments)
 #
@@ -47,7 +48,10 @@ setup() {
   local lock="$ROOT/requirements.lock"
   if stale packages "$lock"; then
     log "installing pinned packages from requirements.lock"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$lock" 2>&1 | grep -v "^WARNING: Location" >&2 || true
+    if ! "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$lock" > "$VENV/pip.log" 2>&1; then
+      grep -v "^WARNING: Location" "$VENV/pip.log" | tail -n 20 >&2
+      log "installing the pinned packages failed (full log: $VENV/pip.log)"; exit 1
+    fi
     "$VENV/bin/python" -m pip check >/dev/null || { "$VENV/bin/python" -m pip check >&2; exit 1; }
     stamp_write packages "$lock"
   fi
@@ -67,8 +71,11 @@ setup() {
   fi
   if stale package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"; then
     log "installing robustness_ros (editable)"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT" 2>&1 | grep -v "^WARNING: Location" >&2 || true
-    "$VENV/bin/python" -c 'import robustness_ros' || exit 1
+    if ! "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+           -e "$ROOT" > "$VENV/pip.log" 2>&1; then
+      grep -v "^WARNING: Location" "$VENV/pip.log" | tail -n 20 >&2
+      log "installing robustness_ros failed (full log: $VENV/pip.log)"; exit 1
+    fi
     stamp_write package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"
   fi
   # An editable install leaves data files in the source tree; link them into the prefix
@@ -80,9 +87,27 @@ setup() {
   log "environment ready in $((SECONDS - t0)) s ($VENV)"
 }
 
+# Rewrite requirements.lock from .venv: every package pip installed, pinned (the egg-info
+# records that the ROS wheels and the interface build leave are not index packages).
+freeze_lock() {
+  { echo "# Pinned by: ./run.sh lock (from .venv after installing requirements.in); install with pip -r"
+    "$VENV/bin/python" - <<'PY'
+import importlib.metadata as md
+pins = {}
+for dist in md.distributions():
+    name = dist.metadata["Name"]
+    if (dist.read_text("INSTALLER") or "").strip() == "pip" and name.lower() not in ("pip", "robustness-ros"):
+        pins[name.lower()] = f"{name}=={dist.version}"
+print("\n".join(pins[k] for k in sorted(pins)))
+PY
+  } > "$ROOT/requirements.lock.new" && mv "$ROOT/requirements.lock.new" "$ROOT/requirements.lock"
+  log "wrote requirements.lock ($(grep -vc '^#' "$ROOT/requirements.lock") packages)"
+}
+
 cmd=${1:-demo}; shift || true
 case "$cmd" in
   setup) setup ;;
+  lock) "$VENV/bin/python" -m pip install --quiet -r "$ROOT/requirements.in" && freeze_lock ;;
   demo) setup; exec "$VENV/bin/python" -m robustness_ros.demo "$@" ;;
   test) setup; cd "$ROOT"; exec "$VENV/bin/python" -m pytest "$@" ;;
   shell) setup; exec bash --rcfile <(echo "source '$ROOT/env.sh'; PS1='(robustness_ros) \w\$ '") -i ;;
