@@ -86,16 +86,22 @@ def publish_once(topic: str, message, *, wait_for_subscriber: float = 10.0) -> b
         return matched
 
 
-def call_service(srv_type, name: str, request, *, timeout: float = 600.0):
-    """Call a service and return its response; raises ``TimeoutError`` with the reason."""
+def call_service(srv_type, name: str, request, *, timeout: float = 600.0, attempt: float = 60.0):
+    """Call an idempotent service and return its response; raises ``TimeoutError``.
+
+    Right after discovery Fast DDS may drop the *response* (the server has not matched this
+    client's response reader yet: "client will not receive response"), so a call that got no
+    answer within ``attempt`` seconds is sent again until ``timeout``."""
     with ClientNode("robustness_service_client") as client:
         cli = client.node.create_client(srv_type, name)
         if not cli.wait_for_service(timeout_sec=30.0):
             raise TimeoutError(f"service {name} not found over DDS within 30 s")
-        response = client.spin_until(cli.call_async(request), timeout)
-        if response is None:
-            raise TimeoutError(f"service {name} did not answer within {timeout:g} s")
-        return response
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            response = client.spin_until(cli.call_async(request), min(attempt, deadline - time.monotonic()))
+            if response is not None:
+                return response
+        raise TimeoutError(f"service {name} did not answer within {timeout:g} s")
 
 
 def echo(topic: str, msg_type, on_message: Callable, *, count: int = 0, timeout: float = 0.0) -> int:

@@ -165,6 +165,10 @@ class MinRadServer(Node):
                  f"after {result.simulations} simulations")
         return msg
 
+    def request_stop(self):
+        """Stop taking work and end what runs (called before the executor shuts down)."""
+        self._stopping.set()
+
     def destroy_node(self):
         """Stop running goals (they return partial results), then close the pool."""
         self._stopping.set()

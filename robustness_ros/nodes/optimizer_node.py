@@ -221,6 +221,10 @@ class OptimizerNode(Node):
                  f"{msg.best_radius_upper:.4f}] after {result.evaluations} evaluations ({msg.message})")
         return msg
 
+    def request_stop(self):
+        """Stop taking work and end what runs (called before the executor shuts down)."""
+        self._stopping.set()
+
     def destroy_node(self):
         """Stop running goals (their MinRad goals are cancelled), then the servers."""
         self._stopping.set()

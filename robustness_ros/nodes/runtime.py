@@ -1,9 +1,10 @@
 """Running a node until Ctrl-C or SIGTERM, then shutting down in the documented order.
 
 rclpy's default signal handlers turn SIGINT and SIGTERM into a context shutdown; the
-executor's spin then raises and we destroy the node (which stops its work and its worker
-processes), shut the executor down and finally the context, so the process exits 0 with no
-"terminate called without an active exception".
+executor's spin then raises, we ask the node to stop its work (``request_stop``: running
+goals return partial results, playback ends), shut the executor down (its callbacks
+finish), destroy the node (which closes its worker processes) and finally the context, so
+the process exits 0 with no "terminate called without an active exception".
 """
 
 from __future__ import annotations
@@ -42,9 +43,13 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
         print(f"{exc}", file=sys.stderr)
         return 2
     finally:
+        # the documented order: stop the work, let the executor finish its callbacks, then
+        # destroy the node (no callback runs while it is torn down), then the context
+        if node is not None and hasattr(node, "request_stop"):
+            node.request_stop()
+        executor.shutdown(timeout_sec=30.0)
         if node is not None:
             node.destroy_node()
-        executor.shutdown()
         rclpy.try_shutdown()
     return 0
 

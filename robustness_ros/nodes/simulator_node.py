@@ -251,6 +251,10 @@ class SimulatorNode(Node):
             self._publish(self.pose_pub, msg)
 
 
+    def request_stop(self):
+        """Stop taking work and end what runs (called before the executor shuts down)."""
+        self._stopping.set()
+
     def destroy_node(self):
         """Stop playback, let a running trial finish, then destroy the node."""
         self._stopping.set()

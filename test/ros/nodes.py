@@ -87,3 +87,18 @@ def wait_for(predicate, timeout: float, interval: float = 0.05) -> bool:
             return True
         time.sleep(interval)
     return predicate()
+
+
+def call(client, request, timeout: float, attempt: float = 10.0):
+    """Call a service, re-sending when no answer came within ``attempt`` seconds.
+
+    Right after discovery Fast DDS may drop a response ("failed to send response (timeout):
+    client will not receive response") because the server has not matched the client's
+    response reader yet; the request itself arrived. Use for idempotent services only."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return wait_future(client.call_async(request), min(attempt, max(0.1, deadline - time.monotonic())))
+        except TimeoutError:
+            if time.monotonic() >= deadline:
+                raise

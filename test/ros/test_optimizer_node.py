@@ -40,12 +40,15 @@ def client(ros_context, nodes):
     node = Node("test_optimize_client", context=ros_context)
     action = ActionClient(node, Optimize, "optimize")
     statuses: dict[bytes, int] = {}
+    first_seen: dict[bytes, int] = {}  # a goal first seen finished is an earlier test's
     lock = threading.Lock()
 
     def on_status(msg: GoalStatusArray):
         with lock:
             for s in msg.status_list:
-                statuses[bytes(s.goal_info.goal_id.uuid)] = s.status
+                goal_id = bytes(s.goal_info.goal_id.uuid)
+                statuses[goal_id] = s.status
+                first_seen.setdefault(goal_id, s.status)
 
     qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
@@ -54,6 +57,7 @@ def client(ros_context, nodes):
     spinner.executor.add_node(node)
     assert action.wait_for_server(timeout_sec=30.0), "optimizer node not discovered over DDS"
     action.minrad_statuses = (statuses, lock)
+    action.minrad_first_seen = first_seen
     yield action
     action.destroy()
     spinner.stop()
@@ -118,9 +122,12 @@ def test_cancel_cancels_every_minrad_goal(client, nodes):
         earlier = set(statuses)
     handle, future = send(client, goal)
 
-    def mine():
+    running = (GoalStatus.STATUS_ACCEPTED, GoalStatus.STATUS_EXECUTING, GoalStatus.STATUS_CANCELING)
+
+    def mine():  # goals first seen running after ours was sent (earlier tests' arrive finished)
         with lock:
-            return {k: v for k, v in statuses.items() if k not in earlier}
+            return {k: v for k, v in statuses.items()
+                    if k not in earlier and client.minrad_first_seen.get(k) in running}
 
     def executing():
         return sum(s == GoalStatus.STATUS_EXECUTING for s in mine().values())

@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 from robustness_interfaces.msg import Disturbance, SimulatorStatus, TrialOutcome
 from robustness_interfaces.srv import Evaluate
 
-from .nodes import Spinner, node_process, wait_for, wait_future
+from .nodes import Spinner, call, node_process, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -74,6 +74,8 @@ def pendulum_sim(ros_context, tmp_path):
 
 def test_joint_states_at_the_set_rate(pendulum_sim):
     assert wait_for(lambda: len(pendulum_sim.joint_states) > 5, 20.0)
+    publishers = pendulum_sim.node.get_publishers_info_by_topic("/joint_states")
+    assert len(publishers) == 1, f"another node publishes joint_states: {[p.node_name for p in publishers]}"
     start = len(pendulum_sim.joint_states)
     time.sleep(3.0)
     stamps = [t for t, _ in pendulum_sim.joint_states[start:]]
@@ -86,7 +88,7 @@ def test_joint_states_at_the_set_rate(pendulum_sim):
 def test_evaluate_agrees_with_the_core(pendulum_sim):
     for disturbance in ([0.5, 0.0], [2.9, 9.0], [-1.0, -8.0]):
         request = Evaluate.Request(disturbance=Disturbance(names=["angle", "velocity"], values=disturbance))
-        response = wait_future(pendulum_sim.evaluate.call_async(request), 60.0)
+        response = call(pendulum_sim.evaluate, request, 60.0)
         assert response.success, response.message
         expected = core_trial("pendulum", disturbance)
         assert response.outcome.recovered == expected.recovered
@@ -96,7 +98,7 @@ def test_evaluate_agrees_with_the_core(pendulum_sim):
 
 def test_evaluate_rejects_unknown_dimension(pendulum_sim):
     request = Evaluate.Request(disturbance=Disturbance(names=["no_such_dim"], values=[1.0]))
-    response = wait_future(pendulum_sim.evaluate.call_async(request), 30.0)
+    response = call(pendulum_sim.evaluate, request, 30.0)
     assert not response.success and "no_such_dim" in response.message
 
 
@@ -124,11 +126,11 @@ def test_design_parameter_takes_effect_at_reset(pendulum_sim):
     value = p.lower + 0.1 * (p.upper - p.lower)
     request = SetParameters.Request(parameters=[ParameterMsg(
         name=f"design.{name}", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-    assert wait_future(pendulum_sim.set_params.call_async(request), 20.0).results[0].successful
+    assert call(pendulum_sim.set_params, request, 20.0).results[0].successful
     out_of_bounds = SetParameters.Request(parameters=[ParameterMsg(
         name=f"design.{name}", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=p.upper * 10))])
-    assert not wait_future(pendulum_sim.set_params.call_async(out_of_bounds), 20.0).results[0].successful
-    assert wait_future(pendulum_sim.reset.call_async(Trigger.Request()), 60.0).success
+    assert not call(pendulum_sim.set_params, out_of_bounds, 20.0).results[0].successful
+    assert call(pendulum_sim.reset, Trigger.Request(), 60.0).success
     # find a disturbance whose outcome depends on the parameter, and check the node follows it
     for disturbance in ([2.0, 4.0], [2.5, 6.0], [1.5, 7.0], [2.8, 3.0], [1.0, 8.0], [2.2, 5.0]):
         changed = core_trial("pendulum", disturbance, {name: value})
@@ -137,7 +139,7 @@ def test_design_parameter_takes_effect_at_reset(pendulum_sim):
     else:
         pytest.skip("no probe disturbance distinguishes the parameter values")
     request = Evaluate.Request(disturbance=Disturbance(names=["angle", "velocity"], values=disturbance))
-    response = wait_future(pendulum_sim.evaluate.call_async(request), 60.0)
+    response = call(pendulum_sim.evaluate, request, 60.0)
     assert response.outcome.recovered == changed.recovered
 
 
