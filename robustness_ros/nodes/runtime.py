@@ -9,6 +9,8 @@ the process exits 0 with no "terminate called without an active exception".
 
 from __future__ import annotations
 
+import faulthandler
+import signal
 import sys
 from collections.abc import Callable
 
@@ -24,6 +26,7 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
     """Create the node, spin it (on a MultiThreadedExecutor with ``threads``, or a
     single-threaded one for ``threads=1``) until shutdown or until the future ``until(node)``
     is done, then shut down cleanly; returns 0 (2 for invalid parameters at start-up)."""
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: every thread's stack on stderr
     rclpy.init(args=args)
     node = None
     executor = SingleThreadedExecutor() if threads == 1 else MultiThreadedExecutor(num_threads=threads)

@@ -4,6 +4,7 @@ field named, cancel is prompt, concurrent goals are correct, shutdown is clean."
 from __future__ import annotations
 
 import signal
+import subprocess
 import time
 
 import pytest
@@ -145,7 +146,13 @@ def test_signal_shuts_down_cleanly(ros_context, tmp_path, sig):
             assert wait_for(lambda: len(children_of(proc.pid)) >= 2, 20.0), "pool workers did not start"
             workers = children_of(proc.pid)
             proc.send_signal(sig)
-            assert proc.wait(timeout=20) == 0
+            try:
+                code = proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGUSR1)  # the node dumps every thread's stack (faulthandler)
+                time.sleep(1.0)
+                pytest.fail(f"no exit 20 s after {sig.name}; stacks:\n{err.read_text()[-6000:]}")
+            assert code == 0
         finally:
             action.destroy()
             node.destroy_node()
