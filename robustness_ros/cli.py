@@ -36,7 +36,7 @@ class UsageError(ValueError):
     """A bad command-line value (exit status 2)."""
 
 
-def _key_values(items: list[str] | None, flag: str) -> dict[str, str]:
+def key_values(items: list[str] | None, flag: str) -> dict[str, str]:
     out = {}
     for item in items or []:
         key, sep, value = item.partition("=")
@@ -46,9 +46,9 @@ def _key_values(items: list[str] | None, flag: str) -> dict[str, str]:
     return out
 
 
-def _parameters(args) -> dict[str, float]:
+def parameter_values(args) -> dict[str, float]:
     params = {}
-    for name, value in _key_values(args.param, "--param").items():
+    for name, value in key_values(args.param, "--param").items():
         try:
             params[name] = float(value)
         except ValueError:
@@ -57,7 +57,7 @@ def _parameters(args) -> dict[str, float]:
 
 
 def _load(args):
-    return load_experiment(args.experiment, _key_values(args.set, "--set"))
+    return load_experiment(args.experiment, key_values(args.set, "--set"))
 
 
 def _pool(args, experiment):
@@ -159,7 +159,7 @@ def cmd_experiments(args) -> int:
 def cmd_minrad(args) -> int:
     """Estimate R* of an experiment (logged to MCAP unless --log-mode off)."""
     experiment = _load(args)
-    params = experiment.parameters.resolve(_parameters(args))
+    params = experiment.parameters.resolve(parameter_values(args))
     args.log_mode = args.log_mode or experiment.log.mode
     with stdout_to_stderr(), _pool(args, experiment) as pool:
         result = _run_minrad(args, experiment, pool, params)
@@ -173,7 +173,7 @@ def cmd_minrad(args) -> int:
 def cmd_grid(args) -> int:
     """Brute-force recover/fail map over a 2-D D, with the minRad bracket over it."""
     experiment = _load(args)
-    params = experiment.parameters.resolve(_parameters(args))
+    params = experiment.parameters.resolve(parameter_values(args))
     if experiment.space.dim != 2:
         raise UsageError(f"disturbances: grid needs a 2-D disturbance space, {experiment.name} has "
                          f"{experiment.space.dim} ({', '.join(experiment.space.names)})")
@@ -222,7 +222,7 @@ def cmd_replay(args) -> int:
 # parser
 
 
-def _experiment_args(p: argparse.ArgumentParser) -> None:
+def experiment_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("experiment", help="experiment name (see `robustness experiments`) or path to a YAML file")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override an experiment field by dotted path, e.g. minrad.samples=32 (repeatable)")
@@ -267,11 +267,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command(sub, "experiments", cmd_experiments, "list the experiments (name and description)")
     p.add_argument("--json", action="store_true", help="print name -> file as JSON")
     p = add_command(sub, "minrad", cmd_minrad, "estimate the minimal radius R* of an experiment")
-    _experiment_args(p)
+    experiment_args(p)
     _minrad_args(p)
     _backend_args(p)
     p = add_command(sub, "grid", cmd_grid, "brute-force recover/fail map over a 2-D disturbance space")
-    _experiment_args(p)
+    experiment_args(p)
     _minrad_args(p)
     p.add_argument("--resolution", type=int, required=True, help="nodes per dimension")
     p.add_argument("--plot", metavar="PNG", help="save the map with the minRad bracket drawn over it")

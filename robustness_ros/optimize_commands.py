@@ -42,11 +42,11 @@ def _resolution(text: str | None):
 def _experiment(args, starts_as_defaults: bool):
     """The experiment with --set overrides; --param values become parameter defaults (the
     CMA-ES start) for optimize, the evaluated design for variance."""
-    from .cli import _key_values, _parameters
+    from .cli import key_values, parameter_values
     from .core.experiment import load_experiment
 
-    overrides = _key_values(args.set, "--set")
-    params = _parameters(args)
+    overrides = key_values(args.set, "--set")
+    params = parameter_values(args)
     if starts_as_defaults:
         overrides.update({f"parameters.{name}.default": value for name, value in params.items()})
         params = {}
@@ -177,10 +177,10 @@ def cmd_variance(args) -> int:
 
 def add_optimize_commands(subparsers) -> None:
     """Register ``optimize`` and ``variance`` on the ``robustness`` subparsers."""
-    from .cli import _experiment_args, add_command
+    from .cli import add_command, experiment_args
 
     p = add_command(subparsers, "optimize", cmd_optimize, "maximise R* over the design parameters (grid or CMA-ES)")
-    _experiment_args(p)
+    experiment_args(p)
     p.add_argument("--method", help="cmaes or grid (default: the experiment's optimize.method)")
     p.add_argument("--budget", type=int, help="maximum robustness evaluations")
     p.add_argument("--resolution", help="grid points per parameter: N or N,M,... (1 keeps a parameter at its default)")
@@ -198,7 +198,7 @@ def add_optimize_commands(subparsers) -> None:
     p.add_argument("--tie-break", action="store_true",
                    help="break ties of the quantised R* by simulations survived (see docs/optimization.md)")
     p = add_command(subparsers, "variance", cmd_variance, "spread of R* over seeds against samples per radius")
-    _experiment_args(p)
+    experiment_args(p)
     p.add_argument("--samples", required=True, help="samples per radius to compare, e.g. 4,8,16,32")
     p.add_argument("--repeats", type=int, default=10, help="seeds per samples value (>= 2, default 10)")
     p.add_argument("--iterations", type=int, help="minRad bisection iterations n_i")

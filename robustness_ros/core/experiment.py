@@ -66,7 +66,10 @@ def available_experiments() -> dict[str, Path]:
 # field readers: each names the dotted path of what it reads
 
 
-def _get(doc: Mapping, key: str, path: str, kind, default: Any = ..., *, positive=False, nonneg=False):
+def read_field(doc: Mapping, key: str, path: str, kind, default: Any = ..., *, positive=False, nonneg=False):
+    """``doc[key]`` checked to be of ``kind`` (float, int, str, bool, dict, list), optionally
+    positive/non-negative; missing takes ``default`` (required when none). Errors name the
+    dotted field ``path.key``; system builders use it for their ``settings`` too."""
     full = f"{path}.{key}" if path else key
     if key not in doc or doc[key] is None:
         if default is ...:
@@ -101,7 +104,8 @@ def _get(doc: Mapping, key: str, path: str, kind, default: Any = ..., *, positiv
     return value
 
 
-def _no_unknown(doc: Mapping, allowed: set[str], path: str) -> None:
+def reject_unknown(doc: Mapping, allowed: set[str], path: str) -> None:
+    """Raise naming ``path`` and the fields of ``doc`` that are not in ``allowed``."""
     unknown = set(doc) - allowed
     if unknown:
         where = f"{path}: " if path else ""
@@ -197,33 +201,33 @@ class Experiment:
 
 
 def _parse_system(doc) -> SystemConfig:
-    doc = _get({"system": doc}, "system", "", dict)
-    _no_unknown(doc, {"type", "dt", "t_max", "settings"}, "system")
+    doc = read_field({"system": doc}, "system", "", dict)
+    reject_unknown(doc, {"type", "dt", "t_max", "settings"}, "system")
     return SystemConfig(
-        type=_get(doc, "type", "system", str),
-        dt=_get(doc, "dt", "system", float, positive=True),
-        t_max=_get(doc, "t_max", "system", float, positive=True),
-        settings=dict(_get(doc, "settings", "system", dict, {})),
+        type=read_field(doc, "type", "system", str),
+        dt=read_field(doc, "dt", "system", float, positive=True),
+        t_max=read_field(doc, "t_max", "system", float, positive=True),
+        settings=dict(read_field(doc, "settings", "system", dict, {})),
     )
 
 
 def _parse_attractor(doc, dt: float) -> AttractorConfig:
-    doc = _get({"attractor": doc}, "attractor", "", dict, {})
-    _no_unknown(doc, set(AttractorConfig.__dataclass_fields__), "attractor")
-    kind = _get(doc, "type", "attractor", str, "fixed_point")
+    doc = read_field({"attractor": doc}, "attractor", "", dict, {})
+    reject_unknown(doc, set(AttractorConfig.__dataclass_fields__), "attractor")
+    kind = read_field(doc, "type", "attractor", str, "fixed_point")
     if kind not in ATTRACTOR_TYPES:
         raise ExperimentError(f"attractor.type: {kind!r} is not one of {list(ATTRACTOR_TYPES)}")
-    period = _get(doc, "period", "attractor", float, None, positive=True)
+    period = read_field(doc, "period", "attractor", float, None, positive=True)
     if kind == "limit_cycle":
         if period is None:
             raise ExperimentError("attractor.period: required for a limit_cycle attractor")
         steps = period / dt
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise ExperimentError(f"attractor.period: {period} s is not a whole multiple of system.dt = {dt} s")
-    coords = _get(doc, "coordinates", "attractor", list, [])
+    coords = read_field(doc, "coordinates", "attractor", list, [])
     if not all(isinstance(c, str) for c in coords):
         raise ExperimentError(f"attractor.coordinates: expected a list of coordinate names, got {coords!r}")
-    expected = _get(doc, "expected", "attractor", list, None)
+    expected = read_field(doc, "expected", "attractor", list, None)
     if expected is not None:
         try:
             expected = tuple(float(v) for v in expected)
@@ -231,13 +235,13 @@ def _parse_attractor(doc, dt: float) -> AttractorConfig:
             raise ExperimentError(f"attractor.expected: expected a list of numbers, got {expected!r}") from None
     return AttractorConfig(
         type=kind,
-        eps=_get(doc, "eps", "attractor", float, 1e-3, positive=True),
-        window=_get(doc, "window", "attractor", float, 1.0, positive=True),
-        settle_time=_get(doc, "settle_time", "attractor", float, 30.0, positive=True),
+        eps=read_field(doc, "eps", "attractor", float, 1e-3, positive=True),
+        window=read_field(doc, "window", "attractor", float, 1.0, positive=True),
+        settle_time=read_field(doc, "settle_time", "attractor", float, 30.0, positive=True),
         period=period,
         coordinates=tuple(coords),
         expected=expected,
-        expected_tolerance=_get(doc, "expected_tolerance", "attractor", float, 0.1, positive=True),
+        expected_tolerance=read_field(doc, "expected_tolerance", "attractor", float, 0.1, positive=True),
     )
 
 
@@ -257,34 +261,34 @@ def _parse_dimensions(items, section: str, make):
 
 
 def _make_dimension(item, where):
-    _no_unknown(item, {"name", "lower", "upper", "unit", "kind"}, where)
+    reject_unknown(item, {"name", "lower", "upper", "unit", "kind"}, where)
     return Dimension(
-        name=_get(item, "name", where, str),
-        lower=_get(item, "lower", where, float),
-        upper=_get(item, "upper", where, float),
-        unit=_get(item, "unit", where, str, ""),
-        kind=_get(item, "kind", where, str, ""),
+        name=read_field(item, "name", where, str),
+        lower=read_field(item, "lower", where, float),
+        upper=read_field(item, "upper", where, float),
+        unit=read_field(item, "unit", where, str, ""),
+        kind=read_field(item, "kind", where, str, ""),
     )
 
 
 def _make_parameter(item, where):
-    _no_unknown(item, {"name", "lower", "upper", "default", "unit"}, where)
+    reject_unknown(item, {"name", "lower", "upper", "default", "unit"}, where)
     return Parameter(
-        name=_get(item, "name", where, str),
-        lower=_get(item, "lower", where, float),
-        upper=_get(item, "upper", where, float),
-        default=_get(item, "default", where, float, None),
-        unit=_get(item, "unit", where, str, ""),
+        name=read_field(item, "name", where, str),
+        lower=read_field(item, "lower", where, float),
+        upper=read_field(item, "upper", where, float),
+        default=read_field(item, "default", where, float, None),
+        unit=read_field(item, "unit", where, str, ""),
     )
 
 
 def _parse_section(doc, key: str, cls, checks: dict):
-    doc = _get({key: doc}, key, "", dict, {})
-    _no_unknown(doc, set(cls.__dataclass_fields__), key)
+    doc = read_field({key: doc}, key, "", dict, {})
+    reject_unknown(doc, set(cls.__dataclass_fields__), key)
     values = {}
     for name, f in cls.__dataclass_fields__.items():
         kind, opts = checks.get(name, (type(f.default), {}))
-        values[name] = _get(doc, name, key, kind, f.default, **opts)
+        values[name] = read_field(doc, name, key, kind, f.default, **opts)
     return cls(**values)
 
 
@@ -292,9 +296,9 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
     """Validate an experiment document (a parsed YAML mapping)."""
     if not isinstance(doc, dict):
         raise ExperimentError(f"{source or 'experiment'}: expected a mapping at the top level")
-    _no_unknown(doc, {"name", "description", "system", "attractor", "failure", "disturbances",
+    reject_unknown(doc, {"name", "description", "system", "attractor", "failure", "disturbances",
                       "parameters", "minrad", "optimize", "log"}, "")
-    name = _get(doc, "name", "", str)
+    name = read_field(doc, "name", "", str)
     system = _parse_system(doc.get("system"))
     attractor = _parse_attractor(doc.get("attractor"), system.dt)
     if attractor.window < system.dt:
@@ -325,10 +329,10 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
     })
     if log.mode not in LOG_MODES:
         raise ExperimentError(f"log.mode: {log.mode!r} is not one of {list(LOG_MODES)}")
-    failure = dict(_get(doc, "failure", "", dict, {}))
+    failure = dict(read_field(doc, "failure", "", dict, {}))
     return Experiment(
         name=name,
-        description=_get(doc, "description", "", str, ""),
+        description=read_field(doc, "description", "", str, ""),
         system=system,
         attractor=attractor,
         failure=failure,

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ...experiment import ExperimentError, _get, _no_unknown
+from ...experiment import ExperimentError, read_field, reject_unknown
 
 
 @dataclass(frozen=True)
@@ -31,10 +31,10 @@ def read_options(doc: Mapping | None, options: Mapping[str, Option], path: str) 
     """Options from ``doc`` (missing ones take their default); unknown names, wrong types,
     bad signs and bad choices raise :class:`ExperimentError` naming ``path.name``."""
     doc = dict(doc or {})
-    _no_unknown(doc, set(options), path)
+    reject_unknown(doc, set(options), path)
     values = {}
     for name, opt in options.items():
-        value = _get(doc, name, path, opt.kind, opt.default, positive=opt.positive, nonneg=opt.nonneg)
+        value = read_field(doc, name, path, opt.kind, opt.default, positive=opt.positive, nonneg=opt.nonneg)
         if opt.choices and value not in opt.choices:
             raise ExperimentError(f"{path}.{name}: {value!r} is not one of {list(opt.choices)}")
         values[name] = value
