@@ -23,7 +23,7 @@ from robustness_interfaces.action import MinRad
 
 from ..core.minrad_service import MinRadRun, open_pool
 from ..core.requests import RequestError
-from .runtime import declare, run_node
+from .runtime import declare, end_goal, run_node, wait_until_idle
 
 FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
 # goal/result/cancel requests waiting to be taken: rclpy's default keeps 10, so a burst of
@@ -152,15 +152,7 @@ class MinRadServer(Node):
             goal_handle.abort()
             return MinRad.Result(success=False, message=f"run failed: {exc}", log_path=run.log_path or "")
         msg = _result_message(result, run)
-        if result.cancelled and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-            msg.message = "cancelled; the bracket is partial"
-        elif result.cancelled:
-            goal_handle.abort()
-            msg.message = "server shutting down; the bracket is partial"
-        else:
-            goal_handle.succeed()
-            msg.success = True
+        msg.success, msg.message = end_goal(goal_handle, result.cancelled, "the bracket is partial")
         log.info(f"MinRad {settings.experiment.name}: R* in [{result.radius:.4f}, {result.radius_upper:.4f}] "
                  f"after {result.simulations} simulations")
         return msg
@@ -172,9 +164,7 @@ class MinRadServer(Node):
     def destroy_node(self):
         """Stop running goals (they return partial results), then close the pool."""
         self._stopping.set()
-        deadline = time.monotonic() + 10.0
-        while self._active and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_until_idle(lambda: self._active, 10.0)
         self._server.destroy()
         self.pool.close()
         return super().destroy_node()

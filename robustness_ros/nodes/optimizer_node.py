@@ -27,7 +27,7 @@ from robustness_interfaces.action import MinRad, Optimize
 from ..core.optimize import DEFAULT_RUNS_DIR, Optimization, resolve_optimize
 from ..core.optimize_eval import CandidateResult
 from ..core.requests import RequestError
-from .runtime import declare, run_node
+from .runtime import declare, end_goal, run_node, wait_until_idle
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
 
@@ -208,15 +208,8 @@ class OptimizerNode(Node):
             evaluations=result.evaluations, generations=result.generations,
             history_best=[float(h.best_radius) for h in result.history], report_path=result.report_path,
             warnings=list(result.warnings), message="; ".join(result.stop_reasons))
-        if result.cancelled and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-            msg.message = "cancelled; the result is the best so far"
-        elif result.cancelled:
-            goal_handle.abort()
-            msg.message = "node shutting down; the result is the best so far"
-        else:
-            goal_handle.succeed()
-            msg.success = True
+        msg.success, stopped = end_goal(goal_handle, result.cancelled, "the result is the best so far")
+        msg.message = stopped or msg.message
         log.info(f"Optimize {settings.experiment.name}: best R* in [{msg.best_radius_lower:.4f}, "
                  f"{msg.best_radius_upper:.4f}] after {result.evaluations} evaluations ({msg.message})")
         return msg
@@ -228,9 +221,7 @@ class OptimizerNode(Node):
     def destroy_node(self):
         """Stop running goals (their MinRad goals are cancelled), then the servers."""
         self._stopping.set()
-        deadline = time.monotonic() + 20.0
-        while self._active and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_until_idle(lambda: self._active, 20.0)
         self._server.destroy()
         self._client.destroy()
         return super().destroy_node()

@@ -2,9 +2,10 @@
 
 rclpy's default signal handlers turn SIGINT and SIGTERM into a context shutdown; the
 executor's spin then raises, we ask the node to stop its work (``request_stop``: running
-goals return partial results, playback ends), shut the executor down (its callbacks
-finish), destroy the node (which closes its worker processes) and finally the context, so
-the process exits 0 with no "terminate called without an active exception".
+goals return partial results, playback ends), wait for the executor's running callbacks,
+destroy the node (which closes its worker processes), shut the executor down and finally
+the context, so the process exits 0 with no "terminate called without an active
+exception".
 """
 
 from __future__ import annotations
@@ -46,15 +47,30 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
         print(f"{exc}", file=sys.stderr)
         return 2
     finally:
-        # the documented order: stop the work, let the executor finish its callbacks, then
-        # destroy the node (no callback runs while it is torn down), then the context
+        # stop the work, let running callbacks finish, and only then destroy the node (an
+        # entity destroyed under a running callback crashes rcl), the executor and the context
         if node is not None and hasattr(node, "request_stop"):
             node.request_stop()
-        executor.shutdown(timeout_sec=30.0)
+        _wait_for_callbacks(executor, timeout=30.0)
         if node is not None:
             node.destroy_node()
+        executor.shutdown(timeout_sec=5.0)
         rclpy.try_shutdown()
     return 0
+
+
+def _wait_for_callbacks(executor, timeout: float) -> None:
+    """Wait (bounded) until the callbacks a MultiThreadedExecutor handed to its thread pool
+    have returned. rclpy's ``Executor.shutdown`` does not wait for them (Jazzy), so a node
+    destroyed right after spin() ends may still be in use by a callback thread."""
+    import threading
+
+    pool = getattr(executor, "_executor", None)  # MultiThreadedExecutor's ThreadPoolExecutor
+    if pool is None:
+        return
+    waiter = threading.Thread(target=pool.shutdown, kwargs={"wait": True}, daemon=True)
+    waiter.start()
+    waiter.join(timeout)
 
 
 def declare(node: Node, name: str, default, description: str, *, integer_range=None, float_range=None,
@@ -68,3 +84,27 @@ def declare(node: Node, name: str, default, description: str, *, integer_range=N
     if float_range is not None:
         descriptor.floating_point_range = [FloatingPointRange(from_value=float_range[0], to_value=float_range[1])]
     return node.declare_parameter(name, default, descriptor).value
+
+
+def end_goal(goal_handle, cancelled: bool, partial: str) -> tuple[bool, str]:
+    """Put a finished goal in its terminal state and say so: CANCELED when its client asked,
+    ABORTED when the node stopped it (shutting down), SUCCEEDED otherwise. Returns
+    ``(success, message)`` for the result; ``partial`` describes what a stopped goal returns."""
+    if cancelled and goal_handle.is_cancel_requested:
+        goal_handle.canceled()
+        return False, f"cancelled; {partial}"
+    if cancelled:
+        goal_handle.abort()
+        return False, f"node shutting down; {partial}"
+    goal_handle.succeed()
+    return True, ""
+
+
+def wait_until_idle(is_busy: Callable[[], bool], timeout: float) -> bool:
+    """Poll ``is_busy()`` until it is false or ``timeout`` s passed; True when idle."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while is_busy() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return not is_busy()
