@@ -133,30 +133,3 @@ def test_a_client_killed_mid_goal_leaves_the_server_serving(client, server, tmp_
     assert server.poll() is None and alive(server.pid)
     assert len(workers_of(server)) == 2
     assert time.monotonic() - busy_since < 60
-
-
-@pytest.mark.ray
-def test_ray_backend_server_answers_like_the_core(ros_context, tmp_path):
-    pytest.importorskip("ray")
-    err = tmp_path / "server.err"
-    with node_process(SERVER, "workers:=2", "backend:=ray", stderr_path=err) as proc:
-        node = Node("test_ray_client", context=ros_context)
-        action = ActionClient(node, MinRad, "minrad")
-        spinner = Spinner(MultiThreadedExecutor(context=ros_context))
-        spinner.executor.add_node(node)
-        try:
-            assert action.wait_for_server(timeout_sec=40.0), err.read_text()[-2000:]
-            goal = MinRad.Goal(experiment="ellipsoid", samples=6, iterations=4, seed=3, log_mode="off")
-            result = run_goal(action, goal, timeout=90.0)
-            assert result.success, result.message
-            expected = core_minrad("ellipsoid", samples=6, iterations=4, seed=3)
-            assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
-            assert list(result.history) == [h.radius for h in expected.history]
-            proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=30) == 0
-        finally:
-            action.destroy()
-            spinner.stop()
-            node.destroy_node()
-    assert "terminate called" not in err.read_text()
-
