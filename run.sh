@@ -34,6 +34,15 @@ digest() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
 stale() { local name=$1; shift; [ "$(cat "$STAMPS/$name" 2>/dev/null)" != "$(digest "$@")" ]; }
 stamp_write() { local name=$1; shift; mkdir -p "$STAMPS"; digest "$@" > "$STAMPS/$name"; }
 
+# pip_install WHAT ARGS...: pip install quietly; on failure show the end of its log and stop.
+pip_install() {
+  local what=$1; shift
+  if ! "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$@" > "$VENV/pip.log" 2>&1; then
+    grep -v "^WARNING: Location" "$VENV/pip.log" | tail -n 20 >&2
+    log "installing $what failed (full log: $VENV/pip.log)"; exit 1
+  fi
+}
+
 setup() {
   local t0=$SECONDS
   # one set-up at a time (parallel test runs, several shells)
@@ -48,10 +57,7 @@ setup() {
   local lock="$ROOT/requirements.lock"
   if stale packages "$lock"; then
     log "installing pinned packages from requirements.lock"
-    if ! "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$lock" > "$VENV/pip.log" 2>&1; then
-      grep -v "^WARNING: Location" "$VENV/pip.log" | tail -n 20 >&2
-      log "installing the pinned packages failed (full log: $VENV/pip.log)"; exit 1
-    fi
+    pip_install "the pinned packages" -r "$lock"
     "$VENV/bin/python" -m pip check >/dev/null || { "$VENV/bin/python" -m pip check >&2; exit 1; }
     stamp_write packages "$lock"
   fi
@@ -71,11 +77,7 @@ setup() {
   fi
   if stale package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"; then
     log "installing robustness_ros (editable)"
-    if ! "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
-           -e "$ROOT" > "$VENV/pip.log" 2>&1; then
-      grep -v "^WARNING: Location" "$VENV/pip.log" | tail -n 20 >&2
-      log "installing robustness_ros failed (full log: $VENV/pip.log)"; exit 1
-    fi
+    pip_install robustness_ros --no-deps --no-build-isolation -e "$ROOT"
     stamp_write package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"
   fi
   # An editable install leaves data files in the source tree; link them into the prefix
@@ -107,7 +109,7 @@ PY
 cmd=${1:-demo}; shift || true
 case "$cmd" in
   setup) setup ;;
-  lock) "$VENV/bin/python" -m pip install --quiet -r "$ROOT/requirements.in" && freeze_lock ;;
+  lock) pip_install requirements.in -r "$ROOT/requirements.in" && freeze_lock ;;
   demo) setup; exec "$VENV/bin/python" -m robustness_ros.demo "$@" ;;
   test) setup; cd "$ROOT"; exec "$VENV/bin/python" -m pytest "$@" ;;
   shell) setup; exec bash --rcfile <(echo "source '$ROOT/env.sh'; PS1='(robustness_ros) \w\$ '") -i ;;

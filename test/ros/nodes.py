@@ -28,6 +28,31 @@ def children_of(pid: int) -> list[int]:
     return out
 
 
+def pool_workers(pid: int) -> list[int]:
+    """A server's pool worker processes: its children but the multiprocessing resource tracker."""
+    out = []
+    for child in children_of(pid):
+        try:
+            cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"resource_tracker" not in cmdline:
+            out.append(child)
+    return out
+
+
+def cpu_ticks(pids) -> int:
+    """User + system CPU clock ticks the processes used so far (to tell idle from busy)."""
+    total = 0
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])
+        except OSError:
+            pass
+    return total
+
+
 def alive(pid: int) -> bool:
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()

@@ -14,7 +14,7 @@ from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
 
-from .nodes import Spinner, alive, children_of, node_process, wait_for, wait_future
+from .nodes import Spinner, alive, children_of, cpu_ticks, node_process, pool_workers, wait_for, wait_future
 
 pytestmark = pytest.mark.ros
 
@@ -109,16 +109,6 @@ def test_cancel_is_prompt_and_leaves_no_busy_worker(client, server):
     workers = children_of(server.pid)
     assert len(workers) <= 3  # 2 workers (+ the multiprocessing resource tracker)
 
-    def cpu_ticks(pids):
-        total = 0
-        for pid in pids:
-            try:
-                fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-                total += int(fields[11]) + int(fields[12])
-            except OSError:
-                pass
-        return total
-
     time.sleep(1.0)
     before = cpu_ticks(workers)
     time.sleep(1.0)
@@ -177,7 +167,7 @@ def test_parameter_file_configures_the_server(ros_context, tmp_path):
         assert action.wait_for_server(timeout_sec=30.0)
         assert wait_for(lambda: len(children_of(proc.pid)) >= 1, 20.0)
         time.sleep(1.0)
-        workers = [p for p in children_of(proc.pid) if "resource_tracker" not in open(f"/proc/{p}/cmdline").read()]
+        workers = pool_workers(proc.pid)
         assert len(workers) == 1, f"expected the 1 worker of the parameter file, found {len(workers)}"
         action.destroy()
         node.destroy_node()

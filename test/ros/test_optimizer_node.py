@@ -18,7 +18,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
 from robustness_interfaces.action import Optimize
 
-from .nodes import Spinner, children_of, node_process, wait_for, wait_future
+from .nodes import Spinner, children_of, cpu_ticks, node_process, wait_for, wait_future
 
 pytestmark = pytest.mark.ros
 
@@ -101,17 +101,6 @@ def test_improves_on_the_default_design_and_matches_the_core(client, tmp_path):
     assert result.mean_parameters[0] == pytest.approx(core.mean_parameters["shape"], abs=1e-12)
 
 
-def _cpu_ticks(pids):
-    total = 0
-    for pid in pids:
-        try:
-            fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-            total += int(fields[11]) + int(fields[12])
-        except OSError:
-            pass
-    return total
-
-
 def test_cancel_cancels_every_minrad_goal(client, nodes):
     server, _ = nodes
     statuses, lock = client.minrad_statuses
@@ -150,9 +139,9 @@ def test_cancel_cancels_every_minrad_goal(client, nodes):
 
     assert wait_for(all_canceled, 10.0), f"MinRad goals left: {mine()}"
     time.sleep(1.0)
-    before = _cpu_ticks(workers)
+    before = cpu_ticks(workers)
     time.sleep(1.0)
-    assert _cpu_ticks(workers) - before < 20, "minrad workers still busy after the optimisation was cancelled"
+    assert cpu_ticks(workers) - before < 20, "minrad workers still busy after the optimisation was cancelled"
 
 
 @pytest.mark.parametrize("goal, field", [

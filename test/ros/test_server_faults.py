@@ -19,7 +19,7 @@ from rclpy.node import Node
 from robustness_interfaces.action import MinRad
 
 from ..faults import FAULT_FROM, write_faulty
-from .nodes import ROOT, Spinner, alive, children_of, node_process, wait_for, wait_future
+from .nodes import ROOT, Spinner, alive, node_process, pool_workers, wait_for, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -67,16 +67,8 @@ def run_goal(action, goal, timeout=60.0):
 
 
 def workers_of(server) -> list[int]:
-    """The pool's worker processes (the multiprocessing resource tracker is not one)."""
-    out = []
-    for pid in children_of(server.pid):
-        try:
-            cmdline = open(f"/proc/{pid}/cmdline", "rb").read()
-        except OSError:
-            continue
-        if b"resource_tracker" not in cmdline:
-            out.append(pid)
-    return out
+    """The pool's worker processes of a server subprocess."""
+    return pool_workers(server.pid)
 
 
 @pytest.mark.parametrize("fault", ["nan", "raise", "blowup", "kill"])
