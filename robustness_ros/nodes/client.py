@@ -14,6 +14,8 @@ from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from .goals import send_goal
+
 
 class ClientNode:
     """A short-lived node with its own executor, spun by the calling thread only."""
@@ -55,8 +57,8 @@ def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str =
             if not action_client.wait_for_server(timeout_sec=discovery_timeout):
                 raise TimeoutError(f"no {action} action server found over DDS within {discovery_timeout:g} s")
             feedback = (lambda msg: on_feedback(msg.feedback)) if on_feedback else None
-            handle = client.spin_until(action_client.send_goal_async(goal, feedback_callback=feedback), 30.0)
-            if handle is None or not handle.accepted:
+            handle = send_goal(action_client, goal, feedback_callback=feedback, wait=client.spin_until)
+            if not handle.accepted:
                 raise RuntimeError("the goal was not accepted")
             result_future = handle.get_result_async()
             try:

@@ -27,6 +27,7 @@ from robustness_interfaces.action import MinRad, Optimize
 from ..core.optimize import DEFAULT_RUNS_DIR, Optimization, resolve_optimize
 from ..core.optimize_eval import CandidateResult
 from ..core.requests import RequestError
+from .goals import send_goal
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
@@ -34,8 +35,9 @@ POLL = 0.05  # s, how often a waiting evaluation checks for cancel
 
 class MinRadGoalEvaluator:
     """Evaluates a generation by sending one MinRad goal per candidate (all in flight at
-    once) and waiting on their result futures with a threading event (never spinning: the
-    node's executor spins in other threads)."""
+    once: each is sent as soon as the previous one was accepted) and waiting on their result
+    futures with a threading event (never spinning: the node's executor spins in other
+    threads)."""
 
     def __init__(self, client: ActionClient, experiment: str, samples: int, iterations: int, log_mode: str = "off",
                  cancel_timeout: float = 15.0):
@@ -59,22 +61,22 @@ class MinRadGoalEvaluator:
                 responses[i] = future.result()
             changed.set()
 
-        def on_goal(i, future):
-            handle = future.result()
-            with lock:
-                handles[i] = handle
-                if not handle.accepted:
-                    errors.append(f"candidate {candidates[i].index}: the minrad server rejected the goal")
-            if handle.accepted:
-                handle.get_result_async().add_done_callback(lambda f, i=i: on_result(i, f))
-            changed.set()
-
         for i, c in enumerate(candidates):
             names = list(c.parameters)
             goal = MinRad.Goal(experiment=self.experiment, parameter_names=names,
                                parameter_values=[float(c.parameters[k]) for k in names], samples=self.samples,
                                iterations=self.iterations, seed=int(c.seed), log_mode=self.log_mode)
-            self.client.send_goal_async(goal).add_done_callback(lambda f, i=i: on_goal(i, f))
+            try:
+                handle = send_goal(self.client, goal)  # survives a lost acceptance (see goals.py)
+            except TimeoutError as exc:
+                errors.append(f"candidate {c.index}: {exc}")
+                break
+            with lock:
+                handles[i] = handle
+            if not handle.accepted:
+                errors.append(f"candidate {c.index}: the minrad server rejected the goal")
+                break
+            handle.get_result_async().add_done_callback(lambda f, i=i: on_result(i, f))
 
         cancelled = False
         while True:

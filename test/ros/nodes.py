@@ -105,6 +105,16 @@ def wait_future(future, timeout: float):
     return future.result()
 
 
+def send(action, goal, feedback=None):
+    """Send a goal (sent again if its acceptance was lost, see robustness_ros/nodes/goals.py)
+    and assert it was accepted; returns the goal handle and the result future."""
+    from robustness_ros.nodes.goals import send_goal
+
+    handle = send_goal(action, goal, feedback_callback=feedback)
+    assert handle.accepted
+    return handle, handle.get_result_async()
+
+
 def wait_for(predicate, timeout: float, interval: float = 0.05) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

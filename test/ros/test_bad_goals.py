@@ -18,7 +18,7 @@ from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
 
-from .nodes import ROOT, Spinner, node_process, wait_future
+from .nodes import ROOT, Spinner, node_process, send, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(150)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -103,9 +103,8 @@ def test_a_random_goal_is_answered_like_the_core_or_aborted_naming_a_field(sessi
     goal = MinRad.Goal(experiment=g["experiment"], samples=g["samples"], iterations=g["iterations"],
                        max_radius=g["max_radius"], strategy=g["strategy"], seed=g["seed"], log_mode=g["log_mode"] or "off",
                        parameter_names=names, parameter_values=values)
-    handle = wait_future(action.send_goal_async(goal), 20.0)
-    assert handle.accepted
-    response = wait_future(handle.get_result_async(), 60.0)
+    _, result_future = send(action, goal)
+    response = wait_future(result_future, 60.0)
     result = response.result
     assert proc.poll() is None, "the server died"
     if response.status == GoalStatus.STATUS_SUCCEEDED:

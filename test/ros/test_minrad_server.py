@@ -14,7 +14,7 @@ from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
 
-from .nodes import Spinner, alive, children_of, cpu_ticks, node_process, pool_workers, wait_for, wait_future
+from .nodes import Spinner, alive, children_of, cpu_ticks, node_process, pool_workers, send, wait_for, wait_future
 
 pytestmark = pytest.mark.ros
 
@@ -49,12 +49,6 @@ def client(ros_context, server):
     action.destroy()
     spinner.stop()
     node.destroy_node()
-
-
-def send(action, goal, feedback=None, timeout=120.0):
-    handle = wait_future(action.send_goal_async(goal, feedback_callback=feedback), 20.0)
-    assert handle.accepted
-    return handle, handle.get_result_async()
 
 
 def test_goal_matches_core_and_reports_every_iteration(client):
@@ -123,6 +117,35 @@ def test_two_concurrent_goals_both_correct(client):
         assert result.success, result.message
         expected = core_minrad(samples=5, iterations=4, seed=seed)
         assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
+
+
+def test_a_lost_acceptance_is_sent_again_and_the_orphan_cancelled(client):
+    """Fast DDS can drop a goal response right after discovery (the goal itself arrived and
+    runs). The loss cannot be caused on demand, so the first answer is ignored here: the
+    sender cancels that goal on the real server, sends the goal again, passes on only the
+    new goal's feedback, and the answer equals the core's."""
+    from robustness_ros.nodes.goals import send_goal, wait_event
+
+    answers = []
+
+    def first_answer_lost(future, timeout):
+        handle = wait_event(future, timeout)
+        answers.append(handle)
+        return None if len(answers) == 1 else handle
+
+    feedback_ids = []
+    goal = MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="off")
+    handle = send_goal(client, goal, wait=first_answer_lost,
+                       feedback_callback=lambda m: feedback_ids.append(bytes(m.goal_id.uuid)))
+    orphan = answers[0]
+    assert orphan.accepted and handle.accepted and bytes(orphan.goal_id.uuid) != bytes(handle.goal_id.uuid)
+    result = wait_future(handle.get_result_async(), 120.0).result
+    assert result.success, result.message
+    expected = core_minrad(samples=6, iterations=5, seed=11)
+    assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
+    orphan_result = wait_future(orphan.get_result_async(), 30.0).result
+    assert orphan_result.cancelled, "the goal whose answer was lost still ran to the end"
+    assert feedback_ids and set(feedback_ids) == {bytes(handle.goal_id.uuid)}
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -18,7 +18,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
 from robustness_interfaces.action import Optimize
 
-from .nodes import Spinner, children_of, cpu_ticks, node_process, wait_for, wait_future
+from .nodes import Spinner, children_of, cpu_ticks, node_process, send, wait_for, wait_future
 
 pytestmark = pytest.mark.ros
 
@@ -62,12 +62,6 @@ def client(ros_context, nodes):
     action.destroy()
     spinner.stop()
     node.destroy_node()
-
-
-def send(action, goal, feedback=None):
-    handle = wait_future(action.send_goal_async(goal, feedback_callback=feedback), 20.0)
-    assert handle.accepted
-    return handle, handle.get_result_async()
 
 
 def test_improves_on_the_default_design_and_matches_the_core(client, tmp_path):

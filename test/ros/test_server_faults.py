@@ -19,7 +19,7 @@ from rclpy.node import Node
 from robustness_interfaces.action import MinRad
 
 from ..faults import FAULT_FROM, write_faulty
-from .nodes import ROOT, Spinner, alive, node_process, pool_workers, wait_for, wait_future
+from .nodes import ROOT, Spinner, alive, node_process, pool_workers, send, wait_for, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -61,9 +61,8 @@ def client(server):
 
 
 def run_goal(action, goal, timeout=60.0):
-    handle = wait_future(action.send_goal_async(goal), 20.0)
-    assert handle.accepted
-    return wait_future(handle.get_result_async(), timeout).result
+    _, result_future = send(action, goal)
+    return wait_future(result_future, timeout).result
 
 
 def workers_of(server) -> list[int]:
