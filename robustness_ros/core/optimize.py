@@ -96,10 +96,19 @@ class OptimizeSettings:
         return cls(experiment=experiment, **doc)
 
 
+RESUME_LIMITS = ("budget", "max_generations", "max_time")  # what a resumed run may change
+
+
 def _positive_int(value, name: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise RequestError(name, f"must be an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+def _seconds(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or not math.isfinite(value):
+        raise RequestError(name, f"must be a positive number of seconds, got {value!r}")
+    return float(value)
 
 
 def _resolution(value, dim: int) -> tuple[int, ...]:
@@ -139,9 +148,8 @@ def resolve_optimize(
         raise RequestError("seed", f"must be an integer >= 0, got {seed!r}")
     if max_generations is not None:
         max_generations = _positive_int(max_generations, "max_generations")
-    if max_time is not None and (isinstance(max_time, bool) or not isinstance(max_time, (int, float))
-                                 or not max_time > 0 or not math.isfinite(max_time)):
-        raise RequestError("max_time", f"must be a positive number of seconds, got {max_time!r}")
+    if max_time is not None:
+        max_time = _seconds(max_time, "max_time")
     if method == "grid":
         nodes = int(np.prod(resolution))
         if nodes > budget:
@@ -153,7 +161,7 @@ def resolve_optimize(
             raise RequestError("budget", f"{budget} evaluations is less than one CMA-ES generation "
                                          f"(popsize {lam}); raise budget or lower popsize")
     return OptimizeSettings(exp, method, budget, resolution, float(sigma0), popsize, mr.samples, mr.iterations,
-                            int(seed), max_generations, None if max_time is None else float(max_time), mr.log_mode,
+                            int(seed), max_generations, max_time, mr.log_mode,
                             bool(tie_break), None if cma_options is None else dict(cma_options))
 
 
@@ -273,6 +281,24 @@ class Optimization:
         return cls(settings, out, command=command)
 
     @classmethod
+    def from_request(cls, experiment: str | Experiment | None, *, resume: str | Path | None = None,
+                     out: str | Path | None = None, parent: str | Path | None = None, command: str = "",
+                     **fields) -> Optimization:
+        """A new run of a request (``fields`` as for :func:`resolve_optimize`), or with
+        ``resume`` the saved run continued; then only the limits (:data:`RESUME_LIMITS`) may be
+        given, and an ``experiment`` named too must be the run's."""
+        if resume is None:
+            return cls.create(resolve_optimize(experiment, **fields), out, parent=parent, command=command)
+        extra = sorted(set(fields) - set(RESUME_LIMITS))
+        if extra:
+            raise RequestError(extra[0], f"cannot be changed when resuming a run (only {', '.join(RESUME_LIMITS)} can)")
+        opt = cls.resume(resume, command=command, **fields)
+        if experiment and experiment not in (opt.settings.experiment.name, opt.settings.experiment.source):
+            raise RequestError("experiment", f"{experiment!r} is not the resumed run's experiment "
+                                             f"{opt.settings.experiment.name!r}")
+        return opt
+
+    @classmethod
     def resume(cls, run_dir: str | Path, *, budget: int | None = None, max_generations: int | None = None,
                max_time: float | None = None, command: str = "") -> Optimization:
         """Continue the run saved in ``run_dir``; the limits may be raised (e.g. a larger budget)."""
@@ -286,7 +312,7 @@ class Optimization:
         if max_generations is not None:
             doc["max_generations"] = _positive_int(max_generations, "max_generations")
         if max_time is not None:
-            doc["max_time"] = float(max_time)
+            doc["max_time"] = _seconds(max_time, "max_time")
         settings = OptimizeSettings.from_dict(doc)
         if isinstance(search, CmaesSearch):
             search.es.opts["maxfevals"] = settings.budget
@@ -432,16 +458,10 @@ def optimize_experiment(experiment: str | Experiment, pool: EvaluationPool, *, o
     """Validate, run through ``pool`` and report in one call (``fields`` as for
     :func:`resolve_optimize`; with ``resume`` only the limits budget, max_generations and
     max_time may be given)."""
-    if resume is not None:
-        extra = set(fields) - {"budget", "max_generations", "max_time"}
-        if extra:
-            raise RequestError(sorted(extra)[0], "cannot be changed when resuming a run")
-        opt = Optimization.resume(resume, command=command, **fields)
-    else:
-        opt = Optimization.create(resolve_optimize(experiment, **fields), out, command=command)
+    opt = Optimization.from_request(experiment, resume=resume, out=out, command=command, **fields)
     return opt.run(opt.pool_evaluator(pool, on_trial=on_trial), on_generation=on_generation,
                    should_stop=should_stop, report=report, landscape=landscape)
 
 
-__all__ = ["CandidateResult", "GenerationRecord", "METHODS", "Optimization", "OptimizationResult",
+__all__ = ["CandidateResult", "GenerationRecord", "METHODS", "RESUME_LIMITS", "Optimization", "OptimizationResult",
            "OptimizeSettings", "generation_seed", "optimize_experiment", "resolve_optimize", "write_report"]

@@ -1,7 +1,9 @@
 """optimizer_node: the ``Optimize`` action, each candidate's robustness a ``MinRad`` goal.
 
-A goal names an experiment and optional overrides; the node validates it with the core
-(an invalid goal ends ABORTED at once, the message naming the field), then runs the core
+A goal names an experiment and optional settings and limits (budget, generations, wall
+time), or ``resume``: the run directory of an interrupted optimisation to continue. The
+node validates it with the core (an invalid goal ends ABORTED at once, the message naming
+the field), then runs the core
 optimiser (:class:`~robustness_ros.core.optimize.Optimization`) with an evaluator that sends
 a generation's candidates as MinRad goals to the minrad server all at once (common random
 numbers: the generation's seed in every goal) and waits for their results. Feedback after
@@ -24,13 +26,37 @@ from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad, Optimize
 
-from ..core.optimize import DEFAULT_RUNS_DIR, Optimization, resolve_optimize
+from ..core.experiment import ExperimentError, load_experiment
+from ..core.optimize import DEFAULT_RUNS_DIR, Optimization
 from ..core.optimize_eval import CandidateResult
 from ..core.requests import RequestError
 from .goals import send_goal
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
+
+
+def given_fields(goal) -> dict:
+    """The goal's fields that were set (-1 / "" mean "the experiment's default" or "no limit")."""
+    fields = {"method": goal.method or None}
+    for name in ("budget", "resolution", "popsize", "samples", "iterations", "seed", "max_generations"):
+        fields[name] = None if getattr(goal, name) == -1 else getattr(goal, name)
+    for name in ("sigma0", "max_time"):
+        fields[name] = None if getattr(goal, name) == -1.0 else getattr(goal, name)
+    return {k: v for k, v in fields.items() if v is not None}
+
+
+def candidate_experiment(experiment) -> str:
+    """How the candidates' MinRad goals name the run's experiment: by name, or by its file
+    when that is what gives the same document (a resumed run made from a file)."""
+    for reference in (experiment.name, experiment.source):
+        try:
+            if reference and load_experiment(reference).raw == experiment.raw:
+                return reference
+        except ExperimentError:
+            pass
+    raise RequestError("resume", f"the run's experiment {experiment.name!r} is not one the minrad server can load "
+                                 "as it was (was it changed, or made with --set overrides?)")
 
 
 class MinRadGoalEvaluator:
@@ -161,15 +187,10 @@ class OptimizerNode(Node):
     def _run_goal(self, goal_handle, goal):
         log = self.get_logger()
         try:
-            settings = resolve_optimize(
-                goal.experiment, method=goal.method or None, budget=None if goal.budget == -1 else goal.budget,
-                resolution=None if goal.resolution == -1 else goal.resolution,
-                sigma0=None if goal.sigma0 == -1.0 else goal.sigma0,
-                samples=None if goal.samples == -1 else goal.samples,
-                iterations=None if goal.iterations == -1 else goal.iterations,
-                seed=None if goal.seed == -1 else goal.seed)
-            opt = Optimization.create(settings, parent=self.output_directory,
-                                      command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}")
+            opt = Optimization.from_request(goal.experiment, resume=goal.resume or None, parent=self.output_directory,
+                                            command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}",
+                                            **given_fields(goal))
+            experiment = candidate_experiment(opt.settings.experiment)
         except RequestError as exc:
             log.warning(f"rejected Optimize goal: goal.{exc}")
             goal_handle.abort()
@@ -178,9 +199,10 @@ class OptimizerNode(Node):
             goal_handle.abort()
             return Optimize.Result(success=False, message=f"no MinRad server on '{self.minrad_action}' within "
                                                           f"{self.server_timeout:g} s")
+        settings = opt.settings
         names = settings.experiment.parameters.names
         log.info(f"Optimize goal: {settings.experiment.name} by {settings.method}, budget {settings.budget}, "
-                 f"seed {settings.seed}, run directory {opt.run_dir}")
+                 f"seed {settings.seed}, {'resuming ' if goal.resume else ''}run directory {opt.run_dir}")
 
         def on_generation(rec):
             goal_handle.publish_feedback(Optimize.Feedback(
@@ -191,7 +213,7 @@ class OptimizerNode(Node):
         def should_stop():
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
-        evaluator = MinRadGoalEvaluator(self._client, goal.experiment, settings.samples, settings.iterations,
+        evaluator = MinRadGoalEvaluator(self._client, experiment, settings.samples, settings.iterations,
                                         self.log_mode)
         try:
             result = opt.run(evaluator, on_generation=on_generation, should_stop=should_stop)

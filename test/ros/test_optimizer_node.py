@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from action_msgs.msg import GoalStatus, GoalStatusArray
@@ -64,12 +65,23 @@ def client(ros_context, nodes):
     node.destroy_node()
 
 
-def test_improves_on_the_default_design_and_matches_the_core(client, tmp_path):
+REQUEST = dict(method="cmaes", budget=12, samples=32, iterations=6, seed=3)
+
+
+@pytest.fixture(scope="module")
+def core_reference(tmp_path_factory):
+    """REQUEST answered by the core through its own pool (no ROS)."""
     from robustness_ros.core.optimize import optimize_experiment
     from robustness_ros.core.pool import SerialPool
 
+    with SerialPool() as pool:
+        return optimize_experiment(EXPERIMENT, pool, out=tmp_path_factory.mktemp("core") / "run", log_mode="off",
+                                   report=False, **REQUEST)
+
+
+def test_improves_on_the_default_design_and_matches_the_core(client, core_reference):
     feedback = []
-    goal = Optimize.Goal(experiment=EXPERIMENT, method="cmaes", budget=12, samples=32, iterations=6, seed=3)
+    goal = Optimize.Goal(experiment=EXPERIMENT, **REQUEST)
     _, future = send(client, goal, feedback=lambda m: feedback.append(m.feedback))
     result = wait_future(future, 150.0).result
     assert result.success, result.message
@@ -87,12 +99,33 @@ def test_improves_on_the_default_design_and_matches_the_core(client, tmp_path):
     assert len(result.mean_parameters) == 1
     assert result.report_path.endswith("result.json")
     # the same request through the core's pool gives the same answer (MinRad goals = core minRad)
-    with SerialPool() as pool:
-        core = optimize_experiment(EXPERIMENT, pool, out=tmp_path / "core", method="cmaes", budget=12, samples=32,
-                                   iterations=6, seed=3, log_mode="off", report=False)
+    core = core_reference
     assert result.best_parameters[0] == pytest.approx(core.best_parameters["shape"], abs=1e-12)
     assert (result.best_radius_lower, result.best_radius_upper) == (core.best_radius, core.best_radius_upper)
     assert result.mean_parameters[0] == pytest.approx(core.mean_parameters["shape"], abs=1e-12)
+
+
+def test_an_interrupted_run_resumes_to_the_uninterrupted_answer(client, core_reference):
+    first = wait_future(send(client, Optimize.Goal(experiment=EXPERIMENT, max_generations=1, **REQUEST))[1], 150.0)
+    assert first.result.success and first.result.generations == 1 and first.result.evaluations == 4
+    assert "max_generations" in first.result.message
+    run_dir = str(Path(first.result.report_path).parent)
+    feedback = []
+    goal = Optimize.Goal(resume=run_dir, max_generations=10)
+    resumed = wait_future(send(client, goal, feedback=lambda m: feedback.append(m.feedback))[1], 150.0).result
+    assert resumed.success, resumed.message
+    assert [f.generation for f in feedback] == [1, 2]  # generation 0 was not run again
+    assert resumed.evaluations == 12 and resumed.generations == 3
+    core = core_reference
+    assert resumed.best_parameters[0] == pytest.approx(core.best_parameters["shape"], abs=1e-12)
+    assert (resumed.best_radius_lower, resumed.best_radius_upper) == (core.best_radius, core.best_radius_upper)
+    assert resumed.mean_parameters[0] == pytest.approx(core.mean_parameters["shape"], abs=1e-12)
+    assert Path(resumed.report_path).parent == Path(run_dir)
+    for goal, field in ((Optimize.Goal(resume=run_dir, method="grid"), "goal.method"),
+                        (Optimize.Goal(resume=run_dir, seed=4), "goal.seed"),
+                        (Optimize.Goal(resume=run_dir, experiment="pendulum"), "goal.experiment")):
+        rejected = wait_future(send(client, goal)[1], 30.0).result
+        assert not rejected.success and rejected.message.startswith(f"goal rejected: {field}"), rejected.message
 
 
 def test_cancel_cancels_every_minrad_goal(client, nodes):
@@ -147,6 +180,11 @@ def test_cancel_cancels_every_minrad_goal(client, nodes):
     (Optimize.Goal(experiment=EXPERIMENT, sigma0=2.0), "goal.sigma0"),
     (Optimize.Goal(experiment=EXPERIMENT, samples=0), "goal.samples"),
     (Optimize.Goal(experiment=EXPERIMENT, seed=-5), "goal.seed"),
+    (Optimize.Goal(experiment=EXPERIMENT, popsize=1), "goal.popsize"),
+    (Optimize.Goal(experiment=EXPERIMENT, max_generations=0), "goal.max_generations"),
+    (Optimize.Goal(experiment=EXPERIMENT, max_time=0.0), "goal.max_time"),
+    (Optimize.Goal(experiment=EXPERIMENT, max_time=float("inf")), "goal.max_time"),
+    (Optimize.Goal(resume="/nonexistent/run"), "goal.resume"),
 ])
 def test_invalid_goal_is_rejected_with_its_reason(client, goal, field):
     t0 = time.monotonic()
