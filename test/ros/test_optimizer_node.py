@@ -196,3 +196,22 @@ def test_invalid_goal_is_rejected_with_its_reason(client, goal, field):
     assert field in response.result.message
     assert response.result.evaluations == 0
     assert time.monotonic() - t0 < 10.0
+
+
+def test_candidate_goals_name_an_experiment_the_server_loads_as_it_was(tmp_path):
+    """A run's MinRad goals name its experiment by name, or by file; a run made with
+    overrides the goals cannot carry is refused, naming goal.resume."""
+    import yaml
+
+    from robustness_ros.core.experiment import load_experiment
+    from robustness_ros.core.requests import RequestError
+    from robustness_ros.nodes.optimizer_node import candidate_experiment
+
+    assert candidate_experiment(load_experiment(EXPERIMENT)) == EXPERIMENT
+    doc = yaml.safe_load(load_experiment(EXPERIMENT).to_yaml())
+    doc["minrad"]["samples"] = 5  # same name, a different document: only the file gives it
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    assert candidate_experiment(load_experiment(path)) == str(path)
+    with pytest.raises(RequestError, match="^resume: .*overrides"):
+        candidate_experiment(load_experiment(EXPERIMENT, {"minrad.samples": 7}))
