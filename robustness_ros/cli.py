@@ -249,7 +249,7 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=("serial", "process", "ray"),
                    help="evaluation pool (default: serial for 1 worker, else process)")
     p.add_argument("--ray-address", metavar="ADDR",
-                   help="with --backend ray: join this cluster (host:port, auto, ray://host:port); default local")
+                   help="with --backend ray: join this cluster (the head's host:port, or auto); default local")
 
 
 def add_command(subparsers, name: str, func: Callable, help: str) -> argparse.ArgumentParser:

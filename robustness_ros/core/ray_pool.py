@@ -16,8 +16,11 @@ and the trial is ``"timeout_wall"``. A system that cannot be built raises in the
 
 ``address=None`` starts a local Ray instance listening on 127.0.0.1 only (no dashboard)
 unless Ray is already initialised in this process; ``"host:port"`` (the head's GCS) or
-``"auto"`` joins an existing cluster, ``"ray://host:port"`` too with ``ray[client]``
-installed (its nodes need ``robustness_ros`` importable). Actors take 1 CPU each: a cluster
+``"auto"`` joins an existing cluster (its nodes need ``robustness_ros`` importable; with
+token authentication the driver needs the cluster's token, e.g. ``RAY_AUTH_TOKEN``, as any
+Ray driver does). ``ray://`` (Ray Client) is refused: tried with Ray 2.60, its server
+started a second cluster and the run hung; run the driver on a cluster node instead.
+Actors take 1 CPU each: a cluster
 without ``workers`` free CPUs is an error at once. :meth:`close` kills the actors and
 shuts Ray down only if this pool started it.
 """
@@ -51,7 +54,7 @@ _ray_started_here = False  # this module called ray.init (so the last pool shuts
 def _check_reachable(address: str, timeout: float = 5.0) -> None:
     """Fail fast on a ``host:port`` nobody listens on (ray.init would retry for minutes)."""
     host, sep, port = address.rpartition(":")
-    if address == "auto" or address.startswith("ray://") or not sep or not port.isdigit():
+    if address == "auto" or not sep or not port.isdigit():
         return
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
@@ -151,7 +154,10 @@ class RayPool(DispatchedPool):
         if trial_timeout is not None and not trial_timeout > 0:
             raise ValueError(f"trial_timeout must be > 0 s, got {trial_timeout!r}")
         if address is not None and not (isinstance(address, str) and address):
-            raise ValueError(f"ray address must be 'auto', 'ray://host:port' or host:port, got {address!r}")
+            raise ValueError(f"ray address must be 'auto' or the head's host:port, got {address!r}")
+        if address is not None and address.startswith("ray://"):
+            raise ValueError(f"ray address {address!r}: Ray Client (ray://) is not supported; run on a cluster "
+                             "node and give the head's host:port (its GCS port, 6379 by default) or 'auto'")
         self.workers = workers
         self.trial_timeout = trial_timeout
         self.address = address

@@ -126,6 +126,8 @@ def test_invalid_arguments_name_the_problem():
         RayPool(1, trial_timeout=-1)
     with pytest.raises(ValueError, match="address"):
         RayPool(1, address="")
+    with pytest.raises(ValueError, match="ray://.*not supported.*host:port"):
+        RayPool(1, address="ray://127.0.0.1:10001")
 
 
 def _gone(pid: int, timeout: float = 10.0) -> bool:
