@@ -10,6 +10,7 @@ a ROS_DOMAIN_ID of its own).
     ./run.sh -- python bench/soak_minrad_server.py --quick          # 3 rounds x 8 goals
     ./run.sh -- python bench/soak_minrad_server.py --rounds 20 --goals 16
     ./run.sh -- python bench/soak_minrad_server.py --quick --json   # figures as JSON (for tests)
+    ./run.sh -- python bench/soak_minrad_server.py --result-timeout 2   # results dropped after 2 s
 
 Exit status 0 when every check passed, 1 otherwise.
 """
@@ -100,7 +101,8 @@ def send_round(action, MinRad, requests: list[dict], deadline: float) -> list:
     return responses
 
 
-def soak(rounds: int, goals: int, workers: int, samples: int, iterations: int, max_time: float, log=print) -> dict:
+def soak(rounds: int, goals: int, workers: int, samples: int, iterations: int, max_time: float, log=print,
+         result_timeout: int | None = None) -> dict:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     import rclpy
@@ -117,7 +119,8 @@ def soak(rounds: int, goals: int, workers: int, samples: int, iterations: int, m
     expected = [core_answer(r) for r in requests]
     log(f"core answers for {goals} requests in {time.monotonic() - t0:.1f} s "
         f"(experiments {', '.join(EXPERIMENTS)}, {samples} samples x {iterations} iterations)")
-    server = subprocess.Popen([sys.executable, "-m", SERVER, "--ros-args", "-p", f"workers:={workers}"],
+    params = ["-p", f"workers:={workers}"] + (["-p", f"result_timeout:={result_timeout}"] if result_timeout else [])
+    server = subprocess.Popen([sys.executable, "-m", SERVER, "--ros-args", *params],
                               cwd=ROOT, env=dict(os.environ),
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     stderr_lines: list[str] = []
@@ -202,6 +205,7 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=8)
     p.add_argument("--iterations", type=int, default=6)
     p.add_argument("--max-time", type=float, default=600.0, help="stop after this many seconds (default 600)")
+    p.add_argument("--result-timeout", type=int, help="the server's result_timeout in s (default: its 900)")
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout (tables go to stderr)")
     args = p.parse_args(argv)
     if args.quick:
@@ -212,7 +216,8 @@ def main(argv=None) -> int:
     def log(msg):
         print(msg, file=sys.stderr if args.json else sys.stdout, flush=True)
 
-    report = soak(args.rounds, args.goals, args.workers, args.samples, args.iterations, args.max_time, log)
+    report = soak(args.rounds, args.goals, args.workers, args.samples, args.iterations, args.max_time, log,
+                  args.result_timeout)
     if args.json:
         print(json.dumps(report))
     return 0 if report["ok"] else 1

@@ -117,3 +117,18 @@ def test_minimal_radius_agrees_with_the_ode_pendulum_and_repeats():
 def test_bad_settings_are_named(overrides, field):
     with pytest.raises(ExperimentError, match=field.replace("system.", r"system\.")):
         build_system(load_experiment("bullet_pendulum", overrides))
+
+
+def test_the_twin_experiments_differ_only_in_the_simulator():
+    """bullet_pendulum.yaml repeats pendulum.yaml so each reads alone; this keeps them in
+    sync: the same disturbances, bounds, parameters, attractor and minRad settings."""
+    import copy
+
+    ode, bullet = (copy.deepcopy(load_experiment(n).raw) for n in ("pendulum", "bullet_pendulum"))
+    for doc in (ode, bullet):
+        for key in ("name", "description"):
+            doc.pop(key)
+        doc["system"].pop("type")
+        doc["system"].pop("dt")
+        doc["minrad"].pop("workers")
+    assert bullet == ode
