@@ -50,8 +50,8 @@ class MinRadServer(Node):
         self.trial_timeout = declare(self, "trial_timeout", 0.0, "wall-clock seconds after which a hung trial is "
                                      "stopped and counted failed (0 = no limit)", float_range=(0.0, 86400.0),
                                      read_only=True)
-        self.result_timeout = declare(self, "result_timeout", 900, "s a finished goal's result is kept for clients "
-                                      "to fetch (rclpy's default 900); memory held grows with goals per window",
+        self.result_timeout = declare(self, "result_timeout", 900, "s a finished goal's result stays available to "
+                                      "clients (rclpy's default 900)",
                                       integer_range=(1, 86400), read_only=True)
         self.pool = open_pool(self.backend, self.workers, address=self.ray_address or None,
                               trial_timeout=self.trial_timeout or None)
