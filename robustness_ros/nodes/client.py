@@ -100,9 +100,11 @@ def call_service(srv_type, name: str, request, *, timeout: float = 600.0, attemp
             raise TimeoutError(f"service {name} not found over DDS within 30 s")
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            response = client.spin_until(cli.call_async(request), min(attempt, deadline - time.monotonic()))
+            future = cli.call_async(request)
+            response = client.spin_until(future, min(attempt, deadline - time.monotonic()))
             if response is not None:
                 return response
+            cli.remove_pending_request(future)  # given up on: no late answer, no error when the node goes
         raise TimeoutError(f"service {name} did not answer within {timeout:g} s")
 
 

@@ -132,8 +132,10 @@ def call(client, request, timeout: float, attempt: float = 10.0):
     response reader yet; the request itself arrived. Use for idempotent services only."""
     deadline = time.monotonic() + timeout
     while True:
+        future = client.call_async(request)
         try:
-            return wait_future(client.call_async(request), min(attempt, max(0.1, deadline - time.monotonic())))
+            return wait_future(future, min(attempt, max(0.1, deadline - time.monotonic())))
         except TimeoutError:
+            client.remove_pending_request(future)  # given up: no late answer, no error when the node goes
             if time.monotonic() >= deadline:
                 raise

@@ -109,9 +109,11 @@ def test_disturbance_message_runs_a_trial_and_reports_the_outcome(pendulum_sim):
     assert wait_for(lambda: pendulum_sim.outcomes, 60.0), "no outcome published"
     outcome = pendulum_sim.outcomes[-1]
     assert outcome.recovered == expected.recovered and list(outcome.physical) == big
-    states = [s.state for s in pendulum_sim.status]
-    assert SimulatorStatus.RECOVERING in states
-    assert states[-1] == (SimulatorStatus.RECOVERED if expected.recovered else SimulatorStatus.FAILED)
+    final = SimulatorStatus.RECOVERED if expected.recovered else SimulatorStatus.FAILED
+    # outcome and status are two topics: the final status may arrive just after the outcome
+    assert wait_for(lambda: pendulum_sim.status[-1].state == final, 10.0), \
+        f"last status {pendulum_sim.status[-1].state}, expected {final}"
+    assert SimulatorStatus.RECOVERING in [s.state for s in pendulum_sim.status]
     # the trial was played back: joint positions moved away from rest during it
     positions = [m.position[0] for _, m in pendulum_sim.joint_states]
     assert max(abs(p) for p in positions) > 1.0
