@@ -60,7 +60,8 @@ def send_goal(action: ActionClient, goal, *, feedback_callback: Callable | None 
         handle = wait(future, attempt)
         if handle is not None:
             return handle
-        cancel_unanswered(action, goal_id)
+        future.add_done_callback(lambda f: f.exception())  # abandoned: a late error is nobody's to report
+        cancel_unanswered(action, goal_id).add_done_callback(lambda f: f.exception())
         if on_retry is not None and n < attempts:
             on_retry(n)
     raise TimeoutError(f"the action server did not answer the goal ({attempts} tries, {attempt:g} s each)")
