@@ -14,7 +14,7 @@ from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from .goals import send_goal
+from .goals import ResultRetry, send_goal
 
 
 class ClientNode:
@@ -60,14 +60,20 @@ def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str =
             handle = send_goal(action_client, goal, feedback_callback=feedback, wait=client.spin_until)
             if not handle.accepted:
                 raise RuntimeError("the goal was not accepted")
-            result_future = handle.get_result_async()
+            answers = []
+            handle.get_result_async().add_done_callback(answers.append)
+            overdue = ResultRetry()  # a lost result answer is asked for again
+            deadline = time.monotonic() + timeout
             try:
-                response = client.spin_until(result_future, timeout)
+                while not answers and time.monotonic() < deadline:
+                    client.executor.spin_once(timeout_sec=0.1)
+                    overdue.poll(handle, answers.append)
             except KeyboardInterrupt:
-                response = None
+                pass
+            response = answers[0].result() if answers else None
             if response is None:
                 client.spin_until(handle.cancel_goal_async(), 10.0)
-                response = client.spin_until(result_future, 10.0)
+                response = client.spin_until(handle.get_result_async(), 10.0)
                 if response is None:
                     raise TimeoutError(f"no result within {timeout:g} s; the goal was cancelled")
             return response.result

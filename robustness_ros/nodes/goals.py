@@ -1,4 +1,4 @@
-"""Sending an action goal so that a lost goal response does not hang the sender.
+"""Sending an action goal, and getting its result, so that a lost answer does not hang.
 
 Right after discovery Fast DDS may drop a service *response* (the server has not yet
 matched the client's response reader: "failed to send response ... client will not receive
@@ -7,14 +7,21 @@ whose client never hears it was accepted. ``send_goal`` waits ``attempt`` second
 acceptance; on silence it cancels that goal by its id (the cancel *request* reaches the
 server, so the orphan stops) and sends the goal again under a new id. Feedback is passed on
 only for the goal in force, so an orphan's feedback never mixes in.
+
+The result answer can be lost the same way. The status topic (reliable, transient local)
+still says when a goal ended, so :class:`ResultRetry` asks again for a result that has not
+arrived ``grace`` seconds after its goal ended (asking again is harmless: the server keeps
+results for its ``result_timeout``).
 """
 
 from __future__ import annotations
 
 import threading
+import time
 import uuid
 from collections.abc import Callable
 
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.action.client import ClientGoalHandle
 from unique_identifier_msgs.msg import UUID
@@ -65,3 +72,28 @@ def send_goal(action: ActionClient, goal, *, feedback_callback: Callable | None 
         if on_retry is not None and n < attempts:
             on_retry(n)
     raise TimeoutError(f"the action server did not answer the goal ({attempts} tries, {attempt:g} s each)")
+
+
+ENDED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
+
+
+class ResultRetry:
+    """Re-requests results that are overdue: :meth:`poll` is called regularly for each goal
+    still without a result; once the goal's status has said "ended" for ``grace`` seconds it
+    requests the result again, its answer going to ``on_result(future)``."""
+
+    def __init__(self, grace: float = 5.0):
+        self.grace = grace
+        self._ended_at: dict[bytes, float] = {}
+        self.requests = 0  # results asked for again (for tests and logs)
+
+    def poll(self, handle: ClientGoalHandle, on_result: Callable) -> None:
+        if handle.status not in ENDED:
+            return
+        key = bytes(handle.goal_id.uuid)
+        now = time.monotonic()
+        ended_at = self._ended_at.setdefault(key, now)
+        if now - ended_at >= self.grace:
+            self._ended_at[key] = now
+            self.requests += 1
+            handle.get_result_async().add_done_callback(on_result)

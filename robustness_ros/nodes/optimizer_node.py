@@ -30,7 +30,7 @@ from ..core.experiment import ExperimentError, load_experiment
 from ..core.optimize import DEFAULT_RUNS_DIR, Optimization
 from ..core.optimize_eval import CandidateResult
 from ..core.requests import RequestError
-from .goals import send_goal
+from .goals import ResultRetry, send_goal
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
@@ -84,7 +84,8 @@ class MinRadGoalEvaluator:
 
         def on_result(i, future):
             with lock:
-                responses[i] = future.result()
+                if responses[i] is None:
+                    responses[i] = future.result()
             changed.set()
 
         for i, c in enumerate(candidates):
@@ -105,11 +106,15 @@ class MinRadGoalEvaluator:
             handle.get_result_async().add_done_callback(lambda f, i=i: on_result(i, f))
 
         cancelled = False
+        overdue = ResultRetry()
         while True:
             with lock:
                 done = sum(r is not None for r in responses) + len(errors)
+                waiting = [(i, h) for i, h in enumerate(handles) if h is not None and responses[i] is None]
             if done >= n:
                 break
+            for i, h in waiting:  # a lost result answer is asked for again
+                overdue.poll(h, lambda f, i=i: on_result(i, f))
             if errors:
                 break
             if should_stop():

@@ -148,6 +148,26 @@ def test_a_lost_acceptance_is_sent_again_and_the_orphan_cancelled(client):
     assert feedback_ids and set(feedback_ids) == {bytes(handle.goal_id.uuid)}
 
 
+def test_a_lost_result_is_asked_for_again_once_the_goal_ended(client):
+    """As if the result answer had been lost: nobody asks for the result up front; the
+    status topic says the goal ended, and ResultRetry asks for it after its grace period."""
+    from robustness_ros.nodes.goals import ResultRetry, send_goal
+
+    handle = send_goal(client, MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="off"))
+    assert handle.accepted
+    overdue = ResultRetry(grace=0.5)
+    answers = []
+    deadline = time.monotonic() + 120.0
+    while not answers and time.monotonic() < deadline:
+        overdue.poll(handle, answers.append)
+        time.sleep(0.05)
+    assert answers, "no result"
+    assert overdue.requests >= 1
+    result = answers[0].result().result
+    expected = core_minrad(samples=6, iterations=5, seed=11)
+    assert result.success and (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_shuts_down_cleanly(ros_context, tmp_path, sig):
     err = tmp_path / "server.err"
