@@ -10,11 +10,10 @@ import time
 from collections.abc import Callable
 
 import rclpy
-from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from .goals import ResultRetry, send_goal
+from .goals import GoalClient, ResultRetry, expired
 
 
 class ClientNode:
@@ -52,17 +51,17 @@ def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str =
     from robustness_interfaces.action import MinRad
 
     with ClientNode("robustness_minrad_client") as client:
-        action_client = ActionClient(client.node, MinRad, action)
+        action_client = GoalClient(client.node, MinRad, action)
         try:
             if not action_client.wait_for_server(timeout_sec=discovery_timeout):
                 raise TimeoutError(f"no {action} action server found over DDS within {discovery_timeout:g} s")
             feedback = (lambda msg: on_feedback(msg.feedback)) if on_feedback else None
-            handle = send_goal(action_client, goal, feedback_callback=feedback, wait=client.spin_until)
+            handle = action_client.send(goal, feedback_callback=feedback, wait=client.spin_until)
             if not handle.accepted:
                 raise RuntimeError("the goal was not accepted")
             answers = []
             handle.get_result_async().add_done_callback(answers.append)
-            overdue = ResultRetry()  # a lost result answer is asked for again
+            overdue = ResultRetry(action_client)  # a lost result answer is asked for again
             deadline = time.monotonic() + timeout
             try:
                 while not answers and time.monotonic() < deadline:
@@ -76,6 +75,8 @@ def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str =
                 response = client.spin_until(handle.get_result_async(), 10.0)
                 if response is None:
                     raise TimeoutError(f"no result within {timeout:g} s; the goal was cancelled")
+            if expired(response):
+                raise RuntimeError("the result expired at the server before it was fetched (its result_timeout)")
             return response.result
         finally:
             action_client.destroy()

@@ -1,17 +1,21 @@
-"""Sending an action goal, and getting its result, so that a lost answer does not hang.
+"""Sending action goals and getting their results so that a lost answer does not hang.
 
 Right after discovery Fast DDS may drop a service *response* (the server has not yet
 matched the client's response reader: "failed to send response ... client will not receive
 response"); the request itself arrived. For an action goal the server then runs a goal
-whose client never hears it was accepted. ``send_goal`` waits ``attempt`` seconds for the
-acceptance; on silence it cancels that goal by its id (the cancel *request* reaches the
-server, so the orphan stops) and sends the goal again under a new id. Feedback is passed on
-only for the goal in force, so an orphan's feedback never mixes in.
+whose client never hears it was accepted. A goal's acceptance can also be slow for a good
+reason: a busy server takes new goals only when an executor thread is free.
 
-The result answer can be lost the same way. The status topic (reliable, transient local)
-still says when a goal ended, so :class:`ResultRetry` asks again for a result that has not
-arrived ``grace`` seconds after its goal ended (asking again is harmless: the server keeps
-results for its ``result_timeout``).
+:class:`GoalClient` is an ``ActionClient`` that also follows the server's status topic
+(reliable, transient local), which says which goals the server accepted and which ended.
+``send`` waits for the acceptance answer; when none came within ``attempt`` seconds but the
+status lists the goal, the goal runs and only the answer was lost, so the goal is adopted
+(its feedback and result still reach this client by goal id). A goal the status does not
+list is still queued at the server and is waited for; nothing is sent twice.
+:class:`ResultRetry` asks again for a result whose goal the status says ended ``grace``
+seconds ago without an answer (the server keeps results for its ``result_timeout``).
+A *rejection* whose answer is lost is not detected (rejected goals have no status); this
+project's servers accept every goal and reject invalid ones in execute (ABORTED).
 """
 
 from __future__ import annotations
@@ -21,10 +25,13 @@ import time
 import uuid
 from collections.abc import Callable
 
-from action_msgs.msg import GoalStatus
+from action_msgs.msg import GoalStatus, GoalStatusArray
 from rclpy.action import ActionClient
 from rclpy.action.client import ClientGoalHandle
+from rclpy.qos import qos_profile_action_status_default
 from unique_identifier_msgs.msg import UUID
+
+ENDED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
 
 
 def new_goal_id() -> UUID:
@@ -39,56 +46,84 @@ def wait_event(future, timeout: float):
     return future.result() if done.wait(timeout) else None
 
 
-def cancel_unanswered(action: ActionClient, goal_id: UUID):
-    """Ask the server to cancel a goal whose acceptance never reached us (fire and forget)."""
-    accepted = action._action_type.Impl.SendGoalService.Response(accepted=True)  # what the lost answer said
-    return ClientGoalHandle(action, goal_id, accepted).cancel_goal_async()
+def _retrieve(future) -> None:
+    future.exception()  # an abandoned future's late error is nobody's to report
 
 
-def send_goal(action: ActionClient, goal, *, feedback_callback: Callable | None = None,
-              wait: Callable = wait_event, attempt: float = 10.0, attempts: int = 3,
-              on_retry: Callable[[int], None] | None = None) -> ClientGoalHandle:
-    """Send ``goal`` and return its goal handle (accepted or rejected).
+def _cancel_if_accepted(future) -> None:
+    """For a goal given up on before its answer came: cancel it if it was accepted after all."""
+    if future.exception() is None and future.result().accepted:
+        future.result().cancel_goal_async().add_done_callback(_retrieve)
 
-    ``wait(future, seconds)`` returns the future's result or None on timeout: ``wait_event``
-    when an executor spins elsewhere, or a spinning wait such as ``ClientNode.spin_until``.
-    Raises ``TimeoutError`` when none of ``attempts`` tries got an answer."""
-    current = [b""]
 
-    def on_feedback(msg):
-        if bytes(msg.goal_id.uuid) == current[0]:
-            feedback_callback(msg)
+class GoalClient(ActionClient):
+    """An ``ActionClient`` that knows its server's goal statuses; see the module docstring."""
 
-    for n in range(1, attempts + 1):
+    def __init__(self, node, action_type, action_name: str, **kwargs):
+        super().__init__(node, action_type, action_name, **kwargs)
+        self._statuses: dict[bytes, int] = {}
+        self._statuses_lock = threading.Lock()
+        self._status_node = node
+        self._status_sub = node.create_subscription(
+            GoalStatusArray, f"{action_name}/_action/status", self._on_status, qos_profile_action_status_default,
+            callback_group=kwargs.get("callback_group"))
+
+    def _on_status(self, msg: GoalStatusArray) -> None:
+        with self._statuses_lock:
+            for s in msg.status_list:
+                self._statuses[bytes(s.goal_info.goal_id.uuid)] = s.status
+
+    def goal_status(self, goal_id: UUID) -> int | None:
+        """The server's last published status of the goal, None if it never listed it."""
+        with self._statuses_lock:
+            return self._statuses.get(bytes(goal_id.uuid))
+
+    def send(self, goal, *, feedback_callback: Callable | None = None, wait: Callable = wait_event,
+             attempt: float = 10.0, timeout: float | None = None, should_stop: Callable[[], bool] | None = None,
+             step: float = 1.0) -> ClientGoalHandle | None:
+        """Send ``goal``; return its goal handle (accepted or rejected), or None when
+        ``should_stop()`` turned true first (the goal is then cancelled if it is accepted later).
+
+        ``wait(future, seconds)`` returns the future's result or None on timeout: ``wait_event``
+        when an executor spins elsewhere, or a spinning wait such as ``ClientNode.spin_until``.
+        Raises ``TimeoutError`` after ``timeout`` seconds without acceptance (None: no limit)."""
         goal_id = new_goal_id()
-        current[0] = bytes(goal_id.uuid)
-        future = action.send_goal_async(goal, feedback_callback=on_feedback if feedback_callback else None,
-                                        goal_uuid=goal_id)
-        handle = wait(future, attempt)
-        if handle is not None:
-            return handle
-        future.add_done_callback(lambda f: f.exception())  # abandoned: a late error is nobody's to report
-        cancel_unanswered(action, goal_id).add_done_callback(lambda f: f.exception())
-        if on_retry is not None and n < attempts:
-            on_retry(n)
-    raise TimeoutError(f"the action server did not answer the goal ({attempts} tries, {attempt:g} s each)")
+        future = self.send_goal_async(goal, feedback_callback=feedback_callback, goal_uuid=goal_id)
+        start = time.monotonic()
+        while True:
+            handle = wait(future, step)
+            if handle is not None:
+                return handle
+            waited = time.monotonic() - start
+            if waited >= attempt and self.goal_status(goal_id) is not None:  # it runs; the answer was lost
+                future.add_done_callback(_retrieve)
+                accepted = self._action_type.Impl.SendGoalService.Response(accepted=True)
+                return ClientGoalHandle(self, goal_id, accepted)
+            if should_stop is not None and should_stop():
+                future.add_done_callback(_cancel_if_accepted)
+                return None
+            if timeout is not None and waited >= timeout:
+                future.add_done_callback(_cancel_if_accepted)
+                raise TimeoutError(f"the action server did not accept the goal within {timeout:g} s")
 
-
-ENDED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
+    def destroy(self):
+        self._status_node.destroy_subscription(self._status_sub)
+        super().destroy()
 
 
 class ResultRetry:
     """Re-requests results that are overdue: :meth:`poll` is called regularly for each goal
-    still without a result; once the goal's status has said "ended" for ``grace`` seconds it
-    requests the result again, its answer going to ``on_result(future)``."""
+    still without a result; once ``client``'s status has said the goal ended ``grace``
+    seconds ago it requests the result again, its answer going to ``on_result(future)``."""
 
-    def __init__(self, grace: float = 5.0):
+    def __init__(self, client: GoalClient, grace: float = 5.0):
+        self.client = client
         self.grace = grace
         self._ended_at: dict[bytes, float] = {}
         self.requests = 0  # results asked for again (for tests and logs)
 
     def poll(self, handle: ClientGoalHandle, on_result: Callable) -> None:
-        if handle.status not in ENDED:
+        if self.client.goal_status(handle.goal_id) not in ENDED:
             return
         key = bytes(handle.goal_id.uuid)
         now = time.monotonic()
@@ -97,3 +132,8 @@ class ResultRetry:
             self._ended_at[key] = now
             self.requests += 1
             handle.get_result_async().add_done_callback(on_result)
+
+
+def expired(response) -> bool:
+    """A result answer for a goal the server no longer knows (its ``result_timeout`` passed)."""
+    return response.status == GoalStatus.STATUS_UNKNOWN

@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
-from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -30,7 +31,7 @@ from ..core.experiment import ExperimentError, load_experiment
 from ..core.optimize import DEFAULT_RUNS_DIR, Optimization
 from ..core.optimize_eval import CandidateResult
 from ..core.requests import RequestError
-from .goals import ResultRetry, send_goal
+from .goals import GoalClient, ResultRetry, expired
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
@@ -46,17 +47,18 @@ def given_fields(goal) -> dict:
     return {k: v for k, v in fields.items() if v is not None}
 
 
-def candidate_experiment(experiment) -> str:
+def candidate_experiment(experiment, field: str = "resume") -> str:
     """How the candidates' MinRad goals name the run's experiment: by name, or by its file
-    when that is what gives the same document (a resumed run made from a file)."""
-    for reference in (experiment.name, experiment.source):
+    (an absolute path: the minrad server may run elsewhere) when that is what gives the same
+    document. Raises a :class:`RequestError` naming ``field`` when neither does."""
+    for reference in (experiment.name, str(Path(experiment.source).resolve()) if experiment.source else ""):
         try:
             if reference and load_experiment(reference).raw == experiment.raw:
                 return reference
         except ExperimentError:
             pass
-    raise RequestError("resume", f"the run's experiment {experiment.name!r} is not one the minrad server can load "
-                                 "as it was (was it changed, or made with --set overrides?)")
+    raise RequestError(field, f"the run's experiment {experiment.name!r} is not one the minrad server can load "
+                              "as it was (was it changed, or made with --set overrides?)")
 
 
 class MinRadGoalEvaluator:
@@ -65,7 +67,7 @@ class MinRadGoalEvaluator:
     futures with a threading event (never spinning: the node's executor spins in other
     threads)."""
 
-    def __init__(self, client: ActionClient, experiment: str, samples: int, iterations: int, log_mode: str = "off",
+    def __init__(self, client: GoalClient, experiment: str, samples: int, iterations: int, log_mode: str = "off",
                  cancel_timeout: float = 15.0):
         self.client = client
         self.experiment = experiment
@@ -93,10 +95,8 @@ class MinRadGoalEvaluator:
             goal = MinRad.Goal(experiment=self.experiment, parameter_names=names,
                                parameter_values=[float(c.parameters[k]) for k in names], samples=self.samples,
                                iterations=self.iterations, seed=int(c.seed), log_mode=self.log_mode)
-            try:
-                handle = send_goal(self.client, goal)  # survives a lost acceptance (see goals.py)
-            except TimeoutError as exc:
-                errors.append(f"candidate {c.index}: {exc}")
+            handle = self.client.send(goal, should_stop=should_stop)  # a lost acceptance is adopted (goals.py)
+            if handle is None:  # stopped while the server had not taken the goal yet
                 break
             with lock:
                 handles[i] = handle
@@ -106,7 +106,7 @@ class MinRadGoalEvaluator:
             handle.get_result_async().add_done_callback(lambda f, i=i: on_result(i, f))
 
         cancelled = False
-        overdue = ResultRetry()
+        overdue = ResultRetry(self.client)
         while True:
             with lock:
                 done = sum(r is not None for r in responses) + len(errors)
@@ -131,6 +131,9 @@ class MinRadGoalEvaluator:
             if response is None:  # cancelled before it answered
                 out.append(CandidateResult(0.0, 0.0, 0.0, 0, cancelled=True))
                 continue
+            if expired(response):
+                raise RuntimeError(f"MinRad goal for candidate {c.index}: its result expired at the server "
+                                   "before it was fetched (raise the server's result_timeout)")
             r = response.result
             if not r.success and not r.cancelled:
                 if r.message.startswith("goal rejected"):  # a request error: the optimisation is wrong
@@ -172,8 +175,9 @@ class OptimizerNode(Node):
         self._stopping = threading.Event()
         self._active = 0
         self._active_lock = threading.Lock()
+        self._run_dirs: set[str] = set()  # run directories of the goals in progress
         group = ReentrantCallbackGroup()
-        self._client = ActionClient(self, MinRad, self.minrad_action, callback_group=group)
+        self._client = GoalClient(self, MinRad, self.minrad_action, callback_group=group)
         self._server = ActionServer(
             self, Optimize, "optimize", execute_callback=self._execute,
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
@@ -195,11 +199,20 @@ class OptimizerNode(Node):
             opt = Optimization.from_request(goal.experiment, resume=goal.resume or None, parent=self.output_directory,
                                             command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}",
                                             **given_fields(goal))
-            experiment = candidate_experiment(opt.settings.experiment)
+            experiment = candidate_experiment(opt.settings.experiment, "resume" if goal.resume else "experiment")
+            run_dir = self._claim(opt.run_dir)
         except RequestError as exc:
             log.warning(f"rejected Optimize goal: goal.{exc}")
             goal_handle.abort()
             return Optimize.Result(success=False, message=f"goal rejected: goal.{exc}")
+        try:
+            return self._optimize(goal_handle, goal, opt, experiment)
+        finally:
+            with self._active_lock:
+                self._run_dirs.discard(run_dir)
+
+    def _optimize(self, goal_handle, goal, opt, experiment):
+        log = self.get_logger()
         if not self._client.wait_for_server(timeout_sec=self.server_timeout):
             goal_handle.abort()
             return Optimize.Result(success=False, message=f"no MinRad server on '{self.minrad_action}' within "
@@ -242,6 +255,15 @@ class OptimizerNode(Node):
         log.info(f"Optimize {settings.experiment.name}: best R* in [{msg.best_radius_lower:.4f}, "
                  f"{msg.best_radius_upper:.4f}] after {result.evaluations} evaluations ({msg.message})")
         return msg
+
+    def _claim(self, run_dir) -> str:
+        """One goal per run directory: a second goal resuming a run in progress is refused."""
+        key = str(Path(run_dir).resolve())
+        with self._active_lock:
+            if key in self._run_dirs:
+                raise RequestError("resume", f"{run_dir} is being run by another goal")
+            self._run_dirs.add(key)
+        return key
 
     def request_stop(self):
         """Stop taking work and end what runs (called before the executor shuts down)."""

@@ -48,14 +48,17 @@ def cluster():
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(16),
                RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0")  # keeps 127.0.0.1 (else Ray advertises the host's address)
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths live under it
-    head = subprocess.Popen([str(Path(sys.executable).with_name("ray")), "start", "--head", "--block",
-                             "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
-                             "--include-dashboard=false", f"--temp-dir={temp}"],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    log = Path(temp) / "head.log"  # a file, not a pipe nobody reads while the head runs
+    with log.open("w") as out:
+        head = subprocess.Popen([str(Path(sys.executable).with_name("ray")), "start", "--head", "--block",
+                                 "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
+                                 "--include-dashboard=false", f"--temp-dir={temp}"],
+                                env=env, stdout=out, stderr=subprocess.STDOUT)
     try:
         if not answers(port, 90.0):
             head.terminate()
-            pytest.fail(f"ray head did not start: {head.communicate(timeout=30)[1][-2000:]}")
+            head.wait(timeout=30)
+            pytest.fail(f"ray head did not start: {log.read_text()[-2000:]}")
         yield f"127.0.0.1:{port}", env
     finally:
         head.terminate()

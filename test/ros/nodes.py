@@ -106,11 +106,10 @@ def wait_future(future, timeout: float):
 
 
 def send(action, goal, feedback=None):
-    """Send a goal (sent again if its acceptance was lost, see robustness_ros/nodes/goals.py)
-    and assert it was accepted; returns the goal handle and the result future."""
-    from robustness_ros.nodes.goals import send_goal
-
-    handle = send_goal(action, goal, feedback_callback=feedback)
+    """Send a goal through a GoalClient (a lost acceptance is adopted, see
+    robustness_ros/nodes/goals.py) and assert it was accepted; returns the goal handle and
+    the result future."""
+    handle = action.send(goal, feedback_callback=feedback, timeout=60.0)
     assert handle.accepted
     return handle, handle.get_result_async()
 

@@ -12,11 +12,11 @@ import pytest
 from action_msgs.msg import GoalStatus
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
+from robustness_ros.nodes.goals import GoalClient
 
 from .nodes import ROOT, Spinner, node_process, send, wait_future
 
@@ -39,7 +39,7 @@ def session(tmp_path_factory):
         context = Context()
         rclpy.init(context=context)
         node = Node("test_bad_goal_client", context=context)
-        action = ActionClient(node, MinRad, "minrad")
+        action = GoalClient(node, MinRad, "minrad")
         spinner = Spinner(MultiThreadedExecutor(context=context))
         spinner.executor.add_node(node)
         try:

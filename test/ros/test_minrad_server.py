@@ -8,11 +8,12 @@ import subprocess
 import time
 
 import pytest
-from rclpy.action import ActionClient
+from action_msgs.msg import GoalStatus
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
+from robustness_ros.nodes.goals import GoalClient
 
 from .nodes import Spinner, alive, children_of, cpu_ticks, node_process, pool_workers, send, wait_for, wait_future
 
@@ -41,7 +42,7 @@ def server(tmp_path):
 @pytest.fixture
 def client(ros_context, server):
     node = Node("test_minrad_client", context=ros_context)
-    action = ActionClient(node, MinRad, "minrad")
+    action = GoalClient(node, MinRad, "minrad")
     spinner = Spinner(MultiThreadedExecutor(context=ros_context))
     spinner.executor.add_node(node)
     assert action.wait_for_server(timeout_sec=30.0), "minrad server not discovered over DDS"
@@ -119,43 +120,45 @@ def test_two_concurrent_goals_both_correct(client):
         assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
 
 
-def test_a_lost_acceptance_is_sent_again_and_the_orphan_cancelled(client):
+def test_a_lost_acceptance_is_adopted_not_sent_again(client):
     """Fast DDS can drop a goal response right after discovery (the goal itself arrived and
-    runs). The loss cannot be caused on demand, so the first answer is ignored here: the
-    sender cancels that goal on the real server, sends the goal again, passes on only the
-    new goal's feedback, and the answer equals the core's."""
-    from robustness_ros.nodes.goals import send_goal, wait_event
+    runs). The loss cannot be caused on demand, so every answer is ignored here: the client
+    finds the goal on the server's status topic, adopts it (no second goal is sent), gets
+    its feedback, and the answer equals the core's."""
+    from robustness_ros.nodes.goals import wait_event
 
     answers = []
 
-    def first_answer_lost(future, timeout):
-        handle = wait_event(future, timeout)
-        answers.append(handle)
-        return None if len(answers) == 1 else handle
+    def answers_lost(future, timeout):
+        answer = wait_event(future, timeout)
+        if answer is not None:
+            answers.append(answer)
+            time.sleep(0.2)
+        return None
 
     feedback_ids = []
     goal = MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="off")
-    handle = send_goal(client, goal, wait=first_answer_lost,
-                       feedback_callback=lambda m: feedback_ids.append(bytes(m.goal_id.uuid)))
-    orphan = answers[0]
-    assert orphan.accepted and handle.accepted and bytes(orphan.goal_id.uuid) != bytes(handle.goal_id.uuid)
+    handle = client.send(goal, wait=answers_lost, attempt=2.0, timeout=60.0,
+                         feedback_callback=lambda m: feedback_ids.append(bytes(m.goal_id.uuid)))
+    real = answers[0]  # what the server did answer
+    assert real.accepted and handle.accepted and bytes(real.goal_id.uuid) == bytes(handle.goal_id.uuid)
     result = wait_future(handle.get_result_async(), 120.0).result
     assert result.success, result.message
     expected = core_minrad(samples=6, iterations=5, seed=11)
     assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
-    orphan_result = wait_future(orphan.get_result_async(), 30.0).result
-    assert orphan_result.cancelled, "the goal whose answer was lost still ran to the end"
-    assert feedback_ids and set(feedback_ids) == {bytes(handle.goal_id.uuid)}
+    assert set(feedback_ids) == {bytes(handle.goal_id.uuid)}
+    assert client.goal_status(handle.goal_id) == GoalStatus.STATUS_SUCCEEDED
 
 
 def test_a_lost_result_is_asked_for_again_once_the_goal_ended(client):
     """As if the result answer had been lost: nobody asks for the result up front; the
     status topic says the goal ended, and ResultRetry asks for it after its grace period."""
-    from robustness_ros.nodes.goals import ResultRetry, send_goal
+    from robustness_ros.nodes.goals import ResultRetry
 
-    handle = send_goal(client, MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="off"))
+    handle = client.send(MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="off"),
+                         timeout=60.0)
     assert handle.accepted
-    overdue = ResultRetry(grace=0.5)
+    overdue = ResultRetry(client, grace=0.5)
     answers = []
     deadline = time.monotonic() + 120.0
     while not answers and time.monotonic() < deadline:
@@ -173,7 +176,7 @@ def test_signal_shuts_down_cleanly(ros_context, tmp_path, sig):
     err = tmp_path / "server.err"
     with node_process(SERVER, "workers:=2", stderr_path=err) as proc:
         node = Node("test_shutdown_client", context=ros_context)
-        action = ActionClient(node, MinRad, "minrad")
+        action = GoalClient(node, MinRad, "minrad")
         try:
             assert action.wait_for_server(timeout_sec=30.0)
             assert wait_for(lambda: len(children_of(proc.pid)) >= 2, 20.0), "pool workers did not start"
@@ -206,7 +209,7 @@ def test_parameter_file_configures_the_server(ros_context, tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         node = Node("test_params_client", context=ros_context)
-        action = ActionClient(node, MinRad, "minrad")
+        action = GoalClient(node, MinRad, "minrad")
         assert action.wait_for_server(timeout_sec=30.0)
         assert wait_for(lambda: len(children_of(proc.pid)) >= 1, 20.0)
         time.sleep(1.0)
@@ -233,7 +236,7 @@ def test_ctrl_c_to_the_process_group_is_clean(ros_context, tmp_path):
                                 stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
     try:
         node = Node("test_ctrl_c_client", context=ros_context)
-        action = ActionClient(node, MinRad, "minrad")
+        action = GoalClient(node, MinRad, "minrad")
         spinner = Spinner(MultiThreadedExecutor(context=ros_context))
         spinner.executor.add_node(node)
         assert action.wait_for_server(timeout_sec=30.0)

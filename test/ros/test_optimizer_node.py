@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 from action_msgs.msg import GoalStatus, GoalStatusArray
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
 from robustness_interfaces.action import Optimize
+from robustness_ros.nodes.goals import GoalClient
 
 from .nodes import Spinner, children_of, cpu_ticks, node_process, send, wait_for, wait_future
 
@@ -39,7 +39,7 @@ def nodes(tmp_path_factory):
 @pytest.fixture
 def client(ros_context, nodes):
     node = Node("test_optimize_client", context=ros_context)
-    action = ActionClient(node, Optimize, "optimize")
+    action = GoalClient(node, Optimize, "optimize")
     statuses: dict[bytes, int] = {}
     first_seen: dict[bytes, int] = {}  # a goal first seen finished is an earlier test's
     lock = threading.Lock()
@@ -110,11 +110,17 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_answer(client, core_ref
     assert first.result.success and first.result.generations == 1 and first.result.evaluations == 4
     assert "max_generations" in first.result.message
     run_dir = str(Path(first.result.report_path).parent)
-    feedback = []
+    # two goals resume it at once: one runs it, the other is refused (one goal per run directory)
+    feedback = ([], [])
     goal = Optimize.Goal(resume=run_dir, max_generations=10)
-    resumed = wait_future(send(client, goal, feedback=lambda m: feedback.append(m.feedback))[1], 150.0).result
+    futures = [send(client, goal, feedback=lambda m, k=k: feedback[k].append(m.feedback))[1] for k in (0, 1)]
+    results = [wait_future(f, 150.0).result for f in futures]
+    k = 0 if results[0].success else 1
+    resumed, refused = results[k], results[1 - k]
     assert resumed.success, resumed.message
-    assert [f.generation for f in feedback] == [1, 2]  # generation 0 was not run again
+    assert not refused.success and refused.message.startswith("goal rejected: goal.resume: "), refused.message
+    assert "being run by another goal" in refused.message
+    assert [f.generation for f in feedback[k]] == [1, 2]  # generation 0 was not run again
     assert resumed.evaluations == 12 and resumed.generations == 3
     core = core_reference
     assert resumed.best_parameters[0] == pytest.approx(core.best_parameters["shape"], abs=1e-12)

@@ -12,11 +12,11 @@ import textwrap
 import time
 
 import pytest
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
+from robustness_ros.nodes.goals import GoalClient
 
 from ..faults import FAULT_FROM, write_faulty
 from .nodes import ROOT, Spinner, alive, node_process, pool_workers, send, wait_for, wait_future
@@ -49,7 +49,7 @@ def client(server):
     context = Context()
     rclpy.init(context=context)
     node = Node("test_fault_client", context=context)
-    action = ActionClient(node, MinRad, "minrad")
+    action = GoalClient(node, MinRad, "minrad")
     spinner = Spinner(MultiThreadedExecutor(context=context))
     spinner.executor.add_node(node)
     assert action.wait_for_server(timeout_sec=30.0), "minrad server not discovered over DDS"

@@ -7,11 +7,11 @@ from __future__ import annotations
 import signal
 
 import pytest
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
+from robustness_ros.nodes.goals import GoalClient
 
 from ..faults import write_faulty
 from .nodes import Spinner, node_process, wait_for
@@ -28,7 +28,7 @@ def test_server_trial_timeout_turns_a_hung_trial_into_a_failure(ros_context, tmp
     err = tmp_path / "server.err"
     with node_process(SERVER, "workers:=2", "trial_timeout:=1.0", stderr_path=err) as proc:
         node = Node("test_timeout_client", context=ros_context)
-        action = ActionClient(node, MinRad, "minrad")
+        action = GoalClient(node, MinRad, "minrad")
         spinner = Spinner(MultiThreadedExecutor(context=ros_context))
         spinner.executor.add_node(node)
         try:
@@ -51,7 +51,7 @@ def test_ray_backend_server_answers_like_the_core(ros_context, tmp_path):
     err = tmp_path / "server.err"
     with node_process(SERVER, "workers:=2", "backend:=ray", stderr_path=err) as proc:
         node = Node("test_ray_client", context=ros_context)
-        action = ActionClient(node, MinRad, "minrad")
+        action = GoalClient(node, MinRad, "minrad")
         spinner = Spinner(MultiThreadedExecutor(context=ros_context))
         spinner.executor.add_node(node)
         try:
