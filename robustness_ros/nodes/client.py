@@ -56,7 +56,7 @@ def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str =
             if not action_client.wait_for_server(timeout_sec=discovery_timeout):
                 raise TimeoutError(f"no {action} action server found over DDS within {discovery_timeout:g} s")
             feedback = (lambda msg: on_feedback(msg.feedback)) if on_feedback else None
-            handle = action_client.send(goal, feedback_callback=feedback, wait=client.spin_until)
+            handle = action_client.send(goal, feedback_callback=feedback, wait=client.spin_until, timeout=timeout)
             if not handle.accepted:
                 raise RuntimeError("the goal was not accepted")
             answers = []

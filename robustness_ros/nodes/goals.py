@@ -69,9 +69,9 @@ class GoalClient(ActionClient):
             callback_group=kwargs.get("callback_group"))
 
     def _on_status(self, msg: GoalStatusArray) -> None:
-        with self._statuses_lock:
-            for s in msg.status_list:
-                self._statuses[bytes(s.goal_info.goal_id.uuid)] = s.status
+        statuses = {bytes(s.goal_info.goal_id.uuid): s.status for s in msg.status_list}
+        with self._statuses_lock:  # the server lists every goal it keeps: the latest list is the truth
+            self._statuses = statuses
 
     def goal_status(self, goal_id: UUID) -> int | None:
         """The server's last published status of the goal, None if it never listed it."""
@@ -89,26 +89,54 @@ class GoalClient(ActionClient):
         Raises ``TimeoutError`` after ``timeout`` seconds without acceptance (None: no limit)."""
         goal_id = new_goal_id()
         future = self.send_goal_async(goal, feedback_callback=feedback_callback, goal_uuid=goal_id)
+        accepted = self._action_type.Impl.SendGoalService.Response(accepted=True)
         start = time.monotonic()
-        while True:
-            handle = wait(future, step)
-            if handle is not None:
-                return handle
-            waited = time.monotonic() - start
-            if waited >= attempt and self.goal_status(goal_id) is not None:  # it runs; the answer was lost
-                future.add_done_callback(_retrieve)
-                accepted = self._action_type.Impl.SendGoalService.Response(accepted=True)
-                return ClientGoalHandle(self, goal_id, accepted)
-            if should_stop is not None and should_stop():
-                future.add_done_callback(_cancel_if_accepted)
-                return None
-            if timeout is not None and waited >= timeout:
-                future.add_done_callback(_cancel_if_accepted)
-                raise TimeoutError(f"the action server did not accept the goal within {timeout:g} s")
+        try:
+            while True:
+                handle = wait(future, step)
+                if handle is not None:
+                    return handle
+                waited = time.monotonic() - start
+                if waited >= attempt and self.goal_status(goal_id) is not None:  # it runs; the answer was lost
+                    future.add_done_callback(_retrieve)
+                    return ClientGoalHandle(self, goal_id, accepted)
+                if should_stop is not None and should_stop():
+                    break
+                if timeout is not None and waited >= timeout:
+                    raise TimeoutError(f"the action server did not accept the goal within {timeout:g} s")
+        except BaseException:
+            self._give_up(future, goal_id, accepted)
+            raise
+        self._give_up(future, goal_id, accepted)
+        return None
+
+    def _give_up(self, future, goal_id: UUID, accepted) -> None:
+        """Leave no goal running that nobody waits for: cancel it by id now (it may run with
+        its answer lost) and again if the server accepts it later (it may still be queued)."""
+        ClientGoalHandle(self, goal_id, accepted).cancel_goal_async().add_done_callback(_retrieve)
+        future.add_done_callback(_cancel_if_accepted)
 
     def destroy(self):
         self._status_node.destroy_subscription(self._status_sub)
         super().destroy()
+
+
+class ServerWatch:
+    """Says when the client's action server has been unavailable for ``timeout`` seconds
+    (a server that died or was stopped mid-goal), checked at each :meth:`gone` call."""
+
+    def __init__(self, client: ActionClient, timeout: float):
+        self.client = client
+        self.timeout = timeout
+        self._missing_since: float | None = None
+
+    def gone(self) -> bool:
+        if self.client.server_is_ready():
+            self._missing_since = None
+            return False
+        now = time.monotonic()
+        self._missing_since = self._missing_since or now
+        return now - self._missing_since >= self.timeout
 
 
 class ResultRetry:

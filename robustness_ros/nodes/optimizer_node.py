@@ -31,7 +31,7 @@ from ..core.experiment import ExperimentError, load_experiment
 from ..core.optimize import DEFAULT_RUNS_DIR, Optimization
 from ..core.optimize_eval import CandidateResult
 from ..core.requests import RequestError
-from .goals import GoalClient, ResultRetry, expired
+from .goals import GoalClient, ResultRetry, ServerWatch, expired
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
@@ -68,8 +68,9 @@ class MinRadGoalEvaluator:
     threads)."""
 
     def __init__(self, client: GoalClient, experiment: str, samples: int, iterations: int, log_mode: str = "off",
-                 cancel_timeout: float = 15.0):
+                 cancel_timeout: float = 15.0, server_timeout: float = 30.0):
         self.client = client
+        self.server_timeout = server_timeout
         self.experiment = experiment
         self.samples = samples
         self.iterations = iterations
@@ -84,6 +85,9 @@ class MinRadGoalEvaluator:
         lock = threading.Lock()
         changed = threading.Event()
 
+        server = ServerWatch(self.client, self.server_timeout)
+        gone = f"the minrad server was unavailable for {self.server_timeout:g} s"
+
         def on_result(i, future):
             with lock:
                 if responses[i] is None:
@@ -95,8 +99,11 @@ class MinRadGoalEvaluator:
             goal = MinRad.Goal(experiment=self.experiment, parameter_names=names,
                                parameter_values=[float(c.parameters[k]) for k in names], samples=self.samples,
                                iterations=self.iterations, seed=int(c.seed), log_mode=self.log_mode)
-            handle = self.client.send(goal, should_stop=should_stop)  # a lost acceptance is adopted (goals.py)
-            if handle is None:  # stopped while the server had not taken the goal yet
+            # a lost acceptance is adopted, a busy server waited for (goals.py)
+            handle = self.client.send(goal, should_stop=lambda: should_stop() or server.gone())
+            if handle is None:  # stopped, or the server went, before it took the goal
+                if server.gone():
+                    errors.append(f"candidate {c.index}: {gone}")
                 break
             with lock:
                 handles[i] = handle
@@ -116,6 +123,9 @@ class MinRadGoalEvaluator:
             for i, h in waiting:  # a lost result answer is asked for again
                 overdue.poll(h, lambda f, i=i: on_result(i, f))
             if errors:
+                break
+            if server.gone():
+                errors.append(gone)
                 break
             if should_stop():
                 cancelled = True
@@ -232,7 +242,7 @@ class OptimizerNode(Node):
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
         evaluator = MinRadGoalEvaluator(self._client, experiment, settings.samples, settings.iterations,
-                                        self.log_mode)
+                                        self.log_mode, server_timeout=self.server_timeout)
         try:
             result = opt.run(evaluator, on_generation=on_generation, should_stop=should_stop)
         except Exception as exc:  # a failing candidate goal or report: this goal fails, the node lives on

@@ -5,6 +5,8 @@ run (a goal goes to every server of the name; test_server_faults keeps one runni
 from __future__ import annotations
 
 import signal
+import time
+from pathlib import Path
 
 import pytest
 from rclpy.executors import MultiThreadedExecutor
@@ -70,3 +72,40 @@ def test_ray_backend_server_answers_like_the_core(ros_context, tmp_path):
             node.destroy_node()
     assert "terminate called" not in err.read_text()
 
+
+
+@pytest.mark.timeout(150)
+def test_an_optimisation_whose_minrad_server_dies_fails_with_the_reason(ros_context, tmp_path):
+    """The minrad server is SIGKILLed mid-optimisation: the Optimize goal ends (no hang)
+    with a message saying the server was unavailable, and the node lives on."""
+    from robustness_interfaces.action import Optimize
+
+    from .nodes import send, wait_future
+
+    err = tmp_path / "optimizer.err"
+    with node_process(SERVER, "workers:=2", stderr_path=tmp_path / "server.err") as server, \
+            node_process("robustness_ros.nodes.optimizer_node", f"output_directory:={tmp_path / 'runs'}",
+                         "server_timeout:=3.0", stderr_path=err) as optimizer:
+        node = Node("test_optimize_gone_client", context=ros_context)
+        action = GoalClient(node, Optimize, "optimize")
+        spinner = Spinner(MultiThreadedExecutor(context=ros_context))
+        spinner.executor.add_node(node)
+        try:
+            assert action.wait_for_server(timeout_sec=30.0)
+            goal = Optimize.Goal(experiment="ellipsoid", method="cmaes", budget=8, samples=3000, iterations=30, seed=1)
+            _, future = send(action, goal)
+            assert wait_for(lambda: len(workers_of(server)) == 2, 30.0)
+            time.sleep(2.0)  # the candidates' MinRad goals are running
+            server.kill()
+            server.wait()
+            t0 = time.monotonic()
+            result = wait_future(future, 90.0).result
+            assert not result.success and "minrad server was unavailable for 3 s" in result.message, result.message
+            assert time.monotonic() - t0 < 60.0
+            assert Path(result.report_path).is_dir()  # the run directory (checkpoints after each generation)
+            assert optimizer.poll() is None, "the optimizer node died"
+        finally:
+            action.destroy()
+            spinner.stop()
+            node.destroy_node()
+    assert "Traceback" not in err.read_text()
