@@ -98,11 +98,35 @@ class Spinner:
 
 def wait_future(future, timeout: float):
     """Block until an rclpy future (spun elsewhere) is done; returns its result."""
-    done = threading.Event()
-    future.add_done_callback(lambda _f: done.set())
-    if not done.wait(timeout):
+    from robustness_ros.nodes.goals import wait_event
+
+    result = wait_event(future, timeout)
+    if result is None:
         raise TimeoutError(f"no answer within {timeout} s")
-    return future.result()
+    return result
+
+
+@contextmanager
+def goal_client(context, action_type, name: str, node_name: str, *, discovery: float = 30.0,
+                detail=lambda: ""):
+    """A test node with a GoalClient for the action ``name``, spun in the background and
+    connected to its server over DDS (``detail()`` is added to the message if it is not)."""
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.node import Node
+
+    from robustness_ros.nodes.goals import GoalClient
+
+    node = Node(node_name, context=context)
+    action = GoalClient(node, action_type, name)
+    spinner = Spinner(MultiThreadedExecutor(context=context))
+    spinner.executor.add_node(node)
+    try:
+        assert action.wait_for_server(timeout_sec=discovery), f"no {name} action server over DDS {detail()}"
+        yield action
+    finally:
+        action.destroy()
+        spinner.stop()
+        node.destroy_node()
 
 
 def send(action, goal, feedback=None):

@@ -12,13 +12,10 @@ import pytest
 from action_msgs.msg import GoalStatus
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
-from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
-from robustness_ros.nodes.goals import GoalClient
 
-from .nodes import ROOT, Spinner, node_process, send, wait_future
+from .nodes import ROOT, goal_client, node_process, send, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(150)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -38,17 +35,10 @@ def session(tmp_path_factory):
     with node_process(SERVER, "workers:=2", f"log_directory:={tmp / 'logs'}", stderr_path=tmp / "server.err") as proc:
         context = Context()
         rclpy.init(context=context)
-        node = Node("test_bad_goal_client", context=context)
-        action = GoalClient(node, MinRad, "minrad")
-        spinner = Spinner(MultiThreadedExecutor(context=context))
-        spinner.executor.add_node(node)
         try:
-            assert action.wait_for_server(timeout_sec=30.0)
-            yield action, proc, str(broken)
+            with goal_client(context, MinRad, "minrad", "test_bad_goal_client") as action:
+                yield action, proc, str(broken)
         finally:
-            action.destroy()
-            spinner.stop()
-            node.destroy_node()
             rclpy.shutdown(context=context)
     assert "Traceback" not in (tmp / "server.err").read_text()
 

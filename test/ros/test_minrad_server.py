@@ -15,7 +15,18 @@ from rclpy.node import Node
 from robustness_interfaces.action import MinRad
 from robustness_ros.nodes.goals import GoalClient
 
-from .nodes import Spinner, alive, children_of, cpu_ticks, node_process, pool_workers, send, wait_for, wait_future
+from .nodes import (
+    Spinner,
+    alive,
+    children_of,
+    cpu_ticks,
+    goal_client,
+    node_process,
+    pool_workers,
+    send,
+    wait_for,
+    wait_future,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -41,15 +52,8 @@ def server(tmp_path):
 
 @pytest.fixture
 def client(ros_context, server):
-    node = Node("test_minrad_client", context=ros_context)
-    action = GoalClient(node, MinRad, "minrad")
-    spinner = Spinner(MultiThreadedExecutor(context=ros_context))
-    spinner.executor.add_node(node)
-    assert action.wait_for_server(timeout_sec=30.0), "minrad server not discovered over DDS"
-    yield action
-    action.destroy()
-    spinner.stop()
-    node.destroy_node()
+    with goal_client(ros_context, MinRad, "minrad", "test_minrad_client") as action:
+        yield action
 
 
 def test_goal_matches_core_and_reports_every_iteration(client):

@@ -12,14 +12,11 @@ import textwrap
 import time
 
 import pytest
-from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad
-from robustness_ros.nodes.goals import GoalClient
 
 from ..faults import FAULT_FROM, write_faulty
-from .nodes import ROOT, Spinner, alive, node_process, pool_workers, send, wait_for, wait_future
+from .nodes import ROOT, alive, goal_client, node_process, pool_workers, send, wait_for, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -48,15 +45,8 @@ def client(server):
 
     context = Context()
     rclpy.init(context=context)
-    node = Node("test_fault_client", context=context)
-    action = GoalClient(node, MinRad, "minrad")
-    spinner = Spinner(MultiThreadedExecutor(context=context))
-    spinner.executor.add_node(node)
-    assert action.wait_for_server(timeout_sec=30.0), "minrad server not discovered over DDS"
-    yield action
-    action.destroy()
-    spinner.stop()
-    node.destroy_node()
+    with goal_client(context, MinRad, "minrad", "test_fault_client") as action:
+        yield action
     rclpy.shutdown(context=context)
 
 
