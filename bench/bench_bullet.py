@@ -24,9 +24,9 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-from robustness_ros.core.estimate import run_experiment_minrad
-from robustness_ros.core.experiment import load_experiment
-from robustness_ros.core.pool import ExperimentSystemFactory, ProcessPool
+from robustness_ros.core.evaluation.pool import ExperimentSystemFactory, ProcessPool
+from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.systems import build_system
 
 print = functools.partial(print, flush=True)  # noqa: A001  (progress visible through pipes)

@@ -26,8 +26,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from robustness_ros.core.mcap_log import RunLog, make_run_info  # noqa: E402
-from robustness_ros.core.system import Trajectory, TrialResult  # noqa: E402
+from robustness_ros.core.logs.writer import RunLog, make_run_info  # noqa: E402
+from robustness_ros.core.model.system import Trajectory, TrialResult  # noqa: E402
 
 DT = 1 / 240
 JOINTS = [f"{leg}_{part}_joint" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "upper", "lower")]
@@ -70,7 +70,7 @@ def bench_synthetic(trials: int, seconds: float, decimation: int, tmp: Path) -> 
 
 def bench_laikago(pairs: int, tmp: Path, decimation: int | None = None) -> dict | None:
     try:
-        from robustness_ros.core.experiment import load_experiment
+        from robustness_ros.core.model.experiment import load_experiment
         from robustness_ros.core.systems import build_system
 
         exp = load_experiment("laikago_push", {"log.decimation": decimation} if decimation else None)

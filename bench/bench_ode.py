@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from robustness_ros.core.experiment import load_experiment
+from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.systems import build_system
 
 GOAL = 50.0

@@ -18,8 +18,8 @@ import statistics
 import tempfile
 import time
 
-from robustness_ros.core.optimize import optimize_experiment
-from robustness_ros.core.pool import SerialPool
+from robustness_ros.core.evaluation.pool import SerialPool
+from robustness_ros.core.optimize.run import optimize_experiment
 
 OPTIMUM = 2 / 3
 

@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from robustness_ros.core.estimate import run_experiment_minrad
-from robustness_ros.core.experiment import load_experiment
-from robustness_ros.core.pool import ExperimentSystemFactory, ProcessPool, SerialPool
+from robustness_ros.core.evaluation.pool import ExperimentSystemFactory, ProcessPool, SerialPool
+from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.model.experiment import load_experiment
 
 
 def timed(pool, factory, points) -> tuple[float, list[bool]]:

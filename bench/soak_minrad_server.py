@@ -66,8 +66,8 @@ def request(i: int, samples: int, iterations: int) -> dict:
 
 def core_answer(req: dict) -> tuple:
     """The core's result for the same request (serial, no ROS)."""
-    from robustness_ros.core.minrad_service import MinRadRun
-    from robustness_ros.core.pool import SerialPool
+    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
 
     with SerialPool() as pool:
         r = MinRadRun.from_request(req["experiment"], log_mode="off", samples=req["samples"],

@@ -44,8 +44,8 @@ def main(argv=None) -> int:
 
     from robustness_interfaces.action import MinRad
 
+    from .cli.ros_commands import feedback_line, result_lines
     from .nodes.client import send_minrad_goal
-    from .ros_commands import feedback_line, result_lines
 
     server = subprocess.Popen(  # its log goes to stderr; stdout only has pybullet's banner
         [sys.executable, "-m", "robustness_ros.nodes.minrad_server", "--ros-args",
@@ -91,7 +91,7 @@ def main(argv=None) -> int:
 
 
 def _plot_history(result, path: Path, experiment: str) -> None:
-    from .core.plots import plot_bisection_history
+    from .core.analysis.plots import plot_bisection_history
 
     plot_bisection_history(list(result.history), list(result.history_recovered), result.radius_lower,
                            result.radius_upper, path, title=f"{experiment}: minRad bisection")
@@ -104,17 +104,17 @@ def _grid_map(args, result, out: Path) -> None:
 
     import numpy as np
 
-    from .core.brute_force import grid_map
-    from .core.experiment import load_experiment
-    from .core.plots import plot_grid
-    from .core.pool import ExperimentSystemFactory, make_pool
+    from .core.analysis.brute_force import grid_map
+    from .core.analysis.plots import plot_grid
+    from .core.evaluation.pool import ExperimentSystemFactory, make_pool
+    from .core.model.experiment import load_experiment
 
     experiment = load_experiment(args.experiment)
     if experiment.space.dim != 2:
         return
     t0 = time.monotonic()
     factory = ExperimentSystemFactory.from_experiment(experiment)
-    from .cli import stdout_to_stderr
+    from .cli.main import stdout_to_stderr
 
     with stdout_to_stderr(), make_pool(args.workers) as pool:  # keep pybullet's banner out of the output
         evaluate = functools.partial(pool.evaluate, factory, parameters=experiment.parameters.defaults())

@@ -21,8 +21,8 @@ from rclpy.qos import QoSProfile
 
 from robustness_interfaces.action import MinRad
 
-from ..core.minrad_service import MinRadRun, open_pool
-from ..core.requests import RequestError
+from ..core.minrad.run import MinRadRun, open_pool
+from ..core.minrad.settings import RequestError
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations

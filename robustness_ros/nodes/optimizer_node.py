@@ -27,10 +27,10 @@ from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad, Optimize
 
-from ..core.experiment import ExperimentError, load_experiment
-from ..core.optimize import DEFAULT_RUNS_DIR, Optimization
-from ..core.optimize_eval import CandidateResult
-from ..core.requests import RequestError
+from ..core.minrad.settings import RequestError
+from ..core.model.experiment import ExperimentError, load_experiment
+from ..core.optimize.evaluate import CandidateResult
+from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
 from .goals import GoalClient, ResultRetry, ServerWatch, expired
 from .runtime import declare, end_goal, run_node, wait_until_idle
 

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-from ..core.log_reader import LogReadError, open_log
+from ..core.logs.reader import LogReadError, open_log
 from .runtime import declare, run_node
 
 

@@ -32,8 +32,8 @@ from std_srvs.srv import Trigger
 from robustness_interfaces.msg import Disturbance, SimulatorStatus, TrialOutcome
 from robustness_interfaces.srv import Evaluate
 
-from ..core.experiment import ExperimentError, load_experiment
-from ..core.spaces import SpaceError
+from ..core.model.experiment import ExperimentError, load_experiment
+from ..core.model.spaces import SpaceError
 from ..core.systems import build_system
 from .runtime import declare, run_node
 

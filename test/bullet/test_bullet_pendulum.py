@@ -5,9 +5,9 @@ and the ODE ``pendulum`` experiment's classification and minimal radius."""
 import numpy as np
 import pytest
 
-from robustness_ros.core.estimate import run_experiment_minrad
-from robustness_ros.core.experiment import ExperimentError, load_experiment
-from robustness_ros.core.pool import SerialPool
+from robustness_ros.core.evaluation.pool import SerialPool
+from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment
 from robustness_ros.core.systems import build_system
 
 DT = 1.0 / 240.0

@@ -6,7 +6,7 @@ import copy
 import numpy as np
 import pytest
 
-from robustness_ros.core.experiment import ExperimentError, load_experiment, parse_experiment
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
 from robustness_ros.core.systems import build_system
 
 FALLS = {"pitch", "roll", "base_height", "non_foot_contact"}
@@ -223,8 +223,8 @@ def test_unsupported_kind_and_parameter_are_named():
 
 
 def test_same_seed_same_radius_serial_and_two_workers():
-    from robustness_ros.core.estimate import run_experiment_minrad
-    from robustness_ros.core.pool import ProcessPool, SerialPool
+    from robustness_ros.core.evaluation.pool import ProcessPool, SerialPool
+    from robustness_ros.core.minrad.api import run_experiment_minrad
 
     exp = load_experiment("laikago_push")
     kwargs = {"samples": 4, "iterations": 4, "seed": 7}

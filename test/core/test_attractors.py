@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from robustness_ros.core.attractors import (
+from robustness_ros.core.dynamics.attractors import (
     Attractor,
     ConvergenceMonitor,
     FixedPointDetector,

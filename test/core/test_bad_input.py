@@ -15,9 +15,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robustness_ros.core.experiment import ExperimentError, load_experiment, parse_experiment
-from robustness_ros.core.minrad import STRATEGIES
-from robustness_ros.core.requests import RequestError, resolve_minrad
+from robustness_ros.core.minrad.algorithm import STRATEGIES
+from robustness_ros.core.minrad.settings import RequestError, resolve_minrad
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
 from robustness_ros.core.systems import build_system
 
 pytestmark = pytest.mark.timeout(120)
@@ -163,7 +163,7 @@ flag_values = st.one_of(st.integers(-10**6, 0).map(str), st.sampled_from(["x", "
 
 
 def run_cli(argv, capsys):
-    from robustness_ros.cli import main
+    from robustness_ros.cli.main import main
 
     try:
         code = main(argv)

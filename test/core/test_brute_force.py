@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from robustness_ros import Dimension, DisturbanceSpace, estimate_min_radius
-from robustness_ros.core.brute_force import grid_map
-from robustness_ros.core.plots import plot_grid, radius_curve
-from robustness_ros.core.pool import CallableSystemFactory, SerialPool
-from robustness_ros.core.spaces import SpaceError
+from robustness_ros.core.analysis.brute_force import grid_map
+from robustness_ros.core.analysis.plots import plot_grid, radius_curve
+from robustness_ros.core.evaluation.pool import CallableSystemFactory, SerialPool
+from robustness_ros.core.model.spaces import SpaceError
 from robustness_ros.core.systems.analytic import AnalyticEllipsoid
 
 SPACE = DisturbanceSpace([Dimension("push", -200.0, 100.0, unit="N"), Dimension("drop", 0.0, 0.5, unit="m")])

@@ -7,7 +7,7 @@ import sys
 import pytest
 import yaml
 
-from robustness_ros.core.experiment import load_experiment
+from robustness_ros.core.model.experiment import load_experiment
 
 R_STAR = 0.4  # config/analytic_ball.yaml: normalised semi-axes (0.4, 0.6)
 
@@ -84,7 +84,7 @@ def test_grid_needs_two_dimensions(tmp_path):
 
 def test_json_stdout_stays_clean_when_a_simulator_prints_from_c():
     pytest.importorskip("pybullet")  # pybullet prints "argv[0]=" to file descriptor 1 on connect
-    from robustness_ros.core.experiment import available_experiments
+    from robustness_ros.core.model.experiment import available_experiments
     if "bullet_pendulum" not in available_experiments():
         pytest.skip("no bullet_pendulum experiment")
     out = robustness("minrad", "bullet_pendulum", "--samples", "3", "--iterations", "2", "--json", "--quiet",

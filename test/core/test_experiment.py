@@ -3,7 +3,7 @@
 import pytest
 import yaml
 
-from robustness_ros.core.experiment import ExperimentError, apply_overrides, load_experiment, parse_experiment
+from robustness_ros.core.model.experiment import ExperimentError, apply_overrides, load_experiment, parse_experiment
 
 BASE = {
     "name": "t",

@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from robustness_ros.core.minrad_service import MinRadRun
-from robustness_ros.core.pool import ProcessPool, SerialPool
+from robustness_ros.core.evaluation.pool import ProcessPool, SerialPool
+from robustness_ros.core.minrad.run import MinRadRun
 
 from ..faults import FAULT_FROM, write_faulty
 
@@ -24,7 +24,7 @@ TIMEOUT = 1.0  # s, per-trial wall-clock limit of the pools under test
 @pytest.fixture(scope="module")
 def ray_pool():
     pytest.importorskip("ray")
-    from robustness_ros.core.ray_pool import RayPool
+    from robustness_ros.core.evaluation.ray_backend import RayPool
 
     with RayPool(2, trial_timeout=TIMEOUT) as pool:
         yield pool
@@ -51,7 +51,7 @@ def decided(result) -> dict:
 def run(pool, experiment, overrides=None, **request):
     """minRad through ``pool``; returns the result and every decided trial's reason."""
     reasons = []
-    from robustness_ros.core.experiment import load_experiment
+    from robustness_ros.core.model.experiment import load_experiment
 
     exp = load_experiment(experiment, overrides)
     result = MinRadRun.from_request(exp, log_mode="off", **request).execute(

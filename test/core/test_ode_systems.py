@@ -5,8 +5,8 @@ and a brute-force grid integrated separately in this file (pendulum)."""
 import numpy as np
 import pytest
 
-from robustness_ros.core.experiment import ExperimentError, load_experiment
-from robustness_ros.core.system import BatchSystem
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment
+from robustness_ros.core.model.system import BatchSystem
 from robustness_ros.core.systems import build_system
 from robustness_ros.core.systems.ode.integrate import integrate, rk4_step
 

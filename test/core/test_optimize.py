@@ -11,15 +11,15 @@ import numpy as np
 import pytest
 import yaml
 
-from robustness_ros.core.optimize import (
+from robustness_ros.core.evaluation.pool import SerialPool
+from robustness_ros.core.minrad.settings import RequestError
+from robustness_ros.core.optimize.run import (
     Optimization,
     generation_seed,
     optimize_experiment,
     resolve_optimize,
 )
-from robustness_ros.core.pool import SerialPool
-from robustness_ros.core.requests import RequestError
-from robustness_ros.core.variance import radius_spread
+from robustness_ros.core.optimize.variance import radius_spread
 
 OPTIMUM = 2 / 3
 

@@ -10,9 +10,9 @@ import time
 import numpy as np
 import pytest
 
-from robustness_ros.core.experiment import ExperimentError, load_experiment
-from robustness_ros.core.pool import CallableSystemFactory, ExperimentSystemFactory, ProcessPool, SerialPool
-from robustness_ros.core.spaces import Dimension, DisturbanceSpace
+from robustness_ros.core.evaluation.pool import CallableSystemFactory, ExperimentSystemFactory, ProcessPool, SerialPool
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment
+from robustness_ros.core.model.spaces import Dimension, DisturbanceSpace
 
 SPACE = DisturbanceSpace([Dimension("a", -1.0, 1.0), Dimension("b", -1.0, 1.0)])
 POINTS = np.random.default_rng(0).uniform(-1, 1, size=(30, 2))
@@ -224,7 +224,7 @@ class CountingSystem:
 
     def run_trial(self, disturbance, record=False):
         time.sleep(0.02)
-        from robustness_ros.core.system import TrialResult
+        from robustness_ros.core.model.system import TrialResult
         return TrialResult(True, info={"calls": self.calls, "pid": os.getpid()})
 
 

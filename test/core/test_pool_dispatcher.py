@@ -4,8 +4,8 @@ never a caller that waits forever."""
 import numpy as np
 import pytest
 
-from robustness_ros.core.pool import CallableSystemFactory, PoolError, ProcessPool
-from robustness_ros.core.spaces import Dimension, DisturbanceSpace
+from robustness_ros.core.evaluation.pool import CallableSystemFactory, PoolError, ProcessPool
+from robustness_ros.core.model.spaces import Dimension, DisturbanceSpace
 
 SPACE = DisturbanceSpace([Dimension("a", -1.0, 1.0)])
 

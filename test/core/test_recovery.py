@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from robustness_ros.core.attractors import Attractor
-from robustness_ros.core.recovery import FailurePredicate, RecoveryEvaluator, simulate_until_decided
+from robustness_ros.core.dynamics.attractors import Attractor
+from robustness_ros.core.dynamics.recovery import FailurePredicate, RecoveryEvaluator, simulate_until_decided
 
 DT = 0.01
 ORIGIN = Attractor("fixed_point", ["x"], np.zeros((1, 1)))

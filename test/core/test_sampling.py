@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from robustness_ros.core.confidence import binomial_cdf, clopper_pearson_interval, clopper_pearson_upper
-from robustness_ros.core.sampling import directions_near, halton, sphere_points
+from robustness_ros.core.minrad.confidence import binomial_cdf, clopper_pearson_interval, clopper_pearson_upper
+from robustness_ros.core.minrad.sampling import directions_near, halton, sphere_points
 
 
 @pytest.mark.parametrize("method", ["random", "halton"])

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robustness_ros.core.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
+from robustness_ros.core.model.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
 SPACE = DisturbanceSpace([Dimension("push_x", -200.0, 100.0, unit="N"), Dimension("height", 0.0, 0.5, unit="m"),
                           Dimension("tilt", -0.3, 0.0)])

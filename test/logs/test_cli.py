@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from robustness_ros.log_commands import add_log_commands
+from robustness_ros.cli.log_commands import add_log_commands
 
 from .synth import make_trials, write_run
 

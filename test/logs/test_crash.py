@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from robustness_ros.core.log_reader import LogReadError, open_log
-from robustness_ros.core.mcap_log import recover_log
+from robustness_ros.core.logs.reader import LogReadError, open_log
+from robustness_ros.core.logs.writer import recover_log
 
 from .synth import JOINTS, trajectory
 
@@ -26,8 +26,8 @@ CHILD = """
 import sys, time
 sys.path.insert(0, {root!r})
 from test.logs.synth import DIMS, trajectory, run_info
-from robustness_ros.core.mcap_log import RunLog
-from robustness_ros.core.system import TrialResult
+from robustness_ros.core.logs.writer import RunLog
+from robustness_ros.core.model.system import TrialResult
 log = RunLog({path!r}, run_info(), mode="all", chunk_size=32 * 1024, flush_interval=1000.0)
 i = 0
 while True:  # no `with`, no close(): SIGTERM and exit go through the module's exit hooks

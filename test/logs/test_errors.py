@@ -13,8 +13,8 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from robustness_ros.core.log_reader import LogReadError, open_log
-from robustness_ros.core.mcap_log import LogSetupError, RunLog, check_writable, recover_log
+from robustness_ros.core.logs.reader import LogReadError, open_log
+from robustness_ros.core.logs.writer import LogSetupError, RunLog, check_writable, recover_log
 
 from .synth import make_trials, run_info, write_run
 
@@ -118,7 +118,7 @@ import resource, signal, sys
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes beyond the limit fail with EFBIG, as on a full disk
 sys.path.insert(0, {root!r})
 from test.logs.synth import DIMS, make_trials, run_info
-from robustness_ros.core.mcap_log import LogSetupError, RunLog
+from robustness_ros.core.logs.writer import LogSetupError, RunLog
 resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit}))
 try:
     log = RunLog({path!r}, run_info(), mode="all", chunk_size=16 * 1024, min_free_bytes=0)

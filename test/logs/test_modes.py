@@ -12,9 +12,9 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
-from robustness_ros.core.experiment import LogConfig
-from robustness_ros.core.log_reader import LogReadError, open_log
-from robustness_ros.core.mcap_log import OptimizationLog, RunLog, log_file_path
+from robustness_ros.core.logs.reader import LogReadError, open_log
+from robustness_ros.core.logs.writer import OptimizationLog, RunLog, log_file_path
+from robustness_ros.core.model.experiment import LogConfig
 
 from .synth import DIMS, make_trials, run_info, write_run
 
@@ -133,7 +133,7 @@ def test_optimisation_log_has_one_file_per_candidate_and_an_index(tmp_path):
 
 
 def test_decimation_by_time_is_not_applied_twice(tmp_path):
-    from robustness_ros.core.experiment import load_experiment
+    from robustness_ros.core.model.experiment import load_experiment
 
     from .synth import DT, trajectory
 
@@ -163,7 +163,7 @@ def test_decimation_by_time_is_not_applied_twice(tmp_path):
 def test_inconsistent_trajectory_is_rejected_and_the_log_goes_on(tmp_path):
     import signal
 
-    from robustness_ros.core.mcap_log import _on_sigterm
+    from robustness_ros.core.logs.writer import _on_sigterm
 
     bad, good = make_trials(2, steps=10)
     bad.result.trajectory.position = bad.result.trajectory.position[:, :5]

@@ -14,7 +14,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2.metadata import parse_qos
 
 from robustness_ros import __version__
-from robustness_ros.core.log_reader import open_log
+from robustness_ros.core.logs.reader import open_log
 
 from .synth import DIMS, JOINTS, kept_steps, make_trials, trajectory, write_run
 

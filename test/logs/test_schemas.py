@@ -11,9 +11,9 @@ import pytest
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from robustness_ros.core import ros2_schemas
-from robustness_ros.core.log_reader import decode_joint_state, decode_pose_stamped
-from robustness_ros.core.mcap_log import TOPICS, encode_joint_states, encode_poses
+from robustness_ros.core.logs import schemas as ros2_schemas
+from robustness_ros.core.logs.reader import decode_joint_state, decode_pose_stamped
+from robustness_ros.core.logs.writer import TOPICS, encode_joint_states, encode_poses
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -65,8 +65,8 @@ goals = st.fixed_dictionaries({
 
 
 def core_result(g):
-    from robustness_ros.core.minrad_service import MinRadRun
-    from robustness_ros.core.pool import SerialPool
+    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
 
     with SerialPool() as pool:
         return MinRadRun.from_request(

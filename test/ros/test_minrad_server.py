@@ -36,8 +36,8 @@ SERVER = "robustness_ros.nodes.minrad_server"
 
 def core_minrad(**request):
     """The same request answered by the core directly, without ROS."""
-    from robustness_ros.core.minrad_service import MinRadRun
-    from robustness_ros.core.pool import SerialPool
+    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
 
     with SerialPool() as pool:
         return MinRadRun.from_request(EXPERIMENT, log_mode="off", **request).execute(pool)

@@ -71,8 +71,8 @@ REQUEST = dict(method="cmaes", budget=12, samples=32, iterations=6, seed=3)
 @pytest.fixture(scope="module")
 def core_reference(tmp_path_factory):
     """REQUEST answered by the core through its own pool (no ROS)."""
-    from robustness_ros.core.optimize import optimize_experiment
-    from robustness_ros.core.pool import SerialPool
+    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.optimize.run import optimize_experiment
 
     with SerialPool() as pool:
         return optimize_experiment(EXPERIMENT, pool, out=tmp_path_factory.mktemp("core") / "run", log_mode="off",
@@ -209,8 +209,8 @@ def test_candidate_goals_name_an_experiment_the_server_loads_as_it_was(tmp_path)
     overrides the goals cannot carry is refused, naming goal.resume."""
     import yaml
 
-    from robustness_ros.core.experiment import load_experiment
-    from robustness_ros.core.requests import RequestError
+    from robustness_ros.core.minrad.settings import RequestError
+    from robustness_ros.core.model.experiment import load_experiment
     from robustness_ros.nodes.optimizer_node import candidate_experiment
 
     assert candidate_experiment(load_experiment(EXPERIMENT)) == EXPERIMENT

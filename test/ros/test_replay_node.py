@@ -20,8 +20,8 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def pendulum_log(tmp_path_factory):
-    from robustness_ros.core.minrad_service import MinRadRun
-    from robustness_ros.core.pool import SerialPool
+    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
 
     directory = tmp_path_factory.mktemp("logs")
     run = MinRadRun.from_request("pendulum", samples=3, iterations=2, seed=5, log_mode="all",
@@ -32,7 +32,7 @@ def pendulum_log(tmp_path_factory):
 
 
 def test_replay_publishes_the_trial_in_order_with_recorded_timing(ros_context, pendulum_log):
-    from robustness_ros.core.log_reader import open_log
+    from robustness_ros.core.logs.reader import open_log
 
     with open_log(pendulum_log) as log:
         trial_id = max(k for k, n in log.trajectory_steps().items() if n > 20)

@@ -27,7 +27,7 @@ NODE = "robustness_ros.nodes.simulator_node"
 
 
 def core_trial(experiment, disturbance, parameters=None):
-    from robustness_ros.core.experiment import load_experiment
+    from robustness_ros.core.model.experiment import load_experiment
     from robustness_ros.core.systems import build_system
 
     exp = load_experiment(experiment)
@@ -120,7 +120,7 @@ def test_disturbance_message_runs_a_trial_and_reports_the_outcome(pendulum_sim):
 
 
 def test_design_parameter_takes_effect_at_reset(pendulum_sim):
-    from robustness_ros.core.experiment import load_experiment
+    from robustness_ros.core.model.experiment import load_experiment
 
     exp = load_experiment("pendulum")
     name = exp.parameters.names[0]

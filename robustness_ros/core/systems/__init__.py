@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import importlib
 
-from ..experiment import Experiment, ExperimentError
-from ..system import System
+from ..model.experiment import Experiment, ExperimentError
+from ..model.system import System
 
 # system.type -> "module:builder"; each builder takes a validated Experiment.
 SYSTEM_TYPES: dict[str, str] = {}
@@ -24,12 +24,17 @@ def register_system(type_name: str, target: str) -> None:
 def build_system(experiment: Experiment) -> System:
     """Build the system an experiment names; unknown types name the field and the options."""
     target = SYSTEM_TYPES.get(experiment.system.type)
+    if target is None and ":" in experiment.system.type:  # a system of your own: "package.module:builder"
+        target = experiment.system.type
     if target is None:
         raise ExperimentError(
             f"system.type: unknown system type {experiment.system.type!r}; known: {sorted(SYSTEM_TYPES)}"
         )
     module_name, func_name = target.split(":")
-    builder = getattr(importlib.import_module(module_name), func_name)
+    try:
+        builder = getattr(importlib.import_module(module_name), func_name)
+    except (ImportError, AttributeError) as exc:
+        raise ExperimentError(f"system.type: cannot import {target!r}: {exc}") from None
     return builder(experiment)
 
 
@@ -40,7 +45,6 @@ del _ode_type
 
 
 register_system("analytic_ellipsoid", "robustness_ros.core.systems.analytic:build")
-register_system("faulty", "robustness_ros.core.systems.faulty:build")  # fault injection, for tests
 
 # --- pybullet systems (robustness_ros.core.systems.bullet) -----------------------------
 register_system("laikago", "robustness_ros.core.systems.bullet.laikago:build")

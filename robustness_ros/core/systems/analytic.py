@@ -25,9 +25,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..experiment import Experiment, ExperimentError
-from ..spaces import DisturbanceSpace
-from ..system import TrialResult
+from ..model.experiment import Experiment, ExperimentError
+from ..model.spaces import DisturbanceSpace
+from ..model.system import TrialResult
 
 
 class AnalyticEllipsoid:

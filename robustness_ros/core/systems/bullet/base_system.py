@@ -16,9 +16,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ...attractors import Attractor, ConvergenceMonitor, FixedPointDetector, check_expected
-from ...experiment import Experiment, ExperimentError
-from ...system import Trajectory, TrialResult
+from ...dynamics.attractors import Attractor, ConvergenceMonitor, FixedPointDetector, check_expected
+from ...model.experiment import Experiment, ExperimentError
+from ...model.system import Trajectory, TrialResult
 from .disturbances import Disturbance, check_kinds
 from .world import BulletWorld
 

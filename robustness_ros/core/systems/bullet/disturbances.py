@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...experiment import ExperimentError
-from ...spaces import DisturbanceSpace
+from ...model.experiment import ExperimentError
+from ...model.spaces import DisturbanceSpace
 
 KINDS: dict[str, str] = {
     "push_x": "N, force on the base centre of mass along world x for push_duration s",

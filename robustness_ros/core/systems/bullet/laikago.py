@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet
 
-from ...experiment import Experiment, ExperimentError
+from ...model.experiment import Experiment, ExperimentError
 from .base_system import BulletSystem
 from .controller import CONTROL_MODES, PDController
 from .disturbances import Disturbance

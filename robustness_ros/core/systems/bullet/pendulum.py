@@ -24,7 +24,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pybullet
 
-from ...experiment import Experiment
+from ...model.experiment import Experiment
 from .base_system import BulletSystem
 from .disturbances import Disturbance
 from .robot import Dynamics, Robot

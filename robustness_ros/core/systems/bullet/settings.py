@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ...experiment import ExperimentError, read_field, reject_unknown
+from ...model.experiment import ExperimentError, read_field, reject_unknown
 
 
 @dataclass(frozen=True)

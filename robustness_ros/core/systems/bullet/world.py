@@ -20,7 +20,7 @@ from pybullet_utils.bullet_client import BulletClient
 def resolve_urdf(name: str) -> str:
     """A URDF path: absolute, this package's ``urdf/`` (source tree or installed share), or
     ``pybullet_data`` (in that order)."""
-    from ...experiment import share_dirs
+    from ...model.experiment import share_dirs
 
     places = share_dirs("urdf")
     for candidate in [Path(name), *(d / name for d in places), Path(pybullet_data.getDataPath()) / name]:

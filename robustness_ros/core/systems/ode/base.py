@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from ...attractors import Attractor, FixedPointDetector, check_expected, find_limit_cycle
-from ...experiment import Experiment, ExperimentError
-from ...recovery import FailurePredicate, RecoveryEvaluator, simulate_until_decided
-from ...spaces import SpaceError
-from ...system import Trajectory, TrialResult
+from ...dynamics.attractors import Attractor, FixedPointDetector, check_expected, find_limit_cycle
+from ...dynamics.recovery import FailurePredicate, RecoveryEvaluator, simulate_until_decided
+from ...model.experiment import Experiment, ExperimentError
+from ...model.spaces import SpaceError
+from ...model.system import Trajectory, TrialResult
 from .integrate import rk4_step
 
 OFFSET_PREFIX = "offset:"

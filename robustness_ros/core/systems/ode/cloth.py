@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...recovery import FailurePredicate
+from ...dynamics.recovery import FailurePredicate
 from .base import Field, OdeSystem
 
 
@@ -44,7 +44,7 @@ class Cloth(OdeSystem):
     def configure(self):
         rows, cols = self.settings["rows"], self.settings["cols"]
         if rows < 2:
-            from ...experiment import ExperimentError
+            from ...model.experiment import ExperimentError
             raise ExperimentError(f"system.settings.rows: needs >= 2 (a bar and a free row), got {rows}")
         self.rows, self.cols = rows, cols
         self.free = (rows - 1) * cols

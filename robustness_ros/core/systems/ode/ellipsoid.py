@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...experiment import ExperimentError
-from ...recovery import FailurePredicate
+from ...dynamics.recovery import FailurePredicate
+from ...model.experiment import ExperimentError
 from .base import Field, OdeSystem
 
 MAX_AXES = 16

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...recovery import FailurePredicate
+from ...dynamics.recovery import FailurePredicate
 from .base import Field, OdeSystem
 
 

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...attractors import Attractor, rmse
-from ...experiment import ExperimentError
-from ...recovery import FailurePredicate
+from ...dynamics.attractors import Attractor, rmse
+from ...dynamics.recovery import FailurePredicate
+from ...model.experiment import ExperimentError
 from .base import Field, OdeSystem
 from .integrate import rk4_step
 

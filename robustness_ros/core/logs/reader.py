@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .mcap_log import RECORD_TOPICS
-from .system import Trajectory
+from ..model.system import Trajectory
+from .writer import RECORD_TOPICS
 
 MAGIC = b"\x89MCAP0\r\n"
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from .experiment import LOG_MODES, Experiment, ExperimentError, load_experiment
-from .spaces import SpaceError
+from ..model.experiment import LOG_MODES, Experiment, ExperimentError, load_experiment
+from ..model.spaces import SpaceError
 
 
 class RequestError(ValueError):

@@ -56,7 +56,7 @@ def result_lines(experiment: str, result) -> list[str]:
 def cmd_send_minrad(args) -> int:
     from robustness_interfaces.action import MinRad
 
-    from .nodes.client import send_minrad_goal
+    from ..nodes.client import send_minrad_goal
 
     params = [p.partition("=") for p in args.param or []]
     goal = MinRad.Goal(experiment=args.experiment, parameter_names=[n for n, _, _ in params],
@@ -94,7 +94,7 @@ def _plain(value):
 def cmd_send_disturbance(args) -> int:
     from robustness_interfaces.msg import Disturbance
 
-    from .nodes.client import publish_once
+    from ..nodes.client import publish_once
 
     names, values = _name_values(args.values)
     matched = publish_once(args.topic, Disturbance(names=names, values=values))
@@ -106,7 +106,7 @@ def cmd_send_evaluate(args) -> int:
     from robustness_interfaces.msg import Disturbance
     from robustness_interfaces.srv import Evaluate
 
-    from .nodes.client import call_service
+    from ..nodes.client import call_service
 
     names, values = _name_values(args.values)
     response = call_service(Evaluate, args.service, Evaluate.Request(disturbance=Disturbance(names=names,
@@ -127,7 +127,7 @@ def cmd_echo(args) -> int:
         raise ValueError(f"topic {args.topic!r}: one of {sorted(TOPICS)}")
     module, name = TOPICS[args.topic]
     msg_type = getattr(importlib.import_module(module), name)
-    from .nodes.client import echo
+    from ..nodes.client import echo
 
     n = echo(args.topic, msg_type, lambda m: print(m, flush=True), count=args.count, timeout=args.timeout)
     return 0 if n or not args.count else 1

@@ -45,7 +45,7 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from .system import TrialResult
+from ..model.system import TrialResult
 
 OnResult = Callable[[int, TrialResult], None]
 ShouldStop = Callable[[], bool]
@@ -74,13 +74,13 @@ class ExperimentSystemFactory:
 
     @classmethod
     def from_name(cls, name_or_path: str, overrides: Mapping | None = None) -> ExperimentSystemFactory:
-        from .experiment import load_experiment
+        from ..model.experiment import load_experiment
 
         return cls.from_experiment(load_experiment(name_or_path, overrides))
 
     def __call__(self):
-        from .experiment import parse_experiment
-        from .systems import build_system
+        from ..model.experiment import parse_experiment
+        from ..systems import build_system
 
         return build_system(parse_experiment(self.raw, source=self.source))
 

@@ -62,8 +62,8 @@ import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
-from . import ros2_schemas
-from .system import TrialResult
+from ..model.system import TrialResult
+from . import schemas as ros2_schemas
 
 log = logging.getLogger(__name__)
 
@@ -324,7 +324,7 @@ def make_run_info(experiment: Any = None, *, parameters: Mapping[str, float] | N
     """A run-info dict for :class:`RunLog` from an :class:`~robustness_ros.core.experiment.Experiment`
     (name, resolved YAML, minrad seed) or an experiment name, plus the design parameters and
     the command line (default ``sys.argv``)."""
-    from robustness_ros import __version__
+    from ... import __version__
 
     info: dict[str, Any] = {"experiment": "", "experiment_yaml": "", "parameters": {}, "seed": 0,
                             "package_version": __version__, "command": ""}
@@ -346,7 +346,7 @@ def make_run_info(experiment: Any = None, *, parameters: Mapping[str, float] | N
 
 
 def _run_info_message(info: Mapping[str, Any], log_time: int) -> dict:
-    from robustness_ros import __version__
+    from ... import __version__
 
     params = info.get("parameters") or {}
     names = list(info.get("parameter_names") or params.keys())
@@ -779,7 +779,7 @@ def recover_log(path: str | os.PathLike, out: str | os.PathLike | None = None) -
     :class:`~robustness_ros.core.log_reader.LogReadError` when the input is not MCAP."""
     from mcap.records import Channel, Header, Message, Metadata, Schema
 
-    from .log_reader import LogReadError, salvage_records
+    from .reader import LogReadError, salvage_records
 
     path = Path(path)
     out = Path(out) if out is not None else path.with_name(path.stem + ".recovered.mcap")

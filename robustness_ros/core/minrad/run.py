@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 
-from .estimate import run_experiment_minrad
-from .experiment import Experiment
-from .mcap_log import RunLog, make_run_info
-from .minrad import STRATEGIES, IterationRecord, MinRadResult, TrialRecord
-from .pool import EvaluationPool, make_pool
-from .requests import MinRadSettings, RequestError, resolve_minrad
+from ..evaluation.pool import EvaluationPool, make_pool
+from ..logs.writer import RunLog, make_run_info
+from ..model.experiment import Experiment
+from .algorithm import STRATEGIES, IterationRecord, MinRadResult, TrialRecord
+from .api import run_experiment_minrad
+from .settings import MinRadSettings, RequestError, resolve_minrad
 
 
 class MinRadRun:
@@ -81,15 +81,15 @@ def open_pool(backend: str = "process", workers: int = 1, address: str | None = 
     if backend == "serial":
         return make_pool(1)
     if backend == "process":
-        from .pool import ProcessPool
+        from ..evaluation.pool import ProcessPool
 
         return ProcessPool(workers, trial_timeout=trial_timeout)
     if backend == "ray":
         try:
-            from .ray_pool import RayPool
+            from ..evaluation.ray_backend import RayPool
         except ImportError as exc:
             raise ValueError(f"backend ray is not available: {exc}") from None
-        from .pool import PoolError
+        from ..evaluation.pool import PoolError
 
         try:
             return RayPool(workers, address=address, trial_timeout=trial_timeout)

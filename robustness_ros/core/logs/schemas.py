@@ -25,7 +25,7 @@ from pathlib import Path
 
 SEPARATOR = "=" * 80
 INTERFACES_PACKAGE = "robustness_interfaces"
-SOURCE_MSG_DIR = Path(__file__).resolve().parent.parent.parent / INTERFACES_PACKAGE / "msg"
+SOURCE_MSG_DIR = Path(__file__).resolve().parents[3] / INTERFACES_PACKAGE / "msg"
 
 PRIMITIVES = frozenset({
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",

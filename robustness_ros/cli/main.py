@@ -22,12 +22,12 @@ import os
 import sys
 from collections.abc import Callable
 
-from .core.brute_force import grid_map
-from .core.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
-from .core.minrad import STRATEGIES, MinRadError, MinRadResult
-from .core.minrad_service import MinRadRun, open_pool
-from .core.pool import ExperimentSystemFactory, PoolError, make_pool
-from .core.spaces import SpaceError
+from ..core.analysis.brute_force import grid_map
+from ..core.evaluation.pool import ExperimentSystemFactory, PoolError, make_pool
+from ..core.minrad.algorithm import STRATEGIES, MinRadError, MinRadResult
+from ..core.minrad.run import MinRadRun, open_pool
+from ..core.model.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
+from ..core.model.spaces import SpaceError
 
 USAGE_ERRORS = (ExperimentError, SpaceError, MinRadError)
 
@@ -184,7 +184,7 @@ def cmd_grid(args) -> int:
             grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))
         result = None if args.no_minrad else _run_minrad(args, experiment, pool, params)
     if args.plot:
-        from .core.plots import plot_grid
+        from ..core.analysis.plots import plot_grid
 
         plot_grid(grid, args.plot, result, title=f"{experiment.name}: {args.resolution}x{args.resolution} grid")
     if args.json:
@@ -207,12 +207,12 @@ def cmd_replay(args) -> int:
     """Run the replay node on a log (needs the ROS 2 environment)."""
     if not args.rate > 0:
         raise UsageError(f"--rate: must be > 0, got {args.rate}")
-    from .core.log_reader import open_log
+    from ..core.logs.reader import open_log
 
     with open_log(args.log) as log:  # a missing or broken log is a usage error, before ROS starts
         if args.trial >= 0:
             log.trial(args.trial)
-    from .nodes.replay_node import main as replay_main
+    from ..nodes.replay_node import main as replay_main
 
     return replay_main(["replay", "--ros-args", "-p", f"log:={args.log}", "-p", f"trial:={args.trial}",
                         "-p", f"rate:={float(args.rate)}", "-p", f"loop:={'true' if args.loop else 'false'}"])

@@ -27,11 +27,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .estimate import run_experiment_minrad
-from .experiment import Experiment
-from .mcap_log import OptimizationLog, make_run_info
-from .minrad import MinRadResult, TrialRecord
-from .pool import EvaluationPool
+from ..evaluation.pool import EvaluationPool
+from ..logs.writer import OptimizationLog, make_run_info
+from ..minrad.algorithm import MinRadResult, TrialRecord
+from ..minrad.api import run_experiment_minrad
+from ..model.experiment import Experiment
 
 ShouldStop = Callable[[], bool]
 MAX_THREADS = 64  # candidates of one generation in flight at once (each mostly waits on the pool)

@@ -20,7 +20,7 @@ import yaml
 
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent.parent / "config"
+CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 LOG_MODES = ("off", "trials", "failures", "all")
 ATTRACTOR_TYPES = ("fixed_point", "limit_cycle")
 

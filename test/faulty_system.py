@@ -1,4 +1,4 @@
-"""``system.type: faulty``: a fault-injection system for tests of the pool, minRad and servers.
+"""``system.type: test.faulty_system:build``: a fault-injection system for tests of the pool, minRad and servers.
 
 It behaves like ``analytic_ellipsoid`` (recovers inside an ellipsoid, R* known in closed
 form) except that every trial with normalised radius ``|u| >= fault_from`` misbehaves the
@@ -29,9 +29,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..experiment import Experiment, ExperimentError, parse_experiment
-from ..system import TrialResult
-from . import analytic
+from robustness_ros.core.model.experiment import Experiment, ExperimentError, parse_experiment
+from robustness_ros.core.model.system import TrialResult
+from robustness_ros.core.systems import analytic
 
 FAULTS = ("fail", "nan", "inf", "raise", "blowup", "hang", "kill", "segfault")
 
@@ -88,7 +88,7 @@ class FaultySystem:
 
 
 def build(experiment: Experiment) -> FaultySystem:
-    """Builder for ``system.type: faulty``."""
+    """Builder of the fault-injection system (``system.type: test.faulty_system:build``)."""
     settings = dict(experiment.system.settings)
     fault = settings.pop("fault", "fail")
     if fault not in FAULTS:

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import yaml
 
-from .core.log_reader import LogReadError, open_log
-from .core.mcap_log import LogSetupError, recover_log
+from ..core.logs.reader import LogReadError, open_log
+from ..core.logs.writer import LogSetupError, recover_log
 
 
 def _fail(command: str, message: str) -> int:

@@ -15,10 +15,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .estimate import run_experiment_minrad
-from .optimize_eval import map_threads
-from .pool import EvaluationPool
-from .requests import RequestError, resolve_minrad
+from ..evaluation.pool import EvaluationPool
+from ..minrad.api import run_experiment_minrad
+from ..minrad.settings import RequestError, resolve_minrad
+from .evaluate import map_threads
 
 
 @dataclass

@@ -32,13 +32,13 @@ from typing import Any
 
 import numpy as np
 
-from . import optimize_checkpoint as checkpoint
-from .experiment import Experiment, parse_experiment
-from .mcap_log import log_file_path
-from .optimize_eval import Candidate, CandidateResult, Evaluate, PoolEvaluator, optimization_log, parameters_of, score
-from .optimize_search import GRID_BATCH, CmaesSearch, GridSearch, default_popsize
-from .pool import EvaluationPool
-from .requests import RequestError, resolve_minrad
+from ..evaluation.pool import EvaluationPool
+from ..logs.writer import log_file_path
+from ..minrad.settings import RequestError, resolve_minrad
+from ..model.experiment import Experiment, parse_experiment
+from . import checkpoint as checkpoint
+from .evaluate import Candidate, CandidateResult, Evaluate, PoolEvaluator, optimization_log, parameters_of, score
+from .search import GRID_BATCH, CmaesSearch, GridSearch, default_popsize
 
 METHODS = ("cmaes", "grid")
 DEFAULT_RUNS_DIR = "out/optimize"  # parent of run directories when none is given
@@ -436,7 +436,7 @@ def write_report(result: OptimizationResult, run_dir: str | Path, landscape: Map
     path for 2-D P, over ``landscape`` (a grid result's landscape) when given)."""
     import json
 
-    from . import optimize_plots as plots
+    from . import plots as plots
 
     run_dir = Path(run_dir)
     result.plots = {}

@@ -20,7 +20,7 @@ from pathlib import Path
 
 
 def _ints(text: str, flag: str) -> list[int]:
-    from .cli import UsageError
+    from .main import UsageError
 
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
@@ -42,8 +42,8 @@ def _resolution(text: str | None):
 def _experiment(args, starts_as_defaults: bool):
     """The experiment with --set overrides; --param values become parameter defaults (the
     CMA-ES start) for optimize, the evaluated design for variance."""
-    from .cli import key_values, parameter_values
-    from .core.experiment import load_experiment
+    from ..core.model.experiment import load_experiment
+    from .main import key_values, parameter_values
 
     overrides = key_values(args.set, "--set")
     params = parameter_values(args)
@@ -66,9 +66,9 @@ def _fmt_params(values: dict) -> str:
 
 def cmd_optimize(args) -> int:
     """Maximise R* over the experiment's design parameters (grid or CMA-ES)."""
-    from .cli import UsageError
-    from .core.optimize import Optimization, resolve_optimize
-    from .core.pool import make_pool
+    from ..core.evaluation.pool import make_pool
+    from ..core.optimize.run import Optimization, resolve_optimize
+    from .main import UsageError
 
     limits = {"budget": args.budget, "max_generations": args.generations, "max_time": args.max_time}
     limits = {k: v for k, v in limits.items() if v is not None}
@@ -147,8 +147,8 @@ def optimize_summary(result) -> str:
 
 def cmd_variance(args) -> int:
     """Spread of R* over seeds against samples per radius (to choose n_s)."""
-    from .core.pool import make_pool
-    from .core.variance import radius_spread
+    from ..core.evaluation.pool import make_pool
+    from ..core.optimize.variance import radius_spread
 
     experiment, params = _experiment(args, starts_as_defaults=False)
     samples = _ints(args.samples, "--samples")
@@ -158,7 +158,7 @@ def cmd_variance(args) -> int:
                               seed=args.seed, on_run=lambda *_: bar.update(1))
     plot = None
     if args.plot:
-        from .core.optimize_plots import plot_variance
+        from ..core.optimize.plots import plot_variance
 
         plot = str(plot_variance(study, args.plot))
     if args.json:
@@ -177,7 +177,7 @@ def cmd_variance(args) -> int:
 
 def add_optimize_commands(subparsers) -> None:
     """Register ``optimize`` and ``variance`` on the ``robustness`` subparsers."""
-    from .cli import add_command, experiment_args
+    from .main import add_command, experiment_args
 
     p = add_command(subparsers, "optimize", cmd_optimize, "maximise R* over the design parameters (grid or CMA-ES)")
     experiment_args(p)

@@ -13,10 +13,10 @@ import functools
 import threading
 from collections.abc import Callable, Mapping
 
-from .experiment import Experiment
-from .minrad import IterationRecord, MinRadResult, TrialRecord, check_settings, minimal_radius
-from .pool import CallableSystemFactory, EvaluationPool, ExperimentSystemFactory, make_pool
-from .spaces import DisturbanceSpace
+from ..evaluation.pool import CallableSystemFactory, EvaluationPool, ExperimentSystemFactory, make_pool
+from ..model.experiment import Experiment
+from ..model.spaces import DisturbanceSpace
+from .algorithm import IterationRecord, MinRadResult, TrialRecord, check_settings, minimal_radius
 
 
 def estimate_min_radius(

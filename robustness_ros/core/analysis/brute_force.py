@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spaces import DisturbanceSpace, SpaceError
-from .system import TrialResult
+from ..model.spaces import DisturbanceSpace, SpaceError
+from ..model.system import TrialResult
 
 
 @dataclass

@@ -34,11 +34,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ..evaluation.pool import Evaluation, as_should_stop
+from ..model.spaces import DisturbanceSpace
+from ..model.system import TrialResult
 from .confidence import clopper_pearson_upper
-from .pool import Evaluation, as_should_stop
 from .sampling import directions_near, random_directions, random_rotation
-from .spaces import DisturbanceSpace
-from .system import TrialResult
 
 STRATEGIES = ("bisection", "adaptive")
 ORIGIN_ITERATION = -1  # the iteration number of the zero-disturbance check
