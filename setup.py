@@ -1,10 +1,13 @@
 """robustness_ros: an ament_python package (installable with colcon or pip)."""
 
+import re
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "robustness_ros"
+VERSION = re.search(r'__version__ = "([^"]+)"', Path(__file__).with_name(PACKAGE).joinpath("core", "version.py").read_text())[1]
 
 # Node executables: installed to lib/robustness_ros so `ros2 run robustness_ros NAME` finds them.
 NODES = {
@@ -16,7 +19,7 @@ NODES = {
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    version=VERSION,
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

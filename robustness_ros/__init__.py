@@ -10,8 +10,7 @@ from .core.evaluation.pool import ProcessPool, SerialPool, make_pool
 from .core.minrad.algorithm import STRATEGIES, IterationRecord, MinRadError, MinRadResult, TrialRecord
 from .core.minrad.api import estimate_min_radius, run_experiment_minrad
 from .core.model.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
-
-__version__ = "0.1.0"
+from .core.version import __version__
 
 __all__ = [
     "STRATEGIES",

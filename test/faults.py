@@ -1,4 +1,4 @@
-"""Experiment files for the fault-injection system (``system.type: test.faulty_system:build``), written to a
+"""Experiment files for the fault-injection system (``system.type: test.faulty_system:FaultySystem``), written to a
 test's tmp_path and passed by absolute path (experiments, goals and the CLI accept one)."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ def faulty_document(fault: str, fault_from: float = FAULT_FROM, **settings) -> d
     return {
         "name": f"faulty_{fault}",
         "description": f"fault injection ({fault} from |u| = {fault_from})",
-        "system": {"type": "test.faulty_system:build", "dt": 0.01, "t_max": 1.0,
+        "system": {"type": "test.faulty_system:FaultySystem", "dt": 0.01, "t_max": 1.0,
                    "settings": {"semi_axes": [80.0, 60.0], "fault": fault, "fault_from": fault_from, **settings}},
         "disturbances": [{"name": "push_x", "lower": -200.0, "upper": 200.0, "unit": "N"},
                          {"name": "push_y", "lower": -100.0, "upper": 100.0, "unit": "N"}],

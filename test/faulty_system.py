@@ -1,4 +1,4 @@
-"""``system.type: test.faulty_system:build``: a fault-injection system for tests of the pool, minRad and servers.
+"""``system.type: test.faulty_system:FaultySystem``: a fault-injection system for tests of the pool, minRad and servers.
 
 It behaves like ``analytic_ellipsoid`` (recovers inside an ellipsoid, R* known in closed
 form) except that every trial with normalised radius ``|u| >= fault_from`` misbehaves the
@@ -56,6 +56,14 @@ class FaultySystem:
         self.fault = fault
         self.fault_from = fault_from
 
+    @classmethod
+    def check(cls, experiment: Experiment) -> None:
+        from_experiment(experiment)
+
+    @classmethod
+    def from_experiment(cls, experiment: Experiment) -> FaultySystem:
+        return from_experiment(experiment)
+
     def set_parameters(self, values: Mapping[str, float]) -> None:
         self.base.set_parameters(values)
 
@@ -87,8 +95,8 @@ class FaultySystem:
         return TrialResult.failure("fault_not_delivered")
 
 
-def build(experiment: Experiment) -> FaultySystem:
-    """Builder of the fault-injection system (``system.type: test.faulty_system:build``)."""
+def from_experiment(experiment: Experiment) -> FaultySystem:
+    """Builder of the fault-injection system (``system.type: test.faulty_system:FaultySystem``)."""
     settings = dict(experiment.system.settings)
     fault = settings.pop("fault", "fail")
     if fault not in FAULTS:
@@ -97,6 +105,6 @@ def build(experiment: Experiment) -> FaultySystem:
     if isinstance(fault_from, bool) or not isinstance(fault_from, (int, float)) or not 0 <= fault_from < 1e6:
         raise ExperimentError(f"system.settings.fault_from: expected a number >= 0, got {fault_from!r}")
     raw = copy.deepcopy(experiment.raw)
-    raw["system"]["settings"] = {**settings, "batch": False}
-    base = analytic.build(parse_experiment(raw, source=experiment.source))
+    raw["system"] = {**raw["system"], "type": "analytic_ellipsoid", "settings": {**settings, "batch": False}}
+    base = analytic.from_experiment(parse_experiment(raw, source=experiment.source))
     return FaultySystem(base, fault, float(fault_from))

@@ -24,7 +24,8 @@ def test_package_xml_is_valid_format3_ament_python():
     assert pkg.package_format == 3
     assert pkg.name == "robustness_ros"
     assert pkg.get_build_type() == "ament_python"
-    assert re.search(rf'version="{re.escape(pkg.version)}"', _setup_py()), "setup.py and package.xml versions differ"
+    version_py = (ROOT / "robustness_ros" / "core" / "version.py").read_text()  # setup.py reads the version there
+    assert re.search(rf'__version__ = "{re.escape(pkg.version)}"', version_py), "version.py and package.xml differ"
     exec_deps = {d.name for d in pkg.exec_depends}
     assert {"rclpy", "sensor_msgs", "geometry_msgs", "robustness_interfaces"} <= exec_deps
     import robustness_ros

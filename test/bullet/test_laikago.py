@@ -217,9 +217,8 @@ def test_unsupported_kind_and_parameter_are_named():
             {"name": "angle", "kind": "initial_angle", "lower": -1.0, "upper": 1.0}]
     with pytest.raises(ExperimentError, match=r"disturbances\[1\]\.kind"):
         build_system(experiment_with("laikago_push", dims))
-    exp = load_experiment("laikago_push", {"parameters.kp.name": "stiffness"})
-    with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):
-        build_system(exp)
+    with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):  # refused when loaded, before any world
+        load_experiment("laikago_push", {"parameters.kp.name": "stiffness"})
 
 
 def test_same_seed_same_radius_serial_and_two_workers():

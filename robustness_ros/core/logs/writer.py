@@ -324,7 +324,7 @@ def make_run_info(experiment: Any = None, *, parameters: Mapping[str, float] | N
     """A run-info dict for :class:`RunLog` from an :class:`~robustness_ros.core.experiment.Experiment`
     (name, resolved YAML, minrad seed) or an experiment name, plus the design parameters and
     the command line (default ``sys.argv``)."""
-    from ... import __version__
+    from ..version import __version__
 
     info: dict[str, Any] = {"experiment": "", "experiment_yaml": "", "parameters": {}, "seed": 0,
                             "package_version": __version__, "command": ""}
@@ -346,7 +346,7 @@ def make_run_info(experiment: Any = None, *, parameters: Mapping[str, float] | N
 
 
 def _run_info_message(info: Mapping[str, Any], log_time: int) -> dict:
-    from ... import __version__
+    from ..version import __version__
 
     params = info.get("parameters") or {}
     names = list(info.get("parameter_names") or params.keys())

@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..evaluation.pool import Evaluation, as_should_stop
+from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult
 from .confidence import clopper_pearson_upper
@@ -46,35 +47,6 @@ ORIGIN_ITERATION = -1  # the iteration number of the zero-disturbance check
 
 class MinRadError(ValueError):
     """Invalid minRad settings; the message names the setting."""
-
-
-@dataclass
-class TrialRecord:
-    """One finished (decided) trial, passed to ``on_trial``: the MCAP log and ROS feedback
-    hook in here. ``iteration`` is -1 for the zero-disturbance check."""
-
-    trial_id: int
-    iteration: int
-    radius: float
-    normalized: np.ndarray
-    disturbance: np.ndarray
-    result: TrialResult
-
-
-@dataclass
-class IterationRecord:
-    """One bisection iteration: the radius tested and what it decided."""
-
-    iteration: int
-    radius: float
-    all_recovered: bool
-    samples_done: int
-    samples_total: int
-    failures: int
-    radius_lower: float
-    radius_upper: float
-    simulations: int  # counted simulations so far in the run
-    probes: int = 0   # extra points simulated around a new failure (adaptive strategy)
 
 
 @dataclass

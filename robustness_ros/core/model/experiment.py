@@ -10,7 +10,6 @@ Overrides (goal fields, ``--set key=value`` flags) use the same dotted paths, so
 from __future__ import annotations
 
 import copy
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,15 +17,13 @@ from typing import Any
 
 import yaml
 
+from .options import ExperimentError, read_field, reject_unknown
+from .registry import check_system
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 LOG_MODES = ("off", "trials", "failures", "all")
 ATTRACTOR_TYPES = ("fixed_point", "limit_cycle")
-
-
-class ExperimentError(ValueError):
-    """An invalid experiment file, field or override; the message names the field."""
 
 
 def share_dirs(name: str) -> list[Path]:
@@ -60,56 +57,6 @@ def available_experiments() -> dict[str, Path]:
             if isinstance(doc, dict) and "system" in doc and "disturbances" in doc:
                 found.setdefault(str(doc.get("name", path.stem)), path)
     return found
-
-
-# ---------------------------------------------------------------------------
-# field readers: each names the dotted path of what it reads
-
-
-def read_field(doc: Mapping, key: str, path: str, kind, default: Any = ..., *, positive=False, nonneg=False):
-    """``doc[key]`` checked to be of ``kind`` (float, int, str, bool, dict, list), optionally
-    positive/non-negative; missing takes ``default`` (required when none). Errors name the
-    dotted field ``path.key``; system builders use it for their ``settings`` too."""
-    full = f"{path}.{key}" if path else key
-    if key not in doc or doc[key] is None:
-        if default is ...:
-            raise ExperimentError(f"{full}: required field is missing")
-        return default
-    value = doc[key]
-    if kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ExperimentError(f"{full}: expected a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ExperimentError(f"{full}: must be finite, got {value!r}")
-    elif kind is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ExperimentError(f"{full}: expected an integer, got {value!r}")
-    elif kind is str:
-        if not isinstance(value, str):
-            raise ExperimentError(f"{full}: expected a string, got {value!r}")
-    elif kind is bool:
-        if not isinstance(value, bool):
-            raise ExperimentError(f"{full}: expected true or false, got {value!r}")
-    elif kind is dict:
-        if not isinstance(value, dict):
-            raise ExperimentError(f"{full}: expected a mapping, got {value!r}")
-    elif kind is list:
-        if not isinstance(value, list):
-            raise ExperimentError(f"{full}: expected a list, got {value!r}")
-    if positive and not value > 0:
-        raise ExperimentError(f"{full}: must be > 0, got {value!r}")
-    if nonneg and value < 0:
-        raise ExperimentError(f"{full}: must be >= 0, got {value!r}")
-    return value
-
-
-def reject_unknown(doc: Mapping, allowed: set[str], path: str) -> None:
-    """Raise naming ``path`` and the fields of ``doc`` that are not in ``allowed``."""
-    unknown = set(doc) - allowed
-    if unknown:
-        where = f"{path}: " if path else ""
-        raise ExperimentError(f"{where}unknown field(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
 
 
 # ---------------------------------------------------------------------------
@@ -330,7 +277,7 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
     if log.mode not in LOG_MODES:
         raise ExperimentError(f"log.mode: {log.mode!r} is not one of {list(LOG_MODES)}")
     failure = dict(read_field(doc, "failure", "", dict, {}))
-    return Experiment(
+    experiment = Experiment(
         name=name,
         description=read_field(doc, "description", "", str, ""),
         system=system,
@@ -344,6 +291,8 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
         raw=copy.deepcopy(doc),
         source=source,
     )
+    check_system(experiment)  # the system's own options, kinds and parameters: refused now, not in a worker
+    return experiment
 
 
 def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:

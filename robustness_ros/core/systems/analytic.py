@@ -45,6 +45,15 @@ class AnalyticEllipsoid:
         if not batch:
             self.run_batch = None
 
+    @classmethod
+    def check(cls, experiment: Experiment) -> None:
+        """Validate ``system.settings`` (building is instant)."""
+        from_experiment(experiment)
+
+    @classmethod
+    def from_experiment(cls, experiment: Experiment) -> AnalyticEllipsoid:
+        return from_experiment(experiment)
+
     def set_parameters(self, values: Mapping[str, float]) -> None:
         self.scale = float(values.get("scale", 1.0))
 
@@ -89,8 +98,8 @@ def _number(settings: dict, key: str, default: float) -> float:
     return float(value)
 
 
-def build(experiment: Experiment) -> AnalyticEllipsoid:
-    """Builder for ``system.type: analytic_ellipsoid``."""
+def from_experiment(experiment: Experiment) -> AnalyticEllipsoid:
+    """The system of ``system.type: analytic_ellipsoid`` (errors name the settings field)."""
     settings = dict(experiment.system.settings)
     space = experiment.space
     known = {"semi_axes", "semi_axes_normalized", "cpu_time", "sleep", "batch"}

@@ -18,6 +18,7 @@ import numpy as np
 
 from ...dynamics.attractors import Attractor, ConvergenceMonitor, FixedPointDetector, check_expected
 from ...model.experiment import Experiment, ExperimentError
+from ...model.options import Option, read_options
 from ...model.system import Trajectory, TrialResult
 from .disturbances import Disturbance, check_kinds
 from .world import BulletWorld
@@ -42,22 +43,39 @@ class BulletSystem:
     tunable: tuple[str, ...] = ()      # parameter names P may expose (each is also a setting)
     gravity = 9.81                     # m/s^2, down -z
 
-    def __init__(self, experiment: Experiment, settings: dict, failure: dict):
+    settings_spec: dict[str, Option] = {}   # system.settings
+    failure_spec: dict[str, Option] = {}    # failure
+
+    @classmethod
+    def check(cls, experiment: Experiment) -> tuple[dict, dict]:
+        """Validate options, kinds, parameters and attractor type without building a world;
+        returns the read ``(settings, failure)`` options."""
+        settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
+        failure = read_options(experiment.failure, cls.failure_spec, "failure")
+        check_kinds(experiment.space, cls.supported_kinds, cls.system_type)
+        for i, p in enumerate(experiment.parameters.parameters):
+            if p.name not in cls.tunable:
+                raise ExperimentError(f"parameters[{i}].name: {p.name!r} is not a parameter of system type "
+                                      f"{cls.system_type!r}; tunable: {list(cls.tunable)}")
+        att = experiment.attractor
+        if att.type != "fixed_point":
+            raise ExperimentError(f"attractor.type: system type {cls.system_type!r} settles onto a fixed point, "
+                                  f"got {att.type!r}")
+        return settings, failure
+
+    @classmethod
+    def from_experiment(cls, experiment: Experiment) -> BulletSystem:
+        return cls(experiment)
+
+    def __init__(self, experiment: Experiment):
+        settings, failure = self.check(experiment)
         self.experiment = experiment
         self.space = experiment.space
         self.dt = experiment.system.dt
         self.t_max = experiment.system.t_max
         self.settings = settings
         self.failure = failure
-        check_kinds(self.space, self.supported_kinds, self.system_type)
-        for i, p in enumerate(experiment.parameters.parameters):
-            if p.name not in self.tunable:
-                raise ExperimentError(f"parameters[{i}].name: {p.name!r} is not a parameter of system type "
-                                      f"{self.system_type!r}; tunable: {list(self.tunable)}")
         att = experiment.attractor
-        if att.type != "fixed_point":
-            raise ExperimentError(f"attractor.type: system type {self.system_type!r} settles onto a fixed point, "
-                                  f"got {att.type!r}")
         self.coordinates = list(att.coordinates or self.default_coordinates)
         self.eps = att.eps
         self.window_steps = max(1, round(att.window / self.dt))

@@ -13,45 +13,45 @@ from __future__ import annotations
 import numpy as np
 import pybullet
 
-from ...model.experiment import Experiment, ExperimentError
+from ...model.experiment import ExperimentError
+from ...model.options import Option
 from .base_system import BulletSystem
 from .controller import CONTROL_MODES, PDController
 from .disturbances import Disturbance
 from .robot import Dynamics, Robot
-from .settings import Option, read_options
 
 BASE_COORDINATES = ("base_x", "base_y", "base_z", "roll", "pitch", "yaw",
                     "base_vx", "base_vy", "base_vz", "base_wx", "base_wy", "base_wz")
 
 SETTINGS = {
-    "urdf": Option(str, "laikago/laikago_toes_zup.urdf", help="robot URDF (pybullet_data or urdf/)"),
-    "control_mode": Option(str, "position", choices=CONTROL_MODES, help="PD through pybullet motors or torques"),
-    "kp": Option(float, 0.3, positive=True, help="position gain (position mode: pybullet positionGain; torque: N m/rad)"),
-    "kd": Option(float, 1.0, nonneg=True, help="velocity gain (position mode: velocityGain; torque: N m s/rad)"),
-    "max_force": Option(float, 40.0, positive=True, help="N m, motor torque limit"),
-    "abduction_angle": Option(float, 0.0, help="rad, standing pose of the hip abduction joints"),
-    "hip_angle": Option(float, 0.67, help="rad, standing pose of the upper-leg (hip pitch) joints"),
-    "knee_angle": Option(float, -1.25, help="rad, standing pose of the knee joints"),
-    "base_mass": Option(float, 13.715, positive=True, help="kg, mass of the trunk (URDF: 13.715)"),
-    "mass_scale": Option(float, 1.0, positive=True, help="factor on every link mass (and inertia)"),
-    "foot_friction": Option(float, 1.0, nonneg=True, help="lateral friction coefficient of the foot links (toes, lower legs)"),
-    "joint_damping": Option(float, 0.0, nonneg=True, help="N m s/rad, pybullet joint damping of every joint"),
-    "push_duration": Option(float, 0.1, positive=True, help="s, how long push_* forces act"),
-    "shake_duration": Option(float, 2.0, positive=True, help="s, how long the ground shakes"),
-    "shake_axis": Option(str, "x", choices=("x", "y", "z"), help="direction of the ground motion"),
-    "shake_amplitude": Option(float, 0.0, nonneg=True, help="m, used when D has only shake_frequency"),
-    "shake_frequency": Option(float, 0.0, nonneg=True, help="Hz, used when D has only shake_amplitude"),
-    "foot_links": Option(list, None, help="links allowed to touch the ground (default: toes and lower legs)"),
-    "torque_joints": Option(list, None, help="joints a joint_torque disturbance acts on (default: the knees)"),
-    "torque_duration": Option(float, 0.2, positive=True, help="s, how long joint_torque acts"),
+    "urdf": Option("laikago/laikago_toes_zup.urdf", str, doc="robot URDF (pybullet_data or urdf/)"),
+    "control_mode": Option("position", str, choices=CONTROL_MODES, doc="PD through pybullet motors or torques"),
+    "kp": Option(0.3, float, positive=True, doc="position gain (position mode: pybullet positionGain; torque: N m/rad)"),
+    "kd": Option(1.0, float, nonneg=True, doc="velocity gain (position mode: velocityGain; torque: N m s/rad)"),
+    "max_force": Option(40.0, float, positive=True, doc="N m, motor torque limit"),
+    "abduction_angle": Option(0.0, float, doc="rad, standing pose of the hip abduction joints"),
+    "hip_angle": Option(0.67, float, doc="rad, standing pose of the upper-leg (hip pitch) joints"),
+    "knee_angle": Option(-1.25, float, doc="rad, standing pose of the knee joints"),
+    "base_mass": Option(13.715, float, positive=True, doc="kg, mass of the trunk (URDF: 13.715)"),
+    "mass_scale": Option(1.0, float, positive=True, doc="factor on every link mass (and inertia)"),
+    "foot_friction": Option(1.0, float, nonneg=True, doc="lateral friction coefficient of the foot links (toes, lower legs)"),
+    "joint_damping": Option(0.0, float, nonneg=True, doc="N m s/rad, pybullet joint damping of every joint"),
+    "push_duration": Option(0.1, float, positive=True, doc="s, how long push_* forces act"),
+    "shake_duration": Option(2.0, float, positive=True, doc="s, how long the ground shakes"),
+    "shake_axis": Option("x", str, choices=("x", "y", "z"), doc="direction of the ground motion"),
+    "shake_amplitude": Option(0.0, float, nonneg=True, doc="m, used when D has only shake_frequency"),
+    "shake_frequency": Option(0.0, float, nonneg=True, doc="Hz, used when D has only shake_amplitude"),
+    "foot_links": Option(None, list, items=str, doc="links allowed to touch the ground (default: toes and lower legs)"),
+    "torque_joints": Option(None, list, items=str, doc="joints a joint_torque disturbance acts on (default: the knees)"),
+    "torque_duration": Option(0.2, float, positive=True, doc="s, how long joint_torque acts"),
 }
 
 FAILURE = {
-    "min_base_height": Option(float, 0.2, positive=True, help="m, base below this is a fall"),
-    "max_roll": Option(float, 0.8, positive=True, help="rad"),
-    "max_pitch": Option(float, 0.8, positive=True, help="rad"),
-    "non_foot_contact": Option(bool, True, help="any link but the toes touching the ground fails"),
-    "state_limit": Option(float, 1e3, positive=True, help="|coordinate| beyond this (or NaN) is 'nan'"),
+    "min_base_height": Option(0.2, float, positive=True, doc="m, base below this is a fall"),
+    "max_roll": Option(0.8, float, positive=True, doc="rad"),
+    "max_pitch": Option(0.8, float, positive=True, doc="rad"),
+    "non_foot_contact": Option(True, bool, doc="any link but the toes touching the ground fails"),
+    "state_limit": Option(1e3, float, positive=True, doc="|coordinate| beyond this (or NaN) is 'nan'"),
 }
 
 TUNABLE = ("kp", "kd", "max_force", "abduction_angle", "hip_angle", "knee_angle", "base_mass", "mass_scale",
@@ -66,6 +66,8 @@ class LaikagoSystem(BulletSystem):
                        "shake_frequency", "joint_torque")
     default_coordinates = ("base_z", "roll", "pitch", "base_vx", "base_vy", "base_vz")
     tunable = TUNABLE
+    settings_spec = SETTINGS
+    failure_spec = FAILURE
 
     # ---- world ----------------------------------------------------------------------
 
@@ -212,11 +214,3 @@ class LaikagoSystem(BulletSystem):
         if self.controller.mode == "torque":
             tau = self.controller.last_torque.copy()
         return t, q, qd, self.robot.base_pose(), tau
-
-
-def build(experiment: Experiment) -> LaikagoSystem:
-    """Registry builder for ``system.type: laikago``."""
-    settings = read_options(experiment.system.settings, SETTINGS, "system.settings")
-    failure = read_options(experiment.failure, FAILURE, "failure")
-    return LaikagoSystem(experiment, settings, failure)
-

@@ -25,24 +25,24 @@ import numpy as np
 import pybullet
 
 from ...model.experiment import Experiment
+from ...model.options import Option
 from .base_system import BulletSystem
 from .disturbances import Disturbance
 from .robot import Dynamics, Robot
-from .settings import Option, read_options
 from .world import resolve_urdf
 
 SETTINGS = {
-    "urdf": Option(str, "pendulum.urdf", help="pendulum URDF with a link named 'bob'"),
-    "mass": Option(float, 1.0, positive=True, help="kg, point mass m"),
-    "length": Option(float, 1.0, positive=True, help="m, rod length l"),
-    "gravity": Option(float, 9.81, positive=True, help="m/s^2"),
-    "damping": Option(float, 1.0, nonneg=True, help="N m s/rad, joint viscous damping c"),
-    "initial_angle": Option(float, 0.5, help="rad, where the undisturbed settling starts"),
+    "urdf": Option("pendulum.urdf", str, doc="pendulum URDF with a link named 'bob'"),
+    "mass": Option(1.0, float, positive=True, doc="kg, point mass m"),
+    "length": Option(1.0, float, positive=True, doc="m, rod length l"),
+    "gravity": Option(9.81, float, positive=True, doc="m/s^2"),
+    "damping": Option(1.0, float, nonneg=True, doc="N m s/rad, joint viscous damping c"),
+    "initial_angle": Option(0.5, float, doc="rad, where the undisturbed settling starts"),
 }
 
 FAILURE = {
-    "max_angle": Option(float, math.pi, positive=True, help="rad, |theta| beyond this went over the top"),
-    "state_limit": Option(float, 1e3, positive=True, help="|theta| or |theta_dot| beyond this (or NaN) is 'nan'"),
+    "max_angle": Option(math.pi, float, positive=True, doc="rad, |theta| beyond this went over the top"),
+    "state_limit": Option(1e3, float, positive=True, doc="|theta| or |theta_dot| beyond this (or NaN) is 'nan'"),
 }
 
 
@@ -75,12 +75,14 @@ class BulletPendulum(BulletSystem):
     supported_kinds = ("initial_angle", "initial_velocity", "impulse")
     default_coordinates = ("theta", "theta_dot")
     tunable = ("mass", "length", "damping")
+    settings_spec = SETTINGS
+    failure_spec = FAILURE
 
-    def __init__(self, experiment: Experiment, settings: dict, failure: dict):
-        self.gravity = settings["gravity"]
+    def __init__(self, experiment: Experiment):
+        self.gravity = self.check(experiment)[0]["gravity"]
         self.body: int | None = None
         self.geometry: tuple[float, float] | None = None
-        super().__init__(experiment, settings, failure)
+        super().__init__(experiment)
 
     def build_world(self) -> None:
         self.world.on_restore(self.engage)
@@ -146,10 +148,3 @@ class BulletPendulum(BulletSystem):
         q, qd, _ = self.robot.joint_state()
         damping = self.robot.dynamics.joint_damping or 0.0
         return t, q, qd, [], -damping * qd
-
-
-def build(experiment: Experiment) -> BulletPendulum:
-    """Registry builder for ``system.type: bullet_pendulum``."""
-    settings = read_options(experiment.system.settings, SETTINGS, "system.settings")
-    failure = read_options(experiment.failure, FAILURE, "failure")
-    return BulletPendulum(experiment, settings, failure)

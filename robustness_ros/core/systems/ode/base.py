@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from ...dynamics.attractors import Attractor, FixedPointDetector, check_expected, find_limit_cycle
 from ...dynamics.recovery import FailurePredicate, RecoveryEvaluator, simulate_until_decided
 from ...model.experiment import Experiment, ExperimentError
+from ...model.options import Option, read_options
 from ...model.spaces import SpaceError
 from ...model.system import Trajectory, TrialResult
 from .integrate import rk4_step
@@ -30,55 +29,6 @@ POLISH = 1e-4   # a settled fixed point is polished until rms(y') < POLISH * att
 
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x * x)))
-
-
-@dataclass(frozen=True)
-class Field:
-    """A declared settings/failure field: default, type and bounds (for validation)."""
-
-    default: Any
-    kind: type = float
-    positive: bool = False
-    nonneg: bool = False
-    choices: tuple = ()
-    doc: str = ""
-
-    def read(self, value: Any, where: str) -> Any:
-        if value is None:
-            return self.default
-        if self.kind is float:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-                raise ExperimentError(f"{where}: expected a finite number, got {value!r}")
-            value = float(value)
-        elif self.kind is int:
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ExperimentError(f"{where}: expected an integer, got {value!r}")
-        elif self.kind is list:
-            if not isinstance(value, list) or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value):
-                raise ExperimentError(f"{where}: expected a list of finite numbers, got {value!r}")
-            value = [float(v) for v in value]
-            if self.positive and not all(v > 0 for v in value):
-                raise ExperimentError(f"{where}: every value must be > 0, got {value!r}")
-            return value
-        elif not isinstance(value, self.kind):
-            raise ExperimentError(f"{where}: expected a {self.kind.__name__}, got {value!r}")
-        if self.choices and value not in self.choices:
-            raise ExperimentError(f"{where}: {value!r} is not one of {list(self.choices)}")
-        if self.positive and not value > 0:
-            raise ExperimentError(f"{where}: must be > 0, got {value!r}")
-        if self.nonneg and value < 0:
-            raise ExperimentError(f"{where}: must be >= 0, got {value!r}")
-        return value
-
-
-def read_fields(spec: Mapping[str, Field], doc: Mapping, where: str) -> dict:
-    """Validate ``doc`` against ``spec``: unknown names and bad values raise an
-    :class:`ExperimentError` naming ``where.name``; missing names take their defaults."""
-    unknown = set(doc) - set(spec)
-    if unknown:
-        raise ExperimentError(f"{where}: unknown field(s) {sorted(unknown)}; allowed: {sorted(spec)}")
-    return {name: f.read(doc.get(name), f"{where}.{name}") for name, f in spec.items()}
 
 
 class OdeSystem:
@@ -92,8 +42,8 @@ class OdeSystem:
     """
 
     type_name = "ode"
-    settings_spec: dict[str, Field] = {}
-    failure_spec: dict[str, Field] = {}
+    settings_spec: dict[str, Option] = {}
+    failure_spec: dict[str, Option] = {}
     kinds: dict[str, str] = {}
     offset_kinds: dict[str, str] = {}       # kind -> state name it offsets
     state_names: list[str]
@@ -101,14 +51,23 @@ class OdeSystem:
     velocity_names: list[str] | None = None  # None: velocity = rhs of the positions
     angular: Sequence[str] = ()              # coordinates compared modulo 2 pi (none by default)
 
-    def __init__(self, experiment: Experiment):
+    @classmethod
+    def check(cls, experiment: Experiment) -> None:
+        """Validate settings, failure options, kinds, parameters and attractor (no settling)."""
+        cls(experiment, settle=False)
+
+    @classmethod
+    def from_experiment(cls, experiment: Experiment) -> OdeSystem:
+        return cls(experiment)
+
+    def __init__(self, experiment: Experiment, settle: bool = True):
         self.experiment = experiment
         self.space = experiment.space
         self.dt = experiment.system.dt
         self.t_max = experiment.system.t_max
         self.max_steps = int(round(self.t_max / self.dt))
-        self.settings = read_fields(self.settings_spec, experiment.system.settings, "system.settings")
-        self.failure = read_fields(self.failure_spec, experiment.failure, "failure")
+        self.settings = read_options(experiment.system.settings, self.settings_spec, "system.settings")
+        self.failure = read_options(experiment.failure, self.failure_spec, "failure")
         self.values = dict(self.settings)
         self.configure()
         self._check_kinds()
@@ -117,7 +76,8 @@ class OdeSystem:
         self.warnings: list[str] = []
         self.attractor: Attractor | None = None
         self._settled_for: dict | None = None
-        self.set_parameters(experiment.parameters.defaults())
+        if settle:
+            self.set_parameters(experiment.parameters.defaults())
 
     # ------------------------------------------------------------------ declarations
 

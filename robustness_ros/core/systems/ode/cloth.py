@@ -18,26 +18,27 @@ from __future__ import annotations
 import numpy as np
 
 from ...dynamics.recovery import FailurePredicate
-from .base import Field, OdeSystem
+from ...model.options import Option
+from .base import OdeSystem
 
 
 class Cloth(OdeSystem):
     type_name = "cloth"
     settings_spec = {
-        "rows": Field(4, int, positive=True, doc="node rows (row 0 is the driven bar)"),
-        "cols": Field(4, int, positive=True, doc="node columns"),
-        "spacing": Field(0.1, positive=True, doc="rest distance between neighbours (m)"),
-        "node_mass": Field(0.01, positive=True, doc="mass of each node (kg)"),
-        "stiffness": Field(100.0, positive=True, doc="spring stiffness (N/m)"),
-        "spring_damping": Field(0.05, nonneg=True, doc="damping along each spring (N s/m)"),
-        "drag": Field(0.02, nonneg=True, doc="air drag per node (N s/m)"),
-        "gravity": Field(9.81, nonneg=True, doc="gravity (m/s^2), along -z"),
-        "drive_amplitude": Field(0.02, nonneg=True, doc="bar motion amplitude along x (m)"),
-        "start": Field("down", str, choices=("down", "up"), doc="configuration the settling starts from"),
+        "rows": Option(4, int, positive=True, doc="node rows (row 0 is the driven bar)"),
+        "cols": Option(4, int, positive=True, doc="node columns"),
+        "spacing": Option(0.1, positive=True, doc="rest distance between neighbours (m)"),
+        "node_mass": Option(0.01, positive=True, doc="mass of each node (kg)"),
+        "stiffness": Option(100.0, positive=True, doc="spring stiffness (N/m)"),
+        "spring_damping": Option(0.05, nonneg=True, doc="damping along each spring (N s/m)"),
+        "drag": Option(0.02, nonneg=True, doc="air drag per node (N s/m)"),
+        "gravity": Option(9.81, nonneg=True, doc="gravity (m/s^2), along -z"),
+        "drive_amplitude": Option(0.02, nonneg=True, doc="bar motion amplitude along x (m)"),
+        "start": Option("down", str, choices=("down", "up"), doc="configuration the settling starts from"),
     }
     failure_spec = {
-        "flip_height": Field(0.0, doc="a bottom-row node above this z (m, bar at 0) has flipped over"),
-        "max_strain": Field(0.5, positive=True, doc="a spring stretched by more than this fraction is torn"),
+        "flip_height": Option(0.0, doc="a bottom-row node above this z (m, bar at 0) has flipped over"),
+        "max_strain": Option(0.5, positive=True, doc="a spring stretched by more than this fraction is torn"),
     }
     kinds = {f"push_{a}": f"velocity (m/s) added to every free node along {a}" for a in "xyz"}
 

@@ -20,7 +20,8 @@ import numpy as np
 
 from ...dynamics.recovery import FailurePredicate
 from ...model.experiment import ExperimentError
-from .base import Field, OdeSystem
+from ...model.options import Option
+from .base import OdeSystem
 
 MAX_AXES = 16
 
@@ -28,13 +29,13 @@ MAX_AXES = 16
 class Ellipsoid(OdeSystem):
     type_name = "ellipsoid"
     settings_spec = {
-        "dim": Field(None, int, positive=True, doc="state dimension d (default: number of disturbances)"),
-        "axes": Field(None, list, positive=True, doc="semi-axes a_i (default all 1)"),
-        "shape": Field(None, positive=True, doc="a_1 = shape, a_2 = shape_sum - shape (optional)"),
-        "shape_sum": Field(2.0, positive=True, doc="a_1 + a_2 when shape is set"),
-        **{f"axis_{i}": Field(None, positive=True, doc=f"semi-axis a_{i} (optional)") for i in range(1, MAX_AXES + 1)},
+        "dim": Option(None, int, positive=True, doc="state dimension d (default: number of disturbances)"),
+        "axes": Option(None, list, positive=True, doc="semi-axes a_i (default all 1)"),
+        "shape": Option(None, positive=True, doc="a_1 = shape, a_2 = shape_sum - shape (optional)"),
+        "shape_sum": Option(2.0, positive=True, doc="a_1 + a_2 when shape is set"),
+        **{f"axis_{i}": Option(None, positive=True, doc=f"semi-axis a_{i} (optional)") for i in range(1, MAX_AXES + 1)},
     }
-    failure_spec = {"divergence": Field(4.0, positive=True, doc="s(x) beyond this counts as diverged (> 1)")}
+    failure_spec = {"divergence": Option(4.0, positive=True, doc="s(x) beyond this counts as diverged (> 1)")}
     kinds = {"initial_offset": "the k-th initial_offset disturbance offsets x_k"}
 
     def configure(self):

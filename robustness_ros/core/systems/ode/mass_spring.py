@@ -14,19 +14,20 @@ from __future__ import annotations
 import numpy as np
 
 from ...dynamics.recovery import FailurePredicate
-from .base import Field, OdeSystem
+from ...model.options import Option
+from .base import OdeSystem
 
 
 class MassSpring(OdeSystem):
     type_name = "mass_spring"
     settings_spec = {
-        "mass": Field(1.0, positive=True, doc="mass m (kg)"),
-        "stiffness": Field(4.0, positive=True, doc="spring constant k near x = 0 (N/m)"),
-        "damping": Field(0.8, nonneg=True, doc="viscous damping c (N s/m)"),
-        "barrier": Field(1.0, positive=True, doc="barrier position a (m): the spring softens to 0 there"),
-        "initial_position": Field(0.2, doc="where the undisturbed settling starts (m)"),
+        "mass": Option(1.0, positive=True, doc="mass m (kg)"),
+        "stiffness": Option(4.0, positive=True, doc="spring constant k near x = 0 (N/m)"),
+        "damping": Option(0.8, nonneg=True, doc="viscous damping c (N s/m)"),
+        "barrier": Option(1.0, positive=True, doc="barrier position a (m): the spring softens to 0 there"),
+        "initial_position": Option(0.2, doc="where the undisturbed settling starts (m)"),
     }
-    failure_spec = {"divergence": Field(100.0, positive=True, doc="|x| beyond this (m) counts as diverged")}
+    failure_spec = {"divergence": Option(100.0, positive=True, doc="|x| beyond this (m) counts as diverged")}
     offset_kinds = {"initial_position": "x", "initial_velocity": "x_dot"}
     kinds = {"impulse": "impulse p (N s): x_dot += p / m"}
     state_names = ["x", "x_dot"]

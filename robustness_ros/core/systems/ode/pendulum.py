@@ -14,14 +14,15 @@ from __future__ import annotations
 import numpy as np
 
 from ...dynamics.recovery import FailurePredicate
-from .base import Field, OdeSystem
+from ...model.options import Option
+from .base import OdeSystem
 
 PENDULUM_SETTINGS = {
-    "mass": Field(1.0, positive=True, doc="point mass m (kg)"),
-    "length": Field(1.0, positive=True, doc="rod length l (m)"),
-    "gravity": Field(9.81, positive=True, doc="gravity g (m/s^2)"),
-    "damping": Field(1.0, nonneg=True, doc="joint viscous damping c (N m s/rad)"),
-    "initial_angle": Field(0.1, doc="angle the undisturbed settling starts from (rad)"),
+    "mass": Option(1.0, positive=True, doc="point mass m (kg)"),
+    "length": Option(1.0, positive=True, doc="rod length l (m)"),
+    "gravity": Option(9.81, positive=True, doc="gravity g (m/s^2)"),
+    "damping": Option(1.0, nonneg=True, doc="joint viscous damping c (N m s/rad)"),
+    "initial_angle": Option(0.1, doc="angle the undisturbed settling starts from (rad)"),
 }
 
 
@@ -30,7 +31,7 @@ class Pendulum(OdeSystem):
 
     type_name = "pendulum"
     settings_spec = PENDULUM_SETTINGS
-    failure_spec = {"max_angle": Field(float(np.pi), positive=True,
+    failure_spec = {"max_angle": Option(float(np.pi), positive=True,
                                        doc="|theta| beyond this (rad) has gone over the top")}
     offset_kinds = {"initial_angle": "theta", "initial_velocity": "theta_dot"}
     kinds = {"impulse": "angular impulse J (N m s) at the joint: theta_dot += J / (m l^2)"}
@@ -72,7 +73,7 @@ class ForcedPendulum(Pendulum):
 
     type_name = "forced_pendulum"
     settings_spec = {**PENDULUM_SETTINGS,
-                     "torque_amplitude": Field(2.0, nonneg=True, doc="forcing torque amplitude A (N m)")}
+                     "torque_amplitude": Option(2.0, nonneg=True, doc="forcing torque amplitude A (N m)")}
 
     def attractor_kind(self):
         return "limit_cycle"

@@ -18,19 +18,20 @@ import numpy as np
 from ...dynamics.attractors import Attractor, rmse
 from ...dynamics.recovery import FailurePredicate
 from ...model.experiment import ExperimentError
-from .base import Field, OdeSystem
+from ...model.options import Option
+from .base import OdeSystem
 from .integrate import rk4_step
 
 
 class VanDerPol(OdeSystem):
     type_name = "van_der_pol"
     settings_spec = {
-        "mu": Field(1.0, positive=True, doc="nonlinear damping mu"),
-        "initial_position": Field(0.5, doc="x where the undisturbed settling starts"),
+        "mu": Option(1.0, positive=True, doc="nonlinear damping mu"),
+        "initial_position": Option(0.5, doc="x where the undisturbed settling starts"),
     }
     failure_spec = {
-        "divergence": Field(100.0, positive=True, doc="|x| or |x'| beyond this counts as diverged"),
-        "max_position": Field(float("inf"), positive=True, doc="workspace limit: |x| beyond this is a failure"),
+        "divergence": Option(100.0, positive=True, doc="|x| or |x'| beyond this counts as diverged"),
+        "max_position": Option(float("inf"), positive=True, doc="workspace limit: |x| beyond this is a failure"),
     }
     offset_kinds = {"initial_position": "x", "initial_velocity": "x_dot"}
     state_names = ["x", "x_dot"]

@@ -1,0 +1,42 @@
+"""The records of a minRad run: one per decided trial, one per iteration.
+
+They are what a run reports as it goes: the MCAP log writes them, ROS feedback and progress
+bars are built from them, and callers receive them through ``on_trial`` / ``on_iteration``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .system import TrialResult
+
+
+@dataclass
+class TrialRecord:
+    """One finished (decided) trial, passed to ``on_trial``: the MCAP log and ROS feedback
+    hook in here. ``iteration`` is -1 for the zero-disturbance check."""
+
+    trial_id: int
+    iteration: int
+    radius: float
+    normalized: np.ndarray
+    disturbance: np.ndarray
+    result: TrialResult
+
+
+@dataclass
+class IterationRecord:
+    """One bisection iteration: the radius tested and what it decided."""
+
+    iteration: int
+    radius: float
+    all_recovered: bool
+    samples_done: int
+    samples_total: int
+    failures: int
+    radius_lower: float
+    radius_upper: float
+    simulations: int  # counted simulations so far in the run
+    probes: int = 0   # extra points simulated around a new failure (adaptive strategy)
