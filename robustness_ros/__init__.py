@@ -7,8 +7,11 @@ The public Python API (no ROS needed)::
 """
 
 from .core.evaluation.pool import ProcessPool, SerialPool, make_pool
-from .core.minrad.algorithm import STRATEGIES, IterationRecord, MinRadError, MinRadResult, TrialRecord
 from .core.minrad.api import estimate_min_radius, run_experiment_minrad
+from .core.minrad.result import MinRadResult
+from .core.minrad.settings import MinRadError, MinRadSettings, RequestError
+from .core.minrad.strategies import STRATEGIES
+from .core.model.records import IterationRecord, TrialRecord
 from .core.model.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 from .core.version import __version__
 
@@ -19,9 +22,11 @@ __all__ = [
     "IterationRecord",
     "MinRadError",
     "MinRadResult",
+    "MinRadSettings",
     "Parameter",
     "ParameterSpace",
     "ProcessPool",
+    "RequestError",
     "SerialPool",
     "SpaceError",
     "TrialRecord",

@@ -24,12 +24,14 @@ from collections.abc import Callable
 
 from ..core.analysis.brute_force import grid_map
 from ..core.evaluation.pool import ExperimentSystemFactory, PoolError, make_pool
-from ..core.minrad.algorithm import STRATEGIES, MinRadError, MinRadResult
+from ..core.minrad.result import MinRadResult
 from ..core.minrad.run import MinRadRun, open_pool
+from ..core.minrad.settings import RequestError
+from ..core.minrad.strategies import STRATEGIES
 from ..core.model.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
 from ..core.model.spaces import SpaceError
 
-USAGE_ERRORS = (ExperimentError, SpaceError, MinRadError)
+USAGE_ERRORS = (ExperimentError, SpaceError, RequestError)
 
 
 class UsageError(ValueError):

@@ -110,7 +110,7 @@ class MinRadServer(Node):
             goal_handle.abort()
             return MinRad.Result(success=False, message=f"goal rejected: goal.{exc}")
         settings = run.settings
-        log.info(f"MinRad goal: {settings.experiment.name}, {settings.samples} samples x "
+        log.info(f"MinRad goal: {run.experiment.name}, {settings.samples} samples x "
                  f"{settings.iterations} iterations, strategy {settings.strategy}, seed {settings.seed}")
         feedback = MinRad.Feedback(iterations=settings.iterations, samples_total=settings.samples,
                                    radius_upper=settings.max_radius, radius=settings.max_radius)
@@ -157,7 +157,7 @@ class MinRadServer(Node):
             return MinRad.Result(success=False, message=f"run failed: {exc}", log_path=run.log_path or "")
         msg = _result_message(result, run)
         msg.success, msg.message = end_goal(goal_handle, result.cancelled, "the bracket is partial")
-        log.info(f"MinRad {settings.experiment.name}: R* in [{result.radius:.4f}, {result.radius_upper:.4f}] "
+        log.info(f"MinRad {run.experiment.name}: R* in [{result.radius:.4f}, {result.radius_upper:.4f}] "
                  f"after {result.simulations} simulations")
         return msg
 
@@ -191,7 +191,7 @@ def _result_message(result, run) -> MinRad.Result:
         history=[float(h.radius) for h in result.history],
         history_recovered=[bool(h.all_recovered) for h in result.history],
         simulations=int(result.simulations),
-        dimension_names=list(run.settings.experiment.space.names),
+        dimension_names=list(run.experiment.space.names),
         closest_failure=[] if closest is None else [float(v) for v in closest],
         closest_failure_norm=float(result.closest_failure_norm) if closest is not None else 0.0,
         # no accepted radius: nothing is bounded (1.0 = the trivial bound)

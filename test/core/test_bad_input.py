@@ -15,8 +15,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robustness_ros.core.minrad.algorithm import STRATEGIES
-from robustness_ros.core.minrad.settings import RequestError, resolve_minrad
+from robustness_ros.core.minrad.run import MinRadRun
+from robustness_ros.core.minrad.settings import RequestError
+from robustness_ros.core.minrad.strategies import STRATEGIES
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
 from robustness_ros.core.systems import build_system
 
@@ -136,7 +137,7 @@ request_values = {
        st.dictionaries(st.sampled_from(["scale", "mass", ""]), st.floats(allow_nan=True) | junk, max_size=2))
 def test_random_request_fields_are_valid_or_a_request_error_naming_one(fields, parameters):
     try:
-        s = resolve_minrad("analytic_ball", parameters, strategies=STRATEGIES, **fields)
+        s = MinRadRun.from_request("analytic_ball", parameters, **fields).settings
     except RequestError as exc:
         assert exc.field in (*request_values, "parameters")
         assert str(exc).startswith(f"{exc.field}: ")

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..evaluation.pool import EvaluationPool
 from ..logs.writer import log_file_path
-from ..minrad.settings import RequestError, resolve_minrad
+from ..minrad.settings import MinRadSettings, RequestError, request_experiment
 from ..model.experiment import Experiment, parse_experiment
 from . import checkpoint as checkpoint
 from .evaluate import Candidate, CandidateResult, Evaluate, PoolEvaluator, optimization_log, parameters_of, score
@@ -128,8 +128,8 @@ def resolve_optimize(
 ) -> OptimizeSettings:
     """Validate a request; ``None`` fields take the experiment's ``optimize``/``minrad``/``log``
     defaults. Raises :class:`RequestError` naming the first invalid field."""
-    mr = resolve_minrad(experiment, samples=samples, iterations=iterations, log_mode=log_mode)
-    exp = mr.experiment
+    exp = request_experiment(experiment)
+    mr = MinRadSettings.for_experiment(exp, samples=samples, iterations=iterations, log_mode=log_mode)
     dim = exp.parameters.dim
     if dim == 0:
         raise RequestError("experiment", f"{exp.name} has no design parameters (its parameters section is empty)")

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from ..evaluation.pool import EvaluationPool
 from ..minrad.api import run_experiment_minrad
-from ..minrad.settings import RequestError, resolve_minrad
+from ..minrad.settings import MinRadSettings, RequestError, design_parameters, request_experiment
 from .evaluate import map_threads
 
 
@@ -71,15 +71,17 @@ def radius_spread(experiment, pool: EvaluationPool, samples: Sequence[int], repe
         raise RequestError("samples", f"expected a non-empty list of samples per radius, got {samples!r}")
     if isinstance(repeats, bool) or not isinstance(repeats, (int, np.integer)) or repeats < 2:
         raise RequestError("repeats", f"must be an integer >= 2 (a spread needs two runs), got {repeats!r}")
-    settings = [resolve_minrad(experiment, parameters, samples=n, iterations=iterations, seed=seed) for n in samples]
-    exp = settings[0].experiment
+    exp = request_experiment(experiment)
+    design = design_parameters(exp, parameters)
+    settings = [MinRadSettings.for_experiment(exp, samples=n, iterations=iterations, seed=seed, log_mode="off")
+                for n in samples]
     seeds = [int(seed) + k for k in range(int(repeats))]
-    study = VarianceStudy(exp.name, settings[0].parameters, settings[0].iterations, int(repeats), seeds)
+    study = VarianceStudy(exp.name, design, settings[0].iterations, int(repeats), seeds)
     t0 = time.monotonic()
     for s in settings:
         def run(k, s=s):
-            result = run_experiment_minrad(exp, pool, parameters=s.parameters, samples=s.samples,
-                                           iterations=s.iterations, seed=k, should_stop=should_stop)
+            result = run_experiment_minrad(exp, pool, parameters=design, settings=replace(s, seed=k),
+                                           should_stop=should_stop)
             if on_run is not None:
                 on_run(s.samples, k, result.radius)
             return result
