@@ -26,9 +26,10 @@ from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult
 from .confidence import clopper_pearson_upper
+from .profile import SphereSample, profile_of
 from .result import MinRadResult
 from .settings import MinRadSettings
-from .strategies import STRATEGIES, Cancelled
+from .strategies import SAMPLERS, Cancelled
 
 ORIGIN_ITERATION = -1  # the iteration number of the zero-disturbance check
 
@@ -48,24 +49,32 @@ def minimal_radius(
     """Run minRad with ``settings``. ``evaluate(physical (n, d), on_result=, should_stop=) -> Evaluation``
     simulates a batch with minRad's stop-on-first-failure rule (e.g. a partial
     :meth:`EvaluationPool.evaluate`; it is also called with ``stop_on_failure=False`` for
-    the adaptive strategy's probes). ``should_stop`` is a callable or a ``threading.Event``."""
+    the adaptive strategy's probes). ``should_stop`` is a callable or a ``threading.Event``.
+    The ``critical`` strategy has its own run (:func:`~.critical.critical_radius`)."""
+    if settings.strategy == "critical":
+        from .critical import critical_radius
+
+        return critical_radius(evaluate, space, settings, on_trial=on_trial, on_iteration=on_iteration,
+                               should_stop=should_stop)
     should_stop = as_should_stop(should_stop)
     max_radius, iterations, confidence = settings.max_radius, settings.iterations, settings.confidence
     d = space.dim
     rng = np.random.default_rng(settings.seed)
-    sampler = STRATEGIES[settings.strategy](d, settings.samples)
+    sampler = SAMPLERS[settings.strategy](d, settings.samples)
+    spheres: list[SphereSample] = []  # the uniform part of every iteration, for the profile
     history: list[IterationRecord] = []
     warnings: list[str] = []
     counts = {"counted": 0, "total": 0, "trial_id": 0}
     cancelled = False
 
-    def run(normalized: np.ndarray, iteration: int, radius: float, stop_on_failure: bool = True) -> Evaluation:
+    def run(normalized: np.ndarray, iteration: int, radius: float, stop_on_failure: bool = True,
+            phase: str = settings.strategy) -> Evaluation:
         physical = space.to_physical(normalized)
 
         def on_result(i: int, result: TrialResult) -> None:
             if on_trial is not None:
                 on_trial(TrialRecord(counts["trial_id"] + i, iteration, radius, normalized[i].copy(),
-                                     physical[i].copy(), result))
+                                     physical[i].copy(), result, phase))
 
         ev = evaluate(physical, on_result=on_result, should_stop=should_stop, stop_on_failure=stop_on_failure)
         counts["trial_id"] += len(ev.results)
@@ -83,9 +92,10 @@ def minimal_radius(
             closest_failure_norm=None if closest is None else float(np.linalg.norm(closest)),
             failure_fraction_bound=bound, confidence=confidence, warnings=warnings, cancelled=cancelled,
             strategy=settings.strategy, seed=settings.seed, samples=settings.samples, iterations=iterations,
-            max_radius=max_radius, dimension_names=space.names, origin_recovered=origin_ok)
+            max_radius=max_radius, dimension_names=space.names, origin_recovered=origin_ok, lower_samples=bound_n,
+            profile=profile_of(spheres, confidence))
 
-    origin = run(np.zeros((1, d)), ORIGIN_ITERATION, 0.0)
+    origin = run(np.zeros((1, d)), ORIGIN_ITERATION, 0.0, phase="origin")
     if origin.cancelled or not origin.results:
         cancelled = True
         return result(0.0, max_radius, None, 0)
@@ -109,6 +119,10 @@ def minimal_radius(
             cancelled = True
             break
         failed = ev.first_failure
+        first_uniform = len(points) - n_uniform
+        spheres.append(SphereSample(radius, settings.strategy, max(0, len(ev.results) - first_uniform),
+                                    int(failed is not None and failed >= first_uniform),
+                                    failed is not None and failed >= first_uniform))
         if failed is None:
             r_lo, bound_n = radius, n_uniform
         else:
@@ -119,7 +133,7 @@ def minimal_radius(
         if failed is not None and sampler.needs_refine(failed):
             def simulate(dirs, it=it, radius=radius):
                 nonlocal n_probes
-                pev = run(radius * dirs, it, radius, stop_on_failure=False)
+                pev = run(radius * dirs, it, radius, stop_on_failure=False, phase="probe")
                 n_probes += len(pev.results)
                 if pev.cancelled or len(pev.results) < len(dirs):
                     raise Cancelled

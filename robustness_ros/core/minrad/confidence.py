@@ -62,3 +62,16 @@ def clopper_pearson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[
     upper = clopper_pearson_upper(k, n, 1.0 - tail)
     lower = 0.0 if k == 0 else 1.0 - clopper_pearson_upper(n - k, n, 1.0 - tail)
     return lower, upper
+
+
+def geometric_interval(m: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact two-sided interval of a failing fraction ``p`` when uniform samples were drawn
+    until the first failure and it came at sample ``m`` (``P(N <= m) = 1 - (1 - p)^m``)."""
+    if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+        raise ValueError(f"m (the sample that failed first) must be an integer >= 1, got {m!r}")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    tail = (1.0 - confidence) / 2
+    low = 1.0 - (1.0 - tail) ** (1.0 / m)
+    high = 1.0 if m == 1 else 1.0 - tail ** (1.0 / (m - 1))
+    return low, high

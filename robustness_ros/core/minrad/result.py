@@ -1,4 +1,12 @@
-"""What a minRad run found: the bracket, its history, the closest failure and how sure it is."""
+"""What a minRad run found, and how sure it is of each end.
+
+The upper end is certified: a failing disturbance was simulated at ``|u| = radius_upper``
+(``closest_failure``, in physical units; ``critical_direction`` is its unit direction), so
+``R* <= radius_upper``. The lower end is statistical: ``lower_samples`` iid uniform points on
+``|u| = radius`` all recovered, so the failing fraction of that sphere is below
+``failure_fraction_bound`` with ``confidence`` (Clopper-Pearson). It is never a proof that
+``R* >= radius``: a failing cap thinner than that can hide between the two.
+"""
 
 from __future__ import annotations
 
@@ -7,17 +15,21 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..model.records import IterationRecord
+from .profile import ProfileRow
 
 
 @dataclass
 class MinRadResult:
-    """The estimate: ``R*`` lies in ``[radius, radius_upper]`` (normalised units).
+    """The estimate (normalised units; see the module docstring).
 
-    ``radius`` (= R_lo) is the largest radius whose samples all recovered;
-    ``radius_upper`` the smallest radius with a failing sample (``max_radius`` when none
-    failed). ``failure_fraction_bound`` bounds the failing fraction of the sphere at
-    ``radius`` with ``confidence`` (Clopper-Pearson from its uniform samples; ``None`` when
-    no radius was accepted).
+    ``radius_upper`` (R_hi) is the norm of the closest simulated failure (``max_radius`` when
+    none failed: then nothing is certified); ``radius`` (R_lo) the largest tested sphere below
+    it whose ``lower_samples`` uniform samples all recovered; ``failure_fraction_bound`` bounds
+    that sphere's failing fraction with ``confidence`` (``None`` when no sphere passed).
+    ``profile`` is p(r): every uniformly sampled sphere's failing fraction with an interval.
+    ``phase_simulations`` counts simulations per step of the run; ``refinement`` says how the
+    refinement of the closest failure ended (critical strategy: ``converged``, ``stalled``,
+    ``budget``; empty for the other strategies).
     """
 
     radius: float
@@ -41,11 +53,29 @@ class MinRadResult:
     dimension_names: list[str] = field(default_factory=list)
     origin_recovered: bool = True
     log_path: str | None = None  # the run's MCAP log, when one was written (MinRadRun)
+    lower_samples: int = 0
+    profile: list[ProfileRow] = field(default_factory=list)
+    phase_simulations: dict[str, int] = field(default_factory=dict)
+    refinement: str = ""
+
+    @property
+    def certified(self) -> bool:
+        """True when a failure was simulated: ``R* <= radius_upper`` is then a fact."""
+        return self.closest_failure_norm is not None
+
+    @property
+    def critical_direction(self) -> np.ndarray | None:
+        """The unit direction (normalised space) of the closest failure."""
+        u = self.closest_failure_normalized
+        if u is None or not np.linalg.norm(u) > 0:
+            return None
+        return u / np.linalg.norm(u)
 
     def to_dict(self) -> dict:
         """JSON-ready (lists instead of arrays)."""
         out = asdict(self)
-        for key in ("closest_failure", "closest_failure_normalized"):
+        for key in ("closest_failure", "closest_failure_normalized", "critical_direction"):
             value = getattr(self, key)
             out[key] = None if value is None else [float(v) for v in value]
+        out["certified"] = self.certified
         return out

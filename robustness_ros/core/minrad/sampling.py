@@ -106,3 +106,19 @@ def directions_near(direction: np.ndarray, angle: float, n: int, rng: np.random.
     z *= angle / np.sqrt(d - 1)
     out = v + z
     return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def tangent_basis(v: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A random orthonormal basis ``(d - 1, d)`` of the sphere's tangent space at unit ``v``."""
+    d = len(v)
+    q, _ = np.linalg.qr(np.column_stack([v, rng.standard_normal((d, d - 1))]))
+    return q[:, 1:].T
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+    """The unit vector a fraction ``t`` of the way from ``a`` to ``b`` along their great circle."""
+    omega = float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+    if omega < 1e-12:
+        return a.copy()
+    out = np.sin((1 - t) * omega) * a + np.sin(t * omega) * b
+    return out / np.linalg.norm(out)

@@ -47,7 +47,10 @@ class MinRadSettings:
     resolution is ``max_radius * 2^-n_i``), ``max_radius`` the largest radius tested
     (normalised), ``strategy`` which points an iteration tests (:data:`STRATEGIES`),
     ``seed`` for every random draw, ``log_mode`` what the MCAP log keeps, ``confidence``
-    of the statistical statement about the lower end.
+    of the statistical statement about the lower end. The ``critical`` strategy also reads
+    ``refine_budget`` (simulations for refining failures, default ``samples * iterations``)
+    and ``verify_samples`` (uniform points on the sphere below the closest failure, default
+    ``4 * samples``).
     """
 
     samples: int = 16
@@ -57,6 +60,8 @@ class MinRadSettings:
     seed: int = 0
     log_mode: str = "off"
     confidence: float = 0.95
+    refine_budget: int | None = None
+    verify_samples: int | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -78,6 +83,9 @@ class MinRadSettings:
         c = self.confidence
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not 0 < c < 1:
             raise RequestError("confidence", f"must be a number in (0, 1), got {c!r}")
+        for name in ("refine_budget", "verify_samples"):
+            if getattr(self, name) is not None:
+                set_(self, name, _int_at_least(getattr(self, name), name, 1))
 
     @property
     def resolution(self) -> float:

@@ -8,6 +8,9 @@ simulations on the current sphere after a failure (:meth:`Bisection.refine`).
 
 - ``bisection``: the seed's ``n_s`` iid uniform points.
 - ``adaptive``: remembers and centres the failing caps (:class:`Adaptive`).
+
+The default, ``critical``, is not a sampler of this loop: it searches, refines the closest
+failure and verifies the sphere below it (:mod:`.critical`).
 """
 
 from __future__ import annotations
@@ -133,4 +136,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / n if n > 0 else v
 
 
-STRATEGIES: dict[str, type[Bisection]] = {"bisection": Bisection, "adaptive": Adaptive}
+SAMPLERS: dict[str, type[Bisection]] = {"bisection": Bisection, "adaptive": Adaptive}
+# every strategy: the two samplers of the bisection loop, and the critical strategy (.critical)
+STRATEGIES = ("critical", "bisection", "adaptive")

@@ -24,11 +24,14 @@ class TrialRecord:
     normalized: np.ndarray
     disturbance: np.ndarray
     result: TrialResult
+    phase: str = ""   # which step of the run simulated it (origin, search, ray, normal, step, es, verify)
 
 
 @dataclass
 class IterationRecord:
-    """One bisection iteration: the radius tested and what it decided."""
+    """One bisection iteration (one batch for the critical strategy): the radius tested, what
+    it decided, and the ends after it (``radius_lower``: the statistical lower end,
+    ``radius_upper``: the closest failure so far, or ``max_radius``)."""
 
     iteration: int
     radius: float
@@ -40,3 +43,4 @@ class IterationRecord:
     radius_upper: float
     simulations: int  # counted simulations so far in the run
     probes: int = 0   # extra points simulated around a new failure (adaptive strategy)
+    phase: str = ""   # critical strategy: the step this batch belongs to (its iterations are batches)

@@ -1,0 +1,89 @@
+"""Where the failure boundary crosses a ray from the origin: bracketed, then bisected.
+
+A :class:`Ray` searches along one direction. The origin recovers, so a failing point on the
+ray brackets the boundary; without one it gallops outwards from a guess. With a ``guess``
+(where a fitted plane says the boundary is) it tests the guess first, then steps away from it
+by ``width``, doubling, until bracketed, then bisects to ``eta``. :func:`run_rays` advances
+several rays together, one point of each per batch, so estimating a boundary normal costs a
+few rounds of the pool, not ``d`` times as many.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .session import Budget, Session
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+class Ray:
+    """The boundary along ``direction``: ``hi`` is the smallest failing radius seen (None:
+    none yet), ``lo`` the largest recovering radius below it. Done when ``hi - lo <= eta``, or
+    when ``r_max`` recovered (no crossing: ``hi`` stays None)."""
+
+    def __init__(self, direction, eta: float, r_max: float, hi: float | None = None, lo: float = 0.0,
+                 guess: float | None = None, width: float | None = None):
+        self.direction = unit(np.asarray(direction, dtype=float))
+        self.eta, self.r_max = eta, r_max
+        self.tests: list[tuple[float, bool]] = [(lo, True)] + ([] if hi is None else [(hi, False)])
+        self.guess = guess if guess is not None and math.isfinite(guess) and guess > 0 else None
+        self.gallop = self.guess is not None or width is not None
+        self.step = width if width else 4 * eta
+        self.n = 0  # points this ray simulated
+
+    @property
+    def hi(self) -> float | None:
+        fails = [r for r, ok in self.tests if not ok]
+        return min(fails) if fails else None
+
+    @property
+    def lo(self) -> float:
+        hi = self.hi
+        return max(r for r, ok in self.tests if ok and (hi is None or r < hi))
+
+    @property
+    def mid(self) -> float | None:
+        return None if self.hi is None else (self.lo + self.hi) / 2
+
+    @property
+    def done(self) -> bool:
+        hi = self.hi
+        return self.lo >= self.r_max if hi is None else hi - self.lo <= self.eta
+
+    def next_radius(self) -> float:
+        lo, hi = self.lo, self.hi
+        if self.n == 0 and self.guess is not None and lo < self.guess < (self.r_max if hi is None else hi):
+            return self.guess
+        if hi is None:  # gallop outwards
+            t = min(self.r_max, max(lo, self.guess or 0.0) + self.step)
+            self.step *= 2
+            return t
+        mid = (lo + hi) / 2
+        if self.gallop and lo == 0.0:  # gallop down from the failure, never below the midpoint
+            t = max(mid, hi - self.step)
+            self.step *= 2
+            return t
+        return mid
+
+    def observe(self, radius: float, recovered: bool) -> None:
+        self.n += 1
+        self.tests.append((float(radius), bool(recovered)))
+
+
+def run_rays(session: Session, rays: list[Ray], phase: str, budget: Budget | None) -> None:
+    """Advance every unfinished ray by one point per batch (all simulated, no stopping) until
+    all are done."""
+    while True:
+        active = [r for r in rays if not r.done]
+        if not active:
+            return
+        radii = [r.next_radius() for r in active]
+        flags = session.run(np.array([t * r.direction for r, t in zip(active, radii, strict=True)]), False,
+                            phase, budget)
+        for r, t, ok in zip(active, radii, flags, strict=True):
+            r.observe(t, ok)

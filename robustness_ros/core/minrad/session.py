@@ -1,0 +1,165 @@
+"""The batches of one critical-radius run: sent to the pool, counted, recorded, budgeted.
+
+Every step of :mod:`.critical` asks the :class:`Session` to simulate a batch of normalised
+points. The session folds one-sided dimensions (``u_i`` and ``-u_i`` are the same physical
+trial there), checks ``should_stop`` and the budgets before sending, maps the points to
+physical units, reports every decided trial (:class:`TrialRecord`) and every batch
+(:class:`IterationRecord`, its ``phase`` says which step sent it), keeps the closest failure
+seen (the certified upper end) and the uniform spheres (the profile and the lower end).
+
+A batch's points are chosen before it is sent, from the run's generator and earlier results
+only, and the pool decides a stop-at-first-failure batch by its lowest-index failure, so the
+run is identical for any number of workers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from ..model.records import IterationRecord, TrialRecord
+from ..model.spaces import DisturbanceSpace
+from ..model.system import TrialResult
+from .profile import SphereSample, lower_end
+from .sampling import random_directions
+
+
+class Cancelled(Exception):
+    """``should_stop`` fired, or the pool returned an undecided batch."""
+
+
+class OutOfBudget(Exception):
+    """A budget cannot pay for the next batch."""
+
+
+class Budget:
+    """Simulations a step may still spend."""
+
+    def __init__(self, left: int):
+        self.left = int(left)
+
+
+class Session:
+    """Sends batches for one run (see the module docstring)."""
+
+    def __init__(self, evaluate: Callable, space: DisturbanceSpace, *, total: int, max_radius: float,
+                 confidence: float, should_stop: Callable[[], bool] | None = None,
+                 on_trial: Callable[[TrialRecord], None] | None = None,
+                 on_iteration: Callable[[IterationRecord], None] | None = None):
+        self.evaluate, self.space, self.d = evaluate, space, space.dim
+        self.mask = np.array([dim.one_sided for dim in space.dimensions], dtype=bool)
+        if not self.mask.any():
+            self.mask = None
+        self.total = Budget(total)
+        self.max_radius, self.confidence = max_radius, confidence
+        self.should_stop, self.on_trial, self.on_iteration = should_stop, on_trial, on_iteration
+        self.simulations = 0          # decided (counted) trials
+        self.executed = 0             # every trial started, discarded ones too
+        self.phase_simulations: dict[str, int] = {}
+        self.history: list[IterationRecord] = []
+        self.spheres: list[SphereSample] = []
+        self.best: np.ndarray | None = None  # the closest failing point, normalised (folded)
+        self.best_r = math.inf
+        self._trial_id = 0
+        self.last_flags: list[bool] = []  # the decided part of the last batch, also when it was cancelled
+
+    # ---- geometry of the folded space ------------------------------------------------
+
+    def fold(self, points: np.ndarray) -> np.ndarray:
+        """The canonical representative of points or directions: ``|u_i|`` on one-sided dimensions."""
+        if self.mask is None:
+            return points
+        points = np.array(points, dtype=float)
+        points[..., self.mask] = np.abs(points[..., self.mask])
+        return points
+
+    def project(self, direction: np.ndarray) -> np.ndarray:
+        """The closest point of a plane ``n'.x = 1`` within the folded orthant lies along ``n'``
+        with its negative one-sided components zeroed (KKT); identity without one-sided dimensions."""
+        if self.mask is None:
+            return direction
+        out = np.array(direction, dtype=float)
+        out[self.mask] = np.maximum(out[self.mask], 0.0)
+        n = np.linalg.norm(out)
+        return out / n if n > 0 else direction
+
+    # ---- batches ---------------------------------------------------------------------
+
+    def run(self, points: np.ndarray, stop_on_failure: bool, phase: str, budget: Budget | None = None) -> list[bool]:
+        """Simulate normalised ``points``; returns the recovered flags of the decided prefix
+        (all of them without ``stop_on_failure``). Raises :class:`OutOfBudget` before sending
+        a batch a budget cannot pay for, :class:`Cancelled` when stopped."""
+        points = self.fold(np.asarray(points, dtype=float).reshape(-1, self.d))
+        self.last_flags: list[bool] = []
+        if (budget is not None and len(points) > budget.left) or len(points) > self.total.left:
+            raise OutOfBudget
+        if self.should_stop is not None and self.should_stop():
+            raise Cancelled
+        iteration = len(self.history)
+        physical = self.space.to_physical(points)
+        first_id = self._trial_id
+
+        def on_result(i: int, result: TrialResult) -> None:
+            if self.on_trial is not None:
+                self.on_trial(TrialRecord(first_id + i, iteration, float(np.linalg.norm(points[i])),
+                                          points[i].copy(), physical[i].copy(), result, phase))
+
+        ev = self.evaluate(physical, on_result=on_result, should_stop=self.should_stop,
+                           stop_on_failure=stop_on_failure)
+        flags = [bool(r.recovered) for r in ev.results]
+        n = len(flags)
+        self._trial_id += n
+        self.simulations += n
+        self.executed += ev.executed
+        self.phase_simulations[phase] = self.phase_simulations.get(phase, 0) + n
+        self.last_flags = flags
+        self.total.left -= n
+        if budget is not None:
+            budget.left -= n
+        for p, ok in zip(points, flags, strict=False):
+            r = float(np.linalg.norm(p))
+            if not ok and r < self.best_r:
+                self.best, self.best_r = p.copy(), r
+        self._record(iteration, points, flags, phase)
+        decided = n == len(points) or (stop_on_failure and n > 0 and not flags[-1])
+        if ev.cancelled or not decided:
+            raise Cancelled
+        return flags
+
+    def uniform(self, radius: float, n: int, rng: np.random.Generator, phase: str, budget: Budget | None = None,
+                extend: bool = False) -> np.ndarray | None:
+        """Up to ``n`` iid uniform points on ``|u| = radius`` (fewer when a budget binds), stopping
+        at the first failure; the sphere is recorded for the profile (``extend``: more samples
+        of the last sphere, which all recovered). Returns the failing point, or None."""
+        n = min(n, self.total.left, budget.left if budget is not None else n)
+        if n <= 0:
+            raise OutOfBudget
+        pts = radius * random_directions(n, self.d, rng)
+        last = self.spheres[-1] if self.spheres else None
+        if not (extend and last is not None and last.radius == radius and last.failures == 0):
+            last = SphereSample(float(radius), phase, 0, 0, False)
+            self.spheres.append(last)
+        try:
+            flags = self.run(pts, True, phase, budget)
+        finally:  # a cancelled batch still counts what it decided
+            last.samples += len(self.last_flags)
+            last.failures += self.last_flags.count(False)
+            last.sequential = last.failures > 0
+        return self.fold(pts[len(flags) - 1]) if not flags[-1] else None
+
+    def lower_end(self) -> tuple[float, int, float | None]:
+        """``(radius, samples, bound)`` of the largest all-recovered sphere below the closest failure."""
+        return lower_end(self.spheres, None if self.best is None else self.best_r, self.confidence)
+
+    def _record(self, iteration: int, points: np.ndarray, flags: list[bool], phase: str) -> None:
+        radii = np.linalg.norm(points, axis=1)
+        radius = float(radii[0]) if np.allclose(radii, radii[0]) else float(radii.mean())
+        failures = flags.count(False)
+        rec = IterationRecord(iteration, radius, failures == 0, len(flags), len(points), failures,
+                              self.lower_end()[0], self.best_r if self.best is not None else self.max_radius,
+                              self.simulations, phase=phase)
+        self.history.append(rec)
+        if self.on_iteration is not None:
+            self.on_iteration(rec)
