@@ -15,7 +15,7 @@ parameters:
 minrad:
   samples: 16
   iterations: 8
-  strategy: bisection
+  strategy: critical
   seed: 0
 log:
   mode: "off"

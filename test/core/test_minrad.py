@@ -123,7 +123,8 @@ def test_origin_that_fails_gives_zero_with_warning_after_one_simulation():
 
 
 def test_everything_recovers_warns_r_star_at_least_max_radius():
-    res = estimate_min_radius(lambda s: True, space_of(2), samples=8, iterations=4, max_radius=1.0)
+    res = estimate_min_radius(lambda s: True, space_of(2), samples=8, iterations=4, max_radius=1.0,
+                              strategy="bisection")
     assert res.radius == 1.0 and res.simulations == 1 + 8 and len(res.history) == 1
     assert any("R* >= max_radius" in w for w in res.warnings)
     assert res.failure_fraction_bound == pytest.approx(1 - 0.05 ** (1 / 8))
@@ -131,10 +132,10 @@ def test_everything_recovers_warns_r_star_at_least_max_radius():
 
 def test_monotonic_histories_warn():
     space = space_of(2)
-    down = estimate_min_radius(batch=Ball(space, 0.001), space=space, samples=4, iterations=5)
+    down = estimate_min_radius(batch=Ball(space, 0.001), space=space, samples=4, iterations=5, strategy="bisection")
     assert all(not h.all_recovered for h in down.history)
     assert any("only went down" in w for w in down.warnings)
-    up = estimate_min_radius(batch=Ball(space, 0.999), space=space, samples=4, iterations=5)
+    up = estimate_min_radius(batch=Ball(space, 0.999), space=space, samples=4, iterations=5, strategy="bisection")
     assert [h.all_recovered for h in up.history] == [False, True, True, True, True]
     assert any("only went up" in w for w in up.warnings)
 
@@ -143,7 +144,7 @@ def test_callbacks_see_every_counted_trial_in_order_and_cancel_returns_partial()
     space = space_of(2)
     trials, iterations = [], []
     res = estimate_min_radius(batch=Ball(space, 0.3), space=space, samples=8, iterations=6, seed=1,
-                              on_trial=trials.append, on_iteration=iterations.append)
+                              strategy="bisection", on_trial=trials.append, on_iteration=iterations.append)
     assert [t.trial_id for t in trials] == list(range(res.simulations))
     assert trials[0].iteration == -1 and np.all(trials[0].disturbance == 0)
     assert [i.radius for i in iterations] == [h.radius for h in res.history]
@@ -152,7 +153,7 @@ def test_callbacks_see_every_counted_trial_in_order_and_cancel_returns_partial()
         assert t.result.recovered == (t.radius <= 0.3)
     seen = []
     part = estimate_min_radius(batch=Ball(space, 0.3), space=space, samples=8, iterations=6, seed=1,
-                               on_iteration=seen.append, should_stop=lambda: len(seen) >= 2)
+                               strategy="bisection", on_iteration=seen.append, should_stop=lambda: len(seen) >= 2)
     assert part.cancelled and len(part.history) == 2
     assert part.history == res.history[:2]
     stop = threading.Event()

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from robustness_ros.core.evaluation.pool import SerialPool
+from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.minrad.settings import RequestError
 from robustness_ros.core.optimize.run import (
     Optimization,
@@ -34,9 +35,14 @@ def pool():
         yield p
 
 
-def run(pool, tmp_path, name="run", **fields):
+def run(pool, tmp_path, name="run", experiment="ellipsoid", **fields):
     fields.setdefault("log_mode", "off")
-    return optimize_experiment("ellipsoid", pool, out=tmp_path / name, **fields)
+    return optimize_experiment(experiment, pool, out=tmp_path / name, **fields)
+
+
+def seed_bisection(name: str = "ellipsoid"):
+    """The experiment estimated with the seed's bisection (its R* is quantised to the resolution)."""
+    return load_experiment(name, {"minrad.strategy": "bisection"})
 
 
 def test_grid_finds_the_optimum_within_its_resolution(pool, tmp_path):
@@ -123,10 +129,10 @@ def test_grid_resumes_too(pool, tmp_path):
 def test_flat_fitness_does_not_end_the_run(pool, tmp_path):
     # 3 iterations: R* is measured in steps of 1/8, every design with 0.5 <= R* < 0.75 scores 0.5
     fields = {"method": "cmaes", "budget": 40, "samples": 16, "iterations": 3, "seed": 0}
-    pycma_default = run(pool, tmp_path, "default", cma_options={"tolflatfitness": 1}, **fields)
+    pycma_default = run(pool, tmp_path, "default", seed_bisection(), cma_options={"tolflatfitness": 1}, **fields)
     assert "cma tolflatfitness" in pycma_default.stop_reasons
     assert pycma_default.evaluations < 40
-    ours = run(pool, tmp_path, "ours", **fields)
+    ours = run(pool, tmp_path, "ours", seed_bisection(), **fields)
     assert ours.evaluations == 40 and not any("flat" in r for r in ours.stop_reasons)
     assert ours.best_radius == 0.5  # the best the 1/8 resolution can tell
 
@@ -182,7 +188,7 @@ def test_resume_of_a_directory_without_a_run_is_named(tmp_path):
 
 
 def test_variance_narrows_with_more_samples(pool):
-    study = radius_spread("ellipsoid", pool, [4, 32], 6, iterations=8, seed=0)  # default shape 1.0: R* = 0.5
+    study = radius_spread(seed_bisection(), pool, [4, 32], 6, iterations=8, seed=0)  # shape 1.0: R* = 0.5
     few, many = study.rows
     assert study.seeds == list(range(6)) and len(few.radii) == 6
     assert all(r >= 0.5 - 2.0 ** -8 for r in few.radii + many.radii)

@@ -56,7 +56,7 @@ class MinRadSettings:
     samples: int = 16
     iterations: int = 8
     max_radius: float = 1.0
-    strategy: str = "bisection"
+    strategy: str = "critical"
     seed: int = 0
     log_mode: str = "off"
     confidence: float = 0.95

@@ -95,7 +95,7 @@ class MinRadConfig:
     samples: int = 16
     iterations: int = 8
     max_radius: float = 1.0
-    strategy: str = "bisection"
+    strategy: str = "critical"
     seed: int = 0
     workers: int = 1
 
