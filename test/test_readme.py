@@ -16,8 +16,8 @@ def test_python_api_example_prints_what_the_readme_shows():
     with contextlib.redirect_stdout(out):
         exec(compile(block, "README.md", "exec"), {})
     assert out.getvalue().strip() == expected.strip()
-    radius, upper = (float(v) for v in expected.split()[:2])
-    assert radius <= 0.4 <= upper  # the exact R* of the example is inside the bracket
+    upper = float(re.search(r"R\* <= ([0-9.]+)", expected).group(1))
+    assert 0.4 <= upper <= 0.41  # certified above the example's exact R* = 0.4, and tight
 
 
 def test_the_two_setup_commands_come_first():
