@@ -26,7 +26,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from robustness_ros.core.logs.writer import RunLog, make_run_info  # noqa: E402
+from robustness_ros.core.logs.run_info import make_run_info  # noqa: E402
+from robustness_ros.core.logs.writer import RunLog  # noqa: E402
 from robustness_ros.core.model.system import Trajectory, TrialResult  # noqa: E402
 
 DT = 1 / 240

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import yaml
 
+from ..core.logs.files import LogSetupError
 from ..core.logs.reader import LogReadError, open_log
-from ..core.logs.writer import LogSetupError, recover_log
+from ..core.logs.recover import recover_log
 
 
 def _fail(command: str, message: str) -> int:

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robustness_ros.core.logs.writer import RunLog, make_run_info
+from robustness_ros.core.logs.run_info import make_run_info
+from robustness_ros.core.logs.writer import RunLog
 from robustness_ros.core.model.system import Trajectory, TrialResult
 
 JOINTS = [f"{leg}_{part}_joint" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "upper", "lower")]

@@ -15,7 +15,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from robustness_ros.core.logs.reader import LogReadError, open_log
-from robustness_ros.core.logs.writer import recover_log
+from robustness_ros.core.logs.recover import recover_log
 
 from .synth import JOINTS, trajectory
 

@@ -13,8 +13,10 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
+from robustness_ros.core.logs.files import LogSetupError, check_writable
 from robustness_ros.core.logs.reader import LogReadError, open_log
-from robustness_ros.core.logs.writer import LogSetupError, RunLog, check_writable, recover_log
+from robustness_ros.core.logs.recover import recover_log
+from robustness_ros.core.logs.writer import RunLog
 
 from .synth import make_trials, run_info, write_run
 
@@ -118,7 +120,8 @@ import resource, signal, sys
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes beyond the limit fail with EFBIG, as on a full disk
 sys.path.insert(0, {root!r})
 from test.logs.synth import DIMS, make_trials, run_info
-from robustness_ros.core.logs.writer import LogSetupError, RunLog
+from robustness_ros.core.logs.files import LogSetupError
+from robustness_ros.core.logs.writer import RunLog
 resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit}))
 try:
     log = RunLog({path!r}, run_info(), mode="all", chunk_size=16 * 1024, min_free_bytes=0)

@@ -12,8 +12,10 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
+from robustness_ros.core.logs.files import log_file_path
+from robustness_ros.core.logs.optimization_log import OptimizationLog
 from robustness_ros.core.logs.reader import LogReadError, open_log
-from robustness_ros.core.logs.writer import OptimizationLog, RunLog, log_file_path
+from robustness_ros.core.logs.writer import RunLog
 from robustness_ros.core.model.experiment import LogConfig
 
 from .synth import DIMS, make_trials, run_info, write_run

@@ -12,8 +12,8 @@ from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from robustness_ros.core.logs import schemas as ros2_schemas
-from robustness_ros.core.logs.reader import decode_joint_state, decode_pose_stamped
-from robustness_ros.core.logs.writer import TOPICS, encode_joint_states, encode_poses
+from robustness_ros.core.logs.cdr import decode_joint_state, decode_pose_stamped, encode_joint_states, encode_poses
+from robustness_ros.core.logs.topics import TOPICS
 
 ROOT = Path(__file__).resolve().parents[2]
 

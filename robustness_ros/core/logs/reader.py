@@ -1,8 +1,8 @@
-"""Reading MCAP run logs written by :mod:`robustness_ros.core.mcap_log` (no ROS needed).
+"""Reading MCAP run logs (no ROS needed): :func:`open_log` and :class:`LogFile`.
 
 ``open_log(path)`` checks the file and reads its records (run info, trials, iterations);
 ``LogFile.trajectory(k)`` reads trial ``k``'s trajectory back as a
-:class:`~robustness_ros.core.system.Trajectory`; ``LogFile.joint_states(k)`` yields
+:class:`~robustness_ros.core.model.system.Trajectory`; ``LogFile.joint_states(k)`` yields
 ``(t, names, position, velocity, effort)`` per recorded step with ``t`` the simulated time
 since the disturbance (what a replay node publishes, at that pace).
 
@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from ..model.system import Trajectory
-from .writer import RECORD_TOPICS
+from .cdr import decode_joint_state, decode_pose_stamped
+from .topics import RECORD_TOPICS
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -77,72 +78,6 @@ class IterationInfo:
     all_recovered: bool
 
 
-# ---------------------------------------------------------------------------
-# fast CDR decoding of the per-step messages (little-endian CDR, as written)
-
-
-class _Cursor:
-    __slots__ = ("data", "pos")
-
-    def __init__(self, data: bytes) -> None:
-        if data[:2] not in (b"\x00\x01", b"\x00\x03"):
-            raise ValueError("not little-endian CDR")
-        self.data = data
-        self.pos = 4
-
-    def align(self, n: int) -> None:
-        self.pos += -(self.pos - 4) % n
-
-    def u32(self) -> int:
-        self.align(4)
-        (value,) = struct.unpack_from("<I", self.data, self.pos)
-        self.pos += 4
-        return value
-
-    def i32(self) -> int:
-        self.align(4)
-        (value,) = struct.unpack_from("<i", self.data, self.pos)
-        self.pos += 4
-        return value
-
-    def string(self) -> str:
-        n = self.u32()
-        value = self.data[self.pos:self.pos + n - 1].decode()
-        self.pos += n
-        return value
-
-    def f64s(self, n: int | None = None) -> np.ndarray:
-        if n is None:
-            n = self.u32()
-        if n == 0:
-            return np.empty(0)
-        self.align(8)
-        values = np.frombuffer(self.data, dtype="<f8", count=n, offset=self.pos)
-        self.pos += 8 * n
-        return values
-
-    def stamp_ns(self) -> int:
-        sec = self.i32()
-        nanosec = self.u32()
-        return sec * 1_000_000_000 + nanosec
-
-
-def decode_joint_state(data: bytes) -> tuple[int, str, list[str], np.ndarray, np.ndarray, np.ndarray]:
-    """CDR ``sensor_msgs/JointState`` -> (stamp ns, frame_id, names, position, velocity, effort)."""
-    c = _Cursor(data)
-    stamp = c.stamp_ns()
-    frame = c.string()
-    names = [c.string() for _ in range(c.u32())]
-    return stamp, frame, names, c.f64s(), c.f64s(), c.f64s()
-
-
-def decode_pose_stamped(data: bytes) -> tuple[int, str, np.ndarray]:
-    """CDR ``geometry_msgs/PoseStamped`` -> (stamp ns, frame_id, (x, y, z, qx, qy, qz, qw))."""
-    c = _Cursor(data)
-    stamp = c.stamp_ns()
-    frame = c.string()
-    return stamp, frame, c.f64s(7)
-
 
 # ---------------------------------------------------------------------------
 # opening
@@ -174,19 +109,20 @@ def _corrupt(path: Path, exc: BaseException) -> LogReadError:
                         f"`robustness recover {path}` may save the readable part")
 
 
-_READ_ERRORS = (ValueError, KeyError, IndexError, struct.error, EOFError, zlib.error, UnicodeDecodeError,
+READ_ERRORS = (ValueError, KeyError, IndexError, struct.error, EOFError, zlib.error, UnicodeDecodeError,
                 RuntimeError, AssertionError, TypeError, OSError)
 
 
-def _mcap_errors():
+def mcap_errors() -> tuple[type[BaseException], ...]:
+    """Every exception reading a damaged MCAP file can raise (mcap, zstd, the CDR decoders)."""
     from mcap.exceptions import McapError
 
     try:
         import zstandard
 
-        return (McapError, zstandard.ZstdError, *_READ_ERRORS)
+        return (McapError, zstandard.ZstdError, *READ_ERRORS)
     except ImportError:  # pragma: no cover
-        return (McapError, *_READ_ERRORS)
+        return (McapError, *READ_ERRORS)
 
 
 def open_log(path: str | os.PathLike) -> LogFile:
@@ -204,7 +140,7 @@ class LogFile:
         self.path = Path(path)
         _check_file(self.path)
         self._fh = self.path.open("rb")
-        errors = _mcap_errors()
+        errors = mcap_errors()
         try:
             self._reader = make_reader(self._fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
             self.header = self._reader.get_header()
@@ -299,7 +235,7 @@ class LogFile:
                         i = bisect.bisect_left(self._ends, message.log_time)
                         if i < len(self.trials):
                             counts[self.trials[i].trial_id] += 1
-                except _mcap_errors() as exc:
+                except mcap_errors() as exc:
                     raise _corrupt(self.path, exc) from None
             self._traj_counts = counts
         return self._traj_counts
@@ -319,7 +255,7 @@ class LogFile:
         try:
             for _, _, message in self._reader.iter_messages(topics=[topic], starting_at=lo, ending_before=hi):
                 yield info, message
-        except _mcap_errors() as exc:
+        except mcap_errors() as exc:
             raise _corrupt(self.path, exc) from None
 
     def joint_states(self, trial_id: int) -> Iterator[tuple[float, list[str], np.ndarray, np.ndarray, np.ndarray]]:
@@ -330,7 +266,7 @@ class LogFile:
             frame = frame or f"trial_{info.trial_id}"
             try:
                 stamp, frame_id, names, pos, vel, eff = decode_joint_state(message.data)
-            except _READ_ERRORS as exc:
+            except READ_ERRORS as exc:
                 raise _corrupt(self.path, exc) from None
             if frame_id == frame:
                 yield (stamp - info.start_ns) / 1e9, names, pos, vel, eff
@@ -340,7 +276,7 @@ class LogFile:
         for info, message in self._iter_topic("/base_pose", trial_id):
             try:
                 stamp, frame_id, pose = decode_pose_stamped(message.data)
-            except _READ_ERRORS as exc:
+            except READ_ERRORS as exc:
                 raise _corrupt(self.path, exc) from None
             if frame_id == f"trial_{info.trial_id}":
                 yield (stamp - info.start_ns) / 1e9, pose
@@ -382,80 +318,3 @@ class LogFile:
     def __exit__(self, *exc) -> None:
         self.close()
 
-
-# ---------------------------------------------------------------------------
-# salvage (for recover_log)
-
-
-def salvage_records(path: str | os.PathLike, stats: dict | None = None) -> Iterator:
-    """Stream every complete record of a possibly truncated MCAP file, in file order.
-
-    Yields ``Header``, ``Schema``, ``Channel``, ``Message`` and ``Metadata`` records (those
-    inside chunks unpacked), stopping quietly at the torn tail or at the first damaged
-    chunk. ``stats``, when given, is filled with ``chunks`` (complete chunks read),
-    ``dropped_bytes`` (after the last good record) and ``complete`` (the file had its
-    footer). Raises :class:`LogReadError` at once when the file is missing or not MCAP."""
-    from mcap.records import Chunk, DataEnd, Footer, Header, Message, Metadata
-    from mcap.stream_reader import StreamReader, breakup_chunk
-
-    path = Path(path)
-    if not path.exists():
-        raise LogReadError(f"{path}: no such file")
-    if path.is_dir():
-        raise LogReadError(f"{path}: is a directory, not an MCAP log file")
-    size = path.stat().st_size
-    with path.open("rb") as fh:
-        head = fh.read(len(MAGIC))
-        if head != MAGIC:
-            what = "it is empty" if size == 0 else f"it starts with {head[:8]!r}"
-            raise LogReadError(f"{path}: not an MCAP file ({what}), nothing to recover")
-    stats = {} if stats is None else stats
-    stats.update(chunks=0, dropped_bytes=0, complete=False)
-    return _salvage(path, size, stats, (Chunk, DataEnd, Footer, Header, Message, Metadata), StreamReader, breakup_chunk)
-
-
-def _salvage(path, size, stats, kinds, StreamReader, breakup_chunk):  # noqa: N803 - classes passed in
-    Chunk, DataEnd, Footer, Header, Message, Metadata = kinds  # noqa: N806
-    from mcap.records import Channel, Schema
-
-    errors = _mcap_errors()
-    with path.open("rb") as fh:
-        records = StreamReader(fh, emit_chunks=True, record_size_limit=size).records
-        good_end = len(MAGIC)
-        seen_header = False
-        while True:
-            try:
-                record = next(records)
-            except StopIteration:
-                break
-            except errors:  # the torn tail
-                break
-            if isinstance(record, Header):
-                seen_header = True
-                yield record
-            elif isinstance(record, Chunk):
-                try:
-                    inner = breakup_chunk(record, validate_crc=True)
-                except errors:
-                    break  # a damaged chunk: keep what came before it
-                stats["chunks"] += 1
-                yield from (r for r in inner if isinstance(r, (Schema, Channel, Message)))
-            elif isinstance(record, (Schema, Channel, Message, Metadata)):
-                yield record
-            elif isinstance(record, DataEnd):
-                good_end = fh.tell()
-                fh.seek(0, os.SEEK_END)
-                tail_ok = size >= good_end + len(MAGIC)
-                fh.seek(size - len(MAGIC))
-                stats["complete"] = tail_ok and fh.read(len(MAGIC)) == MAGIC
-                if stats["complete"]:
-                    good_end = size
-                break  # the summary only repeats what the data section had
-            elif isinstance(record, Footer):
-                stats["complete"] = True
-                good_end = size
-                break
-            good_end = fh.tell()
-        if not seen_header:
-            raise LogReadError(f"{path}: MCAP file without a readable header, nothing to recover")
-        stats["dropped_bytes"] = max(0, size - good_end)

@@ -1,12 +1,10 @@
-"""MCAP trajectory logs of runs (ROS 2 profile, without ROS).
+"""The MCAP log of one run: :class:`RunLog` (ROS 2 profile, written without ROS).
 
-One file per run: a minRad run writes one ``.mcap`` file; an optimisation writes one file
-per candidate evaluation plus an ``index.yaml`` (:class:`OptimizationLog`). Files are
-``profile="ros2"`` MCAP with ``cdr`` messages and ``ros2msg`` schemas, zstd-compressed
-chunks, and the ``offered_qos_profiles`` channel metadata rosbag2 writes, so
-``ros2 bag play FILE.mcap``, Foxglove and ``rosbags`` open them. See docs/logging.md.
+One file per run, ``profile="ros2"`` MCAP with ``cdr`` messages and ``ros2msg`` schemas,
+zstd-compressed chunks and the ``offered_qos_profiles`` channel metadata rosbag2 writes, so
+``ros2 bag play FILE.mcap``, Foxglove and ``rosbags`` open it. See docs/logging.md.
 
-Topics (every per-trial message has ``header.frame_id = f"trial_{id}"``):
+Topics (every per-trial message has ``header.frame_id = f"trial_{id}"``; types in :mod:`.topics`):
 
 ``/run_info``      robustness_interfaces/RunInfo, once, first message (transient local QoS)
 ``/disturbance``   robustness_interfaces/Disturbance, physical values, at each trial start
@@ -32,8 +30,8 @@ system already decimated is not decimated twice) and ``max_steps`` caps the step
 Crash safety: the file is written through to the OS after every chunk (chunks close when
 they reach ``chunk_size`` bytes, and at the end of a trial or iteration once
 ``flush_interval`` seconds passed since the last one), so a process killed with SIGKILL
-loses at most the chunk in progress; :func:`recover_log` rebuilds a complete file from
-the chunks that made it to disk. ``close()`` (also on leaving the context manager, at
+loses at most the chunk in progress; :func:`~.recover.recover_log` rebuilds a complete file
+from the chunks that made it to disk. ``close()`` (also on leaving the context manager, at
 interpreter exit and on SIGTERM when no other handler is installed) finalises the file.
 """
 
@@ -41,29 +39,26 @@ from __future__ import annotations
 
 import atexit
 import logging
-import math
 import os
-import re
-import shutil
 import signal
-import sys
-import tempfile
 import threading
 import time
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
 from ..model.system import TrialResult
 from . import schemas as ros2_schemas
+from .cdr import encode, encode_joint_states, encode_poses, floats, header
+from .files import DEFAULT_MIN_FREE_BYTES, LogSetupError, WriteThroughFile, check_writable, log_file_path
+from .run_info import make_run_info, run_info_message
+from .topics import TOPICS, channel_metadata
 
 log = logging.getLogger(__name__)
 
@@ -71,299 +66,6 @@ MODES = ("off", "trials", "failures", "all")
 FORMAT_VERSION = "1"
 LIBRARY = "robustness_ros mcap_log"
 DEFAULT_CHUNK_SIZE = 256 * 1024
-DEFAULT_MIN_FREE_BYTES = 16 * 1024 * 1024
-CDR_LE = b"\x00\x01\x00\x00"  # CDR encapsulation header, little endian
-
-# topic -> message type
-TOPICS = {
-    "/run_info": "robustness_interfaces/RunInfo",
-    "/disturbance": "robustness_interfaces/Disturbance",
-    "/joint_states": "sensor_msgs/JointState",
-    "/base_pose": "geometry_msgs/PoseStamped",
-    "/trial": "robustness_interfaces/TrialOutcome",
-    "/iteration": "robustness_interfaces/IterationRecord",
-}
-RECORD_TOPICS = ("/run_info", "/disturbance", "/trial", "/iteration")
-TRAJECTORY_TOPICS = ("/joint_states", "/base_pose")
-
-
-class LogSetupError(RuntimeError):
-    """A log cannot be written (unwritable directory, full disk); raised at the start of a run."""
-
-
-# ---------------------------------------------------------------------------
-# QoS metadata, as rosbag2 (Jazzy, metadata version 9) writes it
-
-
-def qos_profile_yaml(*, transient_local: bool = False, depth: int = 10) -> str:
-    """The ``offered_qos_profiles`` channel metadata value: a YAML list of one profile."""
-    infinite = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE
-    profile = {
-        "history": "keep_last",
-        "depth": depth,
-        "reliability": "reliable",
-        "durability": "transient_local" if transient_local else "volatile",
-        "deadline": dict(infinite),
-        "lifespan": dict(infinite),
-        "liveliness": "automatic",
-        "liveliness_lease_duration": dict(infinite),
-        "avoid_ros_namespace_conventions": False,
-    }
-    return yaml.safe_dump([profile], sort_keys=False)
-
-
-def _channel_metadata(topic: str) -> dict[str, str]:
-    return {"offered_qos_profiles": qos_profile_yaml(transient_local=topic == "/run_info", depth=1 if topic == "/run_info" else 10)}
-
-
-# ---------------------------------------------------------------------------
-# CDR encoding. Low-rate records use mcap_ros2's generic encoder; the per-step messages
-# (JointState, PoseStamped) are laid out once per trial and filled in with numpy.
-
-
-class _Cdr:
-    """Builds a CDR byte template, remembering where the variable parts go."""
-
-    def __init__(self) -> None:
-        self.buf = bytearray(CDR_LE)
-
-    @property
-    def offset(self) -> int:  # alignment is relative to the end of the encapsulation header
-        return len(self.buf) - 4
-
-    def align(self, n: int) -> None:
-        pad = -self.offset % n
-        self.buf += b"\x00" * pad
-
-    def u32(self, value: int) -> None:
-        self.align(4)
-        self.buf += int(value).to_bytes(4, "little")
-
-    def string(self, value: str) -> None:
-        data = value.encode()
-        self.u32(len(data) + 1)
-        self.buf += data + b"\x00"
-
-    def reserve(self, nbytes: int, align: int) -> int:
-        """Reserve ``nbytes`` aligned to ``align``; returns their start in ``buf``."""
-        self.align(align)
-        start = len(self.buf)
-        self.buf += b"\x00" * nbytes
-        return start
-
-    def f64_sequence(self, n: int) -> int:
-        self.u32(n)
-        if n == 0:
-            return len(self.buf)
-        return self.reserve(8 * n, 8)
-
-
-def _stamps(log_times: np.ndarray) -> np.ndarray:
-    """(T,) int64 ns -> (T, 8) bytes of builtin_interfaces/Time (int32 sec, uint32 nanosec)."""
-    out = np.empty((len(log_times), 2), dtype="<u4")
-    out[:, 0] = (log_times // 1_000_000_000).astype("<i4").view("<u4")
-    out[:, 1] = log_times % 1_000_000_000
-    return out.view(np.uint8).reshape(len(log_times), 8)
-
-
-def _fill(matrix: np.ndarray, start: int, values: np.ndarray) -> None:
-    values = np.ascontiguousarray(values, dtype="<f8")
-    matrix[:, start:start + values.shape[1] * 8] = values.view(np.uint8).reshape(len(values), -1)
-
-
-def encode_joint_states(log_times: np.ndarray, frame_id: str, names: Sequence[str], position: np.ndarray,
-                        velocity: np.ndarray, effort: np.ndarray | None) -> list[bytes]:
-    """CDR bytes of one ``sensor_msgs/JointState`` per row (header.stamp = log time)."""
-    n = len(names)
-    n_eff = 0 if effort is None else n
-    cdr = _Cdr()
-    stamp_at = cdr.reserve(8, 4)
-    cdr.string(frame_id)
-    cdr.u32(n)
-    for name in names:
-        cdr.string(name)
-    pos_at = cdr.f64_sequence(n)
-    vel_at = cdr.f64_sequence(n)
-    eff_at = cdr.f64_sequence(n_eff)
-    matrix = np.tile(np.frombuffer(bytes(cdr.buf), dtype=np.uint8), (len(log_times), 1))
-    matrix[:, stamp_at:stamp_at + 8] = _stamps(log_times)
-    if n:
-        _fill(matrix, pos_at, position)
-        _fill(matrix, vel_at, velocity)
-        if n_eff:
-            _fill(matrix, eff_at, effort)
-    return [row.tobytes() for row in matrix]
-
-
-def encode_poses(log_times: np.ndarray, frame_id: str, base_pose: np.ndarray) -> list[bytes]:
-    """CDR bytes of one ``geometry_msgs/PoseStamped`` per row of ``(x, y, z, qx, qy, qz, qw)``."""
-    cdr = _Cdr()
-    stamp_at = cdr.reserve(8, 4)
-    cdr.string(frame_id)
-    pose_at = cdr.reserve(7 * 8, 8)
-    matrix = np.tile(np.frombuffer(bytes(cdr.buf), dtype=np.uint8), (len(log_times), 1))
-    matrix[:, stamp_at:stamp_at + 8] = _stamps(log_times)
-    _fill(matrix, pose_at, base_pose)
-    return [row.tobytes() for row in matrix]
-
-
-_ENCODERS: dict[str, Any] = {}
-
-
-def encode(type_name: str, message: Mapping[str, Any]) -> bytes:
-    """CDR bytes of a message given as nested dicts (generic, for low-rate records)."""
-    encoder = _ENCODERS.get(type_name)
-    if encoder is None:
-        from mcap_ros2._dynamic import serialize_dynamic
-
-        name = ros2_schemas.schema_name(type_name)
-        encoder = serialize_dynamic(name, ros2_schemas.schema_text(type_name))[name]
-        _ENCODERS[type_name] = encoder
-    return encoder(message)
-
-
-def _header(log_time: int, frame_id: str = "") -> dict:
-    return {"stamp": {"sec": int(log_time // 1_000_000_000), "nanosec": int(log_time % 1_000_000_000)}, "frame_id": frame_id}
-
-
-def _floats(values) -> list[float]:
-    return [float(v) for v in np.asarray(values, dtype=float).ravel()] if values is not None else []
-
-
-# ---------------------------------------------------------------------------
-# files
-
-
-class _WriteThrough:
-    """A binary file the MCAP writer writes to; every write reaches the OS at once.
-
-    The MCAP writer only writes whole records outside chunks and whole chunks, so a write
-    through to the OS after each of them is what makes finished chunks survive SIGKILL.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self._fh = open(path, "wb")  # noqa: SIM115 - closed by RunLog.close
-        self.last_write = time.monotonic()
-        self.bytes_written = 0
-
-    def write(self, data) -> int:
-        n = self._fh.write(data)
-        self._fh.flush()
-        self.last_write = time.monotonic()
-        self.bytes_written += len(data)
-        return n
-
-    def tell(self) -> int:
-        return self._fh.tell()
-
-    def flush(self) -> None:
-        self._fh.flush()
-
-    def close(self) -> None:
-        self._fh.close()
-
-
-def check_writable(directory: str | os.PathLike, min_free_bytes: int = DEFAULT_MIN_FREE_BYTES) -> Path:
-    """Make sure logs can be written to ``directory`` (created if missing) before a run
-    starts: it is a writable directory with at least ``min_free_bytes`` free.
-    Raises :class:`LogSetupError` with a message naming the directory and the problem."""
-    path = Path(directory)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except FileExistsError:
-        raise LogSetupError(f"log directory {path}: exists and is not a directory") from None
-    except OSError as exc:
-        raise LogSetupError(f"log directory {path}: cannot create it: {exc.strerror or exc}") from None
-    if not path.is_dir():
-        raise LogSetupError(f"log directory {path}: exists and is not a directory")
-    try:
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-") as fh:
-            fh.write(b"x" * 4096)
-            fh.flush()
-            os.fsync(fh.fileno())
-    except OSError as exc:
-        raise LogSetupError(f"log directory {path}: not writable: {exc.strerror or exc}") from None
-    free = shutil.disk_usage(path).free
-    if free < min_free_bytes:
-        raise LogSetupError(
-            f"log directory {path}: only {free / 2**20:.1f} MiB free, a log needs at least "
-            f"{min_free_bytes / 2**20:.0f} MiB (free space or set log.directory / log.mode=off)")
-    return path
-
-
-def _safe(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", str(text)).strip("_") or "run"
-
-
-def log_file_path(directory: str | os.PathLike, experiment: str, seed: int, now: datetime | None = None,
-                  suffix: str = ".mcap") -> Path:
-    """A new, unique log file name ``<directory>/<experiment>-<UTC timestamp>-<seed>.mcap``.
-
-    The file is created empty (exclusively, so concurrent runs never pick the same name);
-    a ``-1``, ``-2`` ... suffix is added when the name is taken."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    stamp = (now or datetime.now(UTC)).astimezone(UTC).strftime("%Y%m%dT%H%M%SZ")
-    stem = f"{_safe(experiment)}-{stamp}-{int(seed)}"
-    for i in range(10000):
-        candidate = directory / (f"{stem}{suffix}" if i == 0 else f"{stem}-{i}{suffix}")
-        try:
-            if suffix:
-                fd = os.open(candidate, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-                os.close(fd)
-            else:
-                candidate.mkdir()
-            return candidate
-        except FileExistsError:
-            continue
-    raise LogSetupError(f"log directory {directory}: no free file name for {stem}")
-
-
-def make_run_info(experiment: Any = None, *, parameters: Mapping[str, float] | None = None, seed: int | None = None,
-                  command: str | Sequence[str] | None = None, **extra) -> dict:
-    """A run-info dict for :class:`RunLog` from an :class:`~robustness_ros.core.experiment.Experiment`
-    (name, resolved YAML, minrad seed) or an experiment name, plus the design parameters and
-    the command line (default ``sys.argv``)."""
-    from ..version import __version__
-
-    info: dict[str, Any] = {"experiment": "", "experiment_yaml": "", "parameters": {}, "seed": 0,
-                            "package_version": __version__, "command": ""}
-    if isinstance(experiment, str):
-        info["experiment"] = experiment
-    elif experiment is not None:
-        info["experiment"] = experiment.name
-        info["experiment_yaml"] = experiment.to_yaml()
-        info["seed"] = experiment.minrad.seed
-    if parameters is not None:
-        info["parameters"] = dict(parameters)
-    if seed is not None:
-        info["seed"] = int(seed)
-    if command is None:
-        command = sys.argv
-    info["command"] = command if isinstance(command, str) else " ".join(str(c) for c in command)
-    info.update(extra)
-    return info
-
-
-def _run_info_message(info: Mapping[str, Any], log_time: int) -> dict:
-    from ..version import __version__
-
-    params = info.get("parameters") or {}
-    names = list(info.get("parameter_names") or params.keys())
-    values = list(info.get("parameter_values") or [params[k] for k in names])
-    if len(names) != len(values):
-        raise ValueError(f"run_info: {len(names)} parameter names but {len(values)} values")
-    return {
-        "header": _header(log_time, "run"),
-        "experiment": str(info.get("experiment", "")),
-        "experiment_yaml": str(info.get("experiment_yaml", "")),
-        "parameter_names": [str(n) for n in names],
-        "parameter_values": [float(v) for v in values],
-        "seed": int(info.get("seed", 0)),
-        "package_version": str(info.get("package_version") or __version__),
-        "command": str(info.get("command", "")),
-    }
-
 
 # ---------------------------------------------------------------------------
 # closing on exit and SIGTERM
@@ -461,7 +163,7 @@ class RunLog:
         self.path: Path | None = None
         self._lock = threading.Lock()
         self._closed = mode == "off"
-        self._file: _WriteThrough | None = None
+        self._file: WriteThroughFile | None = None
         self._writer: McapWriter | None = None
         if mode == "off":
             return
@@ -472,7 +174,7 @@ class RunLog:
         info = dict(run_info or {})
         self._cursor = int(start_time_ns if start_time_ns is not None else time.time_ns())
         try:
-            self._file = _WriteThrough(self.path)
+            self._file = WriteThroughFile(self.path)
             self._writer = McapWriter(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
             self._writer.start(profile="ros2", library=LIBRARY)
             self._writer.add_metadata("robustness_ros", {
@@ -484,8 +186,8 @@ class RunLog:
             for topic, type_name in TOPICS.items():
                 schema_id = self._writer.register_schema(
                     ros2_schemas.schema_name(type_name), "ros2msg", ros2_schemas.schema_text(type_name).encode())
-                self._channels[topic] = self._writer.register_channel(topic, "cdr", schema_id, _channel_metadata(topic))
-            self._add("/run_info", self._cursor, encode(TOPICS["/run_info"], _run_info_message(info, self._cursor)))
+                self._channels[topic] = self._writer.register_channel(topic, "cdr", schema_id, channel_metadata(topic))
+            self._add("/run_info", self._cursor, encode(TOPICS["/run_info"], run_info_message(info, self._cursor)))
             self._cursor += 1_000_000
             self._writer.flush()  # schemas, channels and run info on disk before the first trial
         except OSError as exc:
@@ -591,7 +293,7 @@ class RunLog:
                     times = start + rel_ns
                     end = int(times[-1])
                 self._add("/disturbance", start, encode(TOPICS["/disturbance"], {
-                    "header": _header(start, frame), "names": [str(x) for x in names], "values": _floats(physical)}))
+                    "header": header(start, frame), "names": [str(x) for x in names], "values": floats(physical)}))
                 if traj is not None:
                     channel = self._channels["/joint_states"]
                     add = self._writer.add_message
@@ -605,9 +307,9 @@ class RunLog:
                     self.stats.trajectories += 1
                     self.stats.steps += len(times)
                 self._add("/trial", end, encode(TOPICS["/trial"], {
-                    "header": _header(start, frame), "trial_id": int(trial_id), "iteration": int(iteration),
-                    "radius": float(radius), "names": [str(x) for x in names], "normalized": _floats(normalized),
-                    "physical": _floats(physical), "recovered": bool(result.recovered), "reason": str(result.reason),
+                    "header": header(start, frame), "trial_id": int(trial_id), "iteration": int(iteration),
+                    "radius": float(radius), "names": [str(x) for x in names], "normalized": floats(normalized),
+                    "physical": floats(physical), "recovered": bool(result.recovered), "reason": str(result.reason),
                     "sim_duration": float(result.sim_duration), "wall_duration": float(result.wall_duration)}))
                 self._cursor = end + (self.trial_gap_ns if traj is not None else 1_000_000)
                 self.stats.trials += 1
@@ -626,7 +328,7 @@ class RunLog:
             try:
                 stamp = self._cursor
                 self._add("/iteration", stamp, encode(TOPICS["/iteration"], {
-                    "header": _header(stamp, f"iteration_{int(iteration)}"), "iteration": int(iteration),
+                    "header": header(stamp, f"iteration_{int(iteration)}"), "iteration": int(iteration),
                     "radius": float(radius), "radius_lower": float(radius_lower), "radius_upper": float(radius_upper),
                     "samples_done": int(samples_done), "samples_total": int(samples_total), "failures": int(failures),
                     "all_recovered": bool(failures == 0 if all_recovered is None else all_recovered)}))
@@ -698,129 +400,3 @@ class RunLog:
         info = run_info if run_info is not None else make_run_info(experiment)
         return cls.from_config(experiment.log, info, directory, **kwargs)
 
-
-# ---------------------------------------------------------------------------
-# optimisation: one file per candidate evaluation plus an index
-
-
-class OptimizationLog:
-    """The logs of an optimisation: a directory ``<experiment>-<UTC>-<seed>/`` holding one
-    :class:`RunLog` per candidate evaluation (``candidate-0000.mcap`` ...) and ``index.yaml``
-    (rewritten atomically after each candidate) listing every candidate's file, generation,
-    parameters and estimated radius. Each candidate file is a complete run log, so
-    ``robustness inspect``/``plot`` and the replay node work on it unchanged."""
-
-    def __init__(self, directory: str | os.PathLike, run_info: Mapping[str, Any], mode: str = "trials",
-                 decimation: int = 1, max_steps: int = 100000, **kwargs) -> None:
-        self.mode = mode
-        self.run_info = dict(run_info)
-        self._kwargs = dict(kwargs, decimation=decimation, max_steps=max_steps)
-        self._lock = threading.Lock()
-        self.entries: list[dict] = []
-        self.path: Path | None = None
-        if mode == "off":
-            return
-        check_writable(directory, kwargs.get("min_free_bytes", DEFAULT_MIN_FREE_BYTES))
-        self.path = log_file_path(directory, self.run_info.get("experiment", "run"), self.run_info.get("seed", 0),
-                                  suffix="")
-        self._write_index()
-
-    def candidate(self, index: int, parameters: Mapping[str, float], generation: int = 0) -> RunLog:
-        """The run log of one candidate evaluation (open it before evaluating, close after)."""
-        info = dict(self.run_info, parameters=dict(parameters))
-        info["command"] = f"{info.get('command', '')} [candidate {index}, generation {generation}]".strip()
-        if self.mode == "off":
-            return RunLog(None, info, mode="off")
-        path = self.path / f"candidate-{int(index):04d}.mcap"
-        run_log = RunLog(path, info, self.mode, **self._kwargs)
-        with self._lock:
-            self.entries.append({"candidate": int(index), "generation": int(generation), "file": path.name,
-                                 "parameters": {k: float(v) for k, v in parameters.items()}, "radius": None})
-            self._write_index()
-        return run_log
-
-    def record(self, index: int, radius: float, **fields) -> None:
-        """Store a candidate's result (estimated radius, anything else) in the index."""
-        if self.mode == "off":
-            return
-        with self._lock:
-            for entry in self.entries:
-                if entry["candidate"] == int(index):
-                    entry["radius"] = None if radius is None or not math.isfinite(radius) else float(radius)
-                    entry.update(fields)
-            self._write_index()
-
-    def _write_index(self) -> None:
-        doc = {"format_version": FORMAT_VERSION, "experiment": self.run_info.get("experiment", ""),
-               "seed": self.run_info.get("seed", 0), "log_mode": self.mode, "candidates": self.entries}
-        tmp = self.path / ".index.yaml.tmp"
-        tmp.write_text(yaml.safe_dump(doc, sort_keys=False))
-        os.replace(tmp, self.path / "index.yaml")
-
-
-# ---------------------------------------------------------------------------
-# recovery
-
-
-@dataclass
-class RecoverReport:
-    path: Path            # the rebuilt file
-    chunks: int           # complete chunks recovered
-    messages: int
-    dropped_bytes: int    # bytes after the last readable record (the lost tail)
-    was_complete: bool    # the input already had a footer
-
-
-def recover_log(path: str | os.PathLike, out: str | os.PathLike | None = None) -> RecoverReport:
-    """Rebuild a complete MCAP file (summary, indexes) from the readable part of a truncated
-    one, e.g. a log whose writer was killed. Every complete chunk is kept; the torn tail is
-    dropped. ``out`` defaults to ``<name>.recovered.mcap`` next to the input; ``out == path``
-    replaces the input (through a temporary file). Raises
-    :class:`~robustness_ros.core.log_reader.LogReadError` when the input is not MCAP."""
-    from mcap.records import Channel, Header, Message, Metadata, Schema
-
-    from .reader import LogReadError, salvage_records
-
-    path = Path(path)
-    out = Path(out) if out is not None else path.with_name(path.stem + ".recovered.mcap")
-    stats: dict = {}
-    records = salvage_records(path, stats)  # checks the input before anything is written
-    kept = 0
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-        os.close(fd)
-        tmp = Path(tmp_name)
-        try:
-            with open(tmp, "wb") as fh:
-                writer = McapWriter(fh, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
-                schema_ids: dict[int, int] = {}
-                channel_ids: dict[int, int] = {}
-                started = False
-                for r in records:  # streamed: schemas and channels come before their messages
-                    if isinstance(r, Header):
-                        if not started:
-                            writer.start(profile=r.profile, library=r.library or LIBRARY)
-                            started = True
-                    elif isinstance(r, Schema):
-                        if r.id not in schema_ids:
-                            schema_ids[r.id] = writer.register_schema(r.name, r.encoding, r.data)
-                    elif isinstance(r, Channel):
-                        if r.id not in channel_ids:
-                            channel_ids[r.id] = writer.register_channel(
-                                r.topic, r.message_encoding, schema_ids.get(r.schema_id, 0), dict(r.metadata))
-                    elif isinstance(r, Message):
-                        if r.channel_id in channel_ids:
-                            writer.add_message(channel_ids[r.channel_id], r.log_time, r.data, r.publish_time,
-                                               r.sequence)
-                            kept += 1
-                    elif isinstance(r, Metadata):
-                        writer.add_metadata(r.name, dict(r.metadata))
-                writer.finish()
-            os.replace(tmp, out)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-    except OSError as exc:
-        raise LogReadError(f"{out}: cannot write the recovered log: {exc.strerror or exc}") from None
-    return RecoverReport(out, stats["chunks"], kept, stats["dropped_bytes"], stats["complete"])

@@ -28,7 +28,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..evaluation.pool import EvaluationPool
-from ..logs.writer import OptimizationLog, make_run_info
+from ..logs.optimization_log import OptimizationLog
+from ..logs.run_info import make_run_info
 from ..minrad.algorithm import MinRadResult, TrialRecord
 from ..minrad.api import run_experiment_minrad
 from ..model.experiment import Experiment

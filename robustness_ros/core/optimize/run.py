@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..evaluation.pool import EvaluationPool
-from ..logs.writer import log_file_path
+from ..logs.files import log_file_path
 from ..minrad.settings import MinRadSettings, RequestError, request_experiment
 from ..model.experiment import Experiment, parse_experiment
 from . import checkpoint as checkpoint

@@ -1,0 +1,47 @@
+"""The topics of a run log, their message types and the QoS metadata of their channels.
+
+One table, used by the writer (to register channels), the reader (to pick the record
+topics) and the schema tests. The QoS metadata is what rosbag2 (Jazzy, metadata version 9)
+writes as ``offered_qos_profiles``, so ``ros2 bag play`` republishes each topic with the
+QoS it was recorded with.
+"""
+
+from __future__ import annotations
+
+import yaml
+
+# topic -> message type
+TOPICS = {
+    "/run_info": "robustness_interfaces/RunInfo",
+    "/disturbance": "robustness_interfaces/Disturbance",
+    "/joint_states": "sensor_msgs/JointState",
+    "/base_pose": "geometry_msgs/PoseStamped",
+    "/trial": "robustness_interfaces/TrialOutcome",
+    "/iteration": "robustness_interfaces/IterationRecord",
+}
+RECORD_TOPICS = ("/run_info", "/disturbance", "/trial", "/iteration")
+TRAJECTORY_TOPICS = ("/joint_states", "/base_pose")
+
+
+def qos_profile_yaml(*, transient_local: bool = False, depth: int = 10) -> str:
+    """The ``offered_qos_profiles`` channel metadata value: a YAML list of one profile."""
+    infinite = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE
+    profile = {
+        "history": "keep_last",
+        "depth": depth,
+        "reliability": "reliable",
+        "durability": "transient_local" if transient_local else "volatile",
+        "deadline": dict(infinite),
+        "lifespan": dict(infinite),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(infinite),
+        "avoid_ros_namespace_conventions": False,
+    }
+    return yaml.safe_dump([profile], sort_keys=False)
+
+
+def channel_metadata(topic: str) -> dict[str, str]:
+    """The channel metadata of ``topic``: ``/run_info`` is latched (transient local, depth 1)
+    so a late subscriber of a replay still gets it; every other topic is volatile."""
+    latched = topic == "/run_info"
+    return {"offered_qos_profiles": qos_profile_yaml(transient_local=latched, depth=1 if latched else 10)}
