@@ -28,11 +28,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from robustness_ros.core.logs.run_info import make_run_info  # noqa: E402
 from robustness_ros.core.logs.writer import RunLog  # noqa: E402
+from robustness_ros.core.model.records import TrialRecord  # noqa: E402
 from robustness_ros.core.model.system import Trajectory, TrialResult  # noqa: E402
 
 DT = 1 / 240
 JOINTS = [f"{leg}_{part}_joint" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "upper", "lower")]
-PYBULLET_STEPS_PER_S = 3500  # DESIGN.md 3: Laikago standing, position control, state reads
+PYBULLET_STEPS_PER_S = 3500  # Laikago standing, position control, state reads (docs/bullet.md: 3600-4250)
 
 
 def synthetic_trial(rng, seconds: float, decimation: int) -> Trajectory:
@@ -56,11 +57,11 @@ def bench_synthetic(trials: int, seconds: float, decimation: int, tmp: Path) -> 
     for mode in ("trials", "all"):
         path = tmp / f"synthetic-{mode}-{decimation}.mcap"
         t0 = time.perf_counter()
-        with RunLog(path, make_run_info("bench", seed=0, command="bench"), mode=mode) as log:
+        with RunLog(path, make_run_info("bench", seed=0, command="bench"), mode=mode, names=["push_x", "push_y"]) as log:
             for i, traj in enumerate(data):
-                log.trial(i, 0, 0.5, ["push_x", "push_y"], [0.3, 0.4], [90.0, 120.0],
-                          TrialResult(recovered=i % 2 == 0, reason="" if i % 2 == 0 else "base_height",
-                                      sim_duration=seconds, trajectory=traj))
+                log.trial(TrialRecord(i, 0, 0.5, np.array([0.3, 0.4]), np.array([90.0, 120.0]),
+                                      TrialResult(recovered=i % 2 == 0, reason="" if i % 2 == 0 else "base_height",
+                                                  sim_duration=seconds, trajectory=traj)))
         wall = time.perf_counter() - t0
         sim = trials * seconds
         steps = sum(len(d) for d in data)
@@ -107,8 +108,7 @@ def bench_laikago(pairs: int, tmp: Path, decimation: int | None = None) -> dict 
                     t0 = time.perf_counter()
                     res = system.run_trial(phys[i], record=True)
                     t1 = time.perf_counter()
-                    log.trial(i, 0, float(radii[i]), space.names,
-                              u[i], phys[i], res)
+                    log.trial(TrialRecord(i, 0, float(radii[i]), u[i], phys[i], res))
                     t2 = time.perf_counter()
                     on.append(t2 - t0)
                     write.append(t2 - t1)
@@ -143,7 +143,7 @@ def main(argv=None) -> int:
                 print(f"  {decimation:>10} {mode:>7} {r['ms_per_sim_s']:>15.3f} {per_step:>8} "
                       f"{r['bytes_per_sim_s'] / 1024:>10.1f} {r['ms_per_sim_s'] / sim_ms_per_sim_s:>11.1%}")
         print(f"  * write time relative to {sim_ms_per_sim_s:.1f} ms of pybullet per simulated second "
-              f"({PYBULLET_STEPS_PER_S} steps/s, DESIGN.md 3); estimate, see the real measurement below")
+              f"({PYBULLET_STEPS_PER_S} steps/s); estimate, see the real measurement below")
         if args.no_laikago:
             return 0
         print(f"\nreal laikago_push, {pairs} disturbances, each run with logging off and with mode=all "

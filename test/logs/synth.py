@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from robustness_ros.core.logs.run_info import make_run_info
 from robustness_ros.core.logs.writer import RunLog
+from robustness_ros.core.model.records import IterationRecord, TrialRecord
 from robustness_ros.core.model.system import Trajectory, TrialResult
 
 JOINTS = [f"{leg}_{part}_joint" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "upper", "lower")]
@@ -31,17 +30,7 @@ def trajectory(steps: int, trial: int, *, base: bool = True, effort: bool = True
                       effort=(position * 2.0 if effort else None))
 
 
-@dataclass
-class Trial:
-    trial_id: int
-    iteration: int
-    radius: float
-    normalized: np.ndarray
-    physical: np.ndarray
-    result: TrialResult
-
-
-def make_trials(n: int = 12, steps: int = 50, *, vary: bool = True) -> list[Trial]:
+def make_trials(n: int = 12, steps: int = 50, *, vary: bool = True) -> list[TrialRecord]:
     trials = []
     for i in range(n):
         recovered = i % 3 != 1
@@ -50,23 +39,30 @@ def make_trials(n: int = 12, steps: int = 50, *, vary: bool = True) -> list[Tria
                           effort=not (vary and i % 2 == 1))
         result = TrialResult(recovered=recovered, reason="" if recovered else ("base_height" if i % 2 else "timeout"),
                              sim_duration=float(traj.t[-1]), wall_duration=0.01 * i, trajectory=traj)
-        trials.append(Trial(i, i // 4, 0.5 + 0.01 * i, u, u * np.array([100.0, 80.0]), result))
+        trials.append(TrialRecord(i, i // 4, 0.5 + 0.01 * i, u, u * np.array([100.0, 80.0]), result))
     return trials
 
 
 def run_info(**extra) -> dict:
     return make_run_info("synthetic_push", parameters={"kp": 40.0, "damping": 0.25}, seed=7,
                          command="robustness minrad synthetic_push --seed 7", experiment_yaml="name: synthetic_push\n",
-                         **extra)
+                         disturbance_names=DIMS, **extra)
 
 
 def write_run(path, trials, mode="all", decimation=1, max_steps=100000, iterations=2, **kwargs) -> RunLog:
     with RunLog(path, run_info(), mode=mode, decimation=decimation, max_steps=max_steps, **kwargs) as log:
         for tr in trials:
-            log.trial(tr.trial_id, tr.iteration, tr.radius, DIMS, tr.normalized, tr.physical, tr.result)
+            log.trial(tr)
         for it in range(iterations):
-            log.iteration(it, 1.0 / 2 ** it, 0.0 if it == 0 else 0.5, 1.0 / 2 ** it, 4, 4, it % 2)
+            log.iteration(iteration(it))
     return log
+
+
+def iteration(it: int) -> IterationRecord:
+    """Iteration ``it`` of a bisection from 1.0 that fails on odd iterations."""
+    return IterationRecord(iteration=it, radius=1.0 / 2 ** it, all_recovered=it % 2 == 0, samples_done=4,
+                           samples_total=4, failures=it % 2, radius_lower=0.0 if it == 0 else 0.5,
+                           radius_upper=1.0 / 2 ** it, simulations=4 * (it + 1))
 
 
 def kept_steps(length: int, decimation: int, max_steps: int) -> np.ndarray:

@@ -25,16 +25,17 @@ STEPS = 60
 CHILD = """
 import sys, time
 sys.path.insert(0, {root!r})
-from test.logs.synth import DIMS, trajectory, run_info
+from test.logs.synth import trajectory, run_info
 from robustness_ros.core.logs.writer import RunLog
+from robustness_ros.core.model.records import TrialRecord
 from robustness_ros.core.model.system import TrialResult
 log = RunLog({path!r}, run_info(), mode="all", chunk_size=32 * 1024, flush_interval=1000.0)
 i = 0
 while True:  # no `with`, no close(): SIGTERM and exit go through the module's exit hooks
     traj = trajectory({steps}, i)
-    log.trial(i, i // 8, 0.5, DIMS, [0.1, 0.2], [10.0, 16.0],
-              TrialResult(recovered=i % 2 == 0, reason="" if i % 2 == 0 else "base_height",
-                          sim_duration=float(traj.t[-1]), trajectory=traj))
+    log.trial(TrialRecord(i, i // 8, 0.5, [0.1, 0.2], [10.0, 16.0],
+                          TrialResult(recovered=i % 2 == 0, reason="" if i % 2 == 0 else "base_height",
+                                      sim_duration=float(traj.t[-1]), trajectory=traj)))
     print(i, flush=True)
     i += 1
     if {exit_after} and i == {exit_after}:

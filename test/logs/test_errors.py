@@ -119,7 +119,7 @@ CHILD_FSIZE = """
 import resource, signal, sys
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes beyond the limit fail with EFBIG, as on a full disk
 sys.path.insert(0, {root!r})
-from test.logs.synth import DIMS, make_trials, run_info
+from test.logs.synth import make_trials, run_info
 from robustness_ros.core.logs.files import LogSetupError
 from robustness_ros.core.logs.writer import RunLog
 resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit}))
@@ -129,7 +129,7 @@ except LogSetupError as exc:
     print("SETUP", exc)
     sys.exit(0)
 for t in make_trials(60, steps=40):
-    log.trial(t.trial_id, 0, 0.5, DIMS, t.normalized, t.physical, t.result)  # the run goes on
+    log.trial(t)  # the run goes on
 log.close()
 print("DONE", type(log.error).__name__, log.error.errno, log.stats.trials)
 """

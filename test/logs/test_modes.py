@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import threading
 from datetime import UTC, datetime
@@ -18,7 +19,7 @@ from robustness_ros.core.logs.reader import LogReadError, open_log
 from robustness_ros.core.logs.writer import RunLog
 from robustness_ros.core.model.experiment import LogConfig
 
-from .synth import DIMS, make_trials, run_info, write_run
+from .synth import DIMS, iteration, make_trials, run_info, write_run
 
 
 def frames_by_topic(path: Path) -> dict[str, set[str]]:
@@ -55,8 +56,8 @@ def test_modes_write_what_they_say(tmp_path, mode):
 def test_mode_off_writes_no_file(tmp_path):
     log = RunLog.create(tmp_path / "logs", run_info(), mode="off")
     for t in make_trials(3):
-        log.trial(t.trial_id, 0, 0.5, DIMS, t.normalized, t.physical, t.result)
-    log.iteration(0, 1.0, 0.0, 1.0, 3, 3, 0)
+        log.trial(t)
+    log.iteration(iteration(0))
     log.close()
     assert log.path is None and not log.record_trajectories
     assert not (tmp_path / "logs").exists()
@@ -78,6 +79,24 @@ def test_bad_arguments_are_rejected_before_any_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_trials_are_named_by_the_logs_dimensions(tmp_path):
+    trial = make_trials(1)[0]
+    info = run_info()
+    del info["disturbance_names"]
+    with RunLog(tmp_path / "named.mcap", info, mode="trials", names=["fx", "fy"]) as log:
+        log.trial(trial)  # names= gives the names the run info lacks
+    with RunLog(tmp_path / "unnamed.mcap", info, mode="trials") as log:
+        assert log.names == []
+        with pytest.raises(ValueError, match=r"trial 0: 2 normalised and 2 physical disturbance values, but the "
+                                             r"log has 0 dimension names"):
+            log.trial(trial)
+    with open_log(tmp_path / "named.mcap") as reader:
+        assert [t.names for t in reader.trials] == [["fx", "fy"]]
+    with open_log(tmp_path / "unnamed.mcap") as reader:
+        assert reader.trials == []  # the rejected trial wrote nothing
+    assert RunLog(tmp_path / "default.mcap", run_info(), mode="trials").names == DIMS
+
+
 def test_log_file_names_are_unique_and_readable(tmp_path):
     when = datetime(2026, 3, 4, 5, 6, 7, tzinfo=UTC)
     names = [log_file_path(tmp_path / "logs", "laikago push", 3, now=when) for _ in range(3)]
@@ -96,7 +115,7 @@ def test_concurrent_writers_lose_nothing(tmp_path):
     with RunLog(path, run_info(), mode="all", chunk_size=16 * 1024) as log:
         def worker(part):
             for t in part:
-                log.trial(t.trial_id, t.iteration, t.radius, DIMS, t.normalized, t.physical, t.result)
+                log.trial(t)
         threads = [threading.Thread(target=worker, args=(trials[i::4],)) for i in range(4)]
         for th in threads:
             th.start()
@@ -120,7 +139,7 @@ def test_optimisation_log_has_one_file_per_candidate_and_an_index(tmp_path):
     for index, kp in enumerate((10.0, 20.0, 30.0)):
         with opt.candidate(index, {"kp": kp, "damping": 0.1}, generation=index // 2) as log:
             for t in trials:
-                log.trial(t.trial_id, 0, 0.5, DIMS, t.normalized, t.physical, t.result)
+                log.trial(t)
         opt.record(index, 0.25 * (index + 1), evaluations=len(trials))
     doc = yaml.safe_load((opt.path / "index.yaml").read_text())
     assert opt.path.parent == tmp_path and opt.path.name.startswith("synthetic_push-")
@@ -147,8 +166,8 @@ def test_decimation_by_time_is_not_applied_twice(tmp_path):
     traj.base_pose, traj.effort = traj.base_pose[keep], traj.effort[keep]
     pre.result.trajectory = traj
     with RunLog(tmp_path / "d.mcap", run_info(), mode="all", decimation=4, dt=DT) as log:
-        log.trial(0, 0, 0.5, DIMS, full.normalized, full.physical, full.result)
-        log.trial(1, 0, 0.5, DIMS, pre.normalized, pre.physical, pre.result)
+        log.trial(full)
+        log.trial(dataclasses.replace(pre, trial_id=1))
     with open_log(tmp_path / "d.mcap") as reader:
         a, b = reader.trajectory(0), reader.trajectory(1)
     np.testing.assert_allclose(a.t, np.arange(0, 40, 4) * DT, atol=1e-9)
@@ -158,6 +177,7 @@ def test_decimation_by_time_is_not_applied_twice(tmp_path):
     log = RunLog.for_experiment(exp, directory=tmp_path / "exp")
     log.close()
     assert log.mode == exp.log.mode and log.decimation == exp.log.decimation and log.dt == exp.system.dt
+    assert log.names == exp.space.names
     with open_log(log.path) as reader:
         assert reader.run_info.experiment == "laikago_push" and "laikago" in reader.run_info.experiment_yaml
 
@@ -174,8 +194,8 @@ def test_inconsistent_trajectory_is_rejected_and_the_log_goes_on(tmp_path):
         # finalise on SIGTERM while open, unless another handler (e.g. rclpy's) was there first
         assert signal.getsignal(signal.SIGTERM) is (_on_sigterm if before is signal.SIG_DFL else before)
         with pytest.raises(ValueError, match=r"trial 0: trajectory of 10 steps and 12 names"):
-            log.trial(0, 0, 0.5, DIMS, bad.normalized, bad.physical, bad.result)
-        log.trial(1, 0, 0.5, DIMS, good.normalized, good.physical, good.result)
+            log.trial(bad)
+        log.trial(good)
     assert signal.getsignal(signal.SIGTERM) is before  # given back once no log is open
     with open_log(tmp_path / "s.mcap") as reader:
         assert [t.trial_id for t in reader.trials] == [1]

@@ -52,7 +52,7 @@ def test_rosbags_reads_every_trial_and_value(run):
         assert m.iteration == tr.iteration and m.radius == tr.radius
         assert list(m.names) == DIMS
         np.testing.assert_array_equal(m.normalized, tr.normalized)
-        np.testing.assert_array_equal(m.physical, tr.physical)
+        np.testing.assert_array_equal(m.physical, tr.disturbance)
         assert m.recovered == tr.result.recovered and m.reason == tr.result.reason
         assert m.sim_duration == tr.result.sim_duration and m.wall_duration == tr.result.wall_duration
         assert m.header.frame_id == f"trial_{tr.trial_id}"
@@ -82,7 +82,7 @@ def test_rosbags_reads_every_trial_and_value(run):
         # stamps step with the simulated time; the disturbance marks t = 0
         dist = [m for topic, _, m in msgs if topic == "/disturbance" and m.header.frame_id == frame]
         assert len(dist) == 1 and list(dist[0].names) == DIMS
-        np.testing.assert_array_equal(dist[0].values, tr.physical)
+        np.testing.assert_array_equal(dist[0].values, tr.disturbance)
         t0 = dist[0].header.stamp.sec * 10**9 + dist[0].header.stamp.nanosec
         rel = np.array([(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t0) / 1e9 for m in js])
         np.testing.assert_allclose(rel, traj.t[keep], atol=1e-9, rtol=0)

@@ -3,7 +3,9 @@
 A plain dict (:func:`make_run_info`) so callers can add to it; the writer turns it into
 the ``/run_info`` message (:func:`run_info_message`), the first message of every log.
 Keys: ``experiment``, ``experiment_yaml`` (the resolved experiment), ``parameters`` (design
-parameters, physical units), ``seed``, ``package_version`` and ``command``.
+parameters, physical units), ``seed``, ``package_version``, ``command`` and
+``disturbance_names`` (the names of the disturbance dimensions, written with every trial
+and disturbance; not part of the ``/run_info`` message, whose experiment YAML has them).
 """
 
 from __future__ import annotations
@@ -20,16 +22,17 @@ def make_run_info(experiment: Any = None, *, parameters: Mapping[str, float] | N
                   command: str | Sequence[str] | None = None, **extra) -> dict:
     """A run-info dict for :class:`~robustness_ros.core.logs.writer.RunLog` from an
     :class:`~robustness_ros.core.model.experiment.Experiment` (name, resolved YAML, minrad
-    seed) or an experiment name, plus the design parameters and the
+    seed, disturbance names) or an experiment name, plus the design parameters and the
     command line (default ``sys.argv``); ``extra`` keys are added as given."""
     info: dict[str, Any] = {"experiment": "", "experiment_yaml": "", "parameters": {}, "seed": 0,
-                            "package_version": __version__, "command": ""}
+                            "package_version": __version__, "command": "", "disturbance_names": []}
     if isinstance(experiment, str):
         info["experiment"] = experiment
     elif experiment is not None:
         info["experiment"] = experiment.name
         info["experiment_yaml"] = experiment.to_yaml()
         info["seed"] = experiment.minrad.seed
+        info["disturbance_names"] = list(experiment.space.names)
     if parameters is not None:
         info["parameters"] = dict(parameters)
     if seed is not None:

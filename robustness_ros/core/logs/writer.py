@@ -53,7 +53,7 @@ import numpy as np
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
-from ..model.system import TrialResult
+from ..model.records import IterationRecord, TrialRecord
 from . import schemas as ros2_schemas
 from .cdr import encode, encode_joint_states, encode_poses, floats, header
 from .files import DEFAULT_MIN_FREE_BYTES, LogSetupError, WriteThroughFile, check_writable, log_file_path
@@ -137,15 +137,18 @@ class RunLog:
     ``RunLog(path, run_info, mode="trials", decimation=1, max_steps=100000)`` opens the file,
     writes the run info and flushes it, raising :class:`LogSetupError` at once if the file
     cannot be written. With ``mode="off"`` nothing is written and every method is a no-op.
+    ``names`` are the disturbance dimensions every trial is logged with (default: the run
+    info's ``disturbance_names``, which :func:`make_run_info` of an experiment fills in).
     Thread-safe. A write failure later in the run (disk full) does not stop the run: the
     log stops, ``error`` holds the exception and a warning is logged; the file keeps the
-    chunks written before and :func:`recover_log` makes it readable.
+    chunks written before and :func:`~.recover.recover_log` makes it readable.
     """
 
     def __init__(self, path: str | os.PathLike | None, run_info: Mapping[str, Any] | None = None, mode: str = "trials",
                  decimation: int = 1, max_steps: int = 100000, *, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval: float = 2.0, trial_gap: float = 0.25, min_free_bytes: int = DEFAULT_MIN_FREE_BYTES,
-                 handle_sigterm: bool = True, start_time_ns: int | None = None, dt: float | None = None) -> None:
+                 handle_sigterm: bool = True, start_time_ns: int | None = None, dt: float | None = None,
+                 names: Sequence[str] | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"log mode {mode!r} is not one of {list(MODES)}")
         if int(decimation) < 1:
@@ -156,6 +159,7 @@ class RunLog:
         self.decimation = int(decimation)
         self.max_steps = int(max_steps)
         self.dt = None if dt is None else float(dt)
+        self.names = [str(n) for n in (names if names is not None else (run_info or {}).get("disturbance_names", ()))]
         self.flush_interval = float(flush_interval)
         self.trial_gap_ns = int(round(trial_gap * 1e9))
         self.stats = LogStats()
@@ -258,16 +262,21 @@ class RunLog:
 
     # -- records
 
-    def trial(self, trial_id: int, iteration: int, radius: float, names: Sequence[str], normalized, physical,
-              result: TrialResult) -> None:
+    def trial(self, record: TrialRecord) -> None:
         """Log one finished trial: its disturbance, its trajectory (when the mode wants it and
         the result has one) and its outcome."""
         if not self.enabled:
             return
+        trial_id, result = int(record.trial_id), record.result
+        normalized, physical = floats(record.normalized), floats(record.disturbance)
+        if not len(normalized) == len(physical) == len(self.names):  # validate before writing anything
+            raise ValueError(f"trial {trial_id}: {len(normalized)} normalised and {len(physical)} physical "
+                             f"disturbance values, but the log has {len(self.names)} dimension names "
+                             f"{self.names} (give RunLog names=, or run info made from the experiment)")
         traj = result.trajectory if self.wants_trajectory(result.recovered) else None
         if traj is not None and len(traj) == 0:
             traj = None
-        frame = f"trial_{int(trial_id)}"
+        frame = f"trial_{trial_id}"
         if traj is not None:  # validate before taking the lock or writing anything
             t = np.asarray(traj.t, dtype=float)
             keep = self._keep(t)
@@ -293,7 +302,7 @@ class RunLog:
                     times = start + rel_ns
                     end = int(times[-1])
                 self._add("/disturbance", start, encode(TOPICS["/disturbance"], {
-                    "header": header(start, frame), "names": [str(x) for x in names], "values": floats(physical)}))
+                    "header": header(start, frame), "names": self.names, "values": physical}))
                 if traj is not None:
                     channel = self._channels["/joint_states"]
                     add = self._writer.add_message
@@ -307,9 +316,9 @@ class RunLog:
                     self.stats.trajectories += 1
                     self.stats.steps += len(times)
                 self._add("/trial", end, encode(TOPICS["/trial"], {
-                    "header": header(start, frame), "trial_id": int(trial_id), "iteration": int(iteration),
-                    "radius": float(radius), "names": [str(x) for x in names], "normalized": floats(normalized),
-                    "physical": floats(physical), "recovered": bool(result.recovered), "reason": str(result.reason),
+                    "header": header(start, frame), "trial_id": trial_id, "iteration": int(record.iteration),
+                    "radius": float(record.radius), "names": self.names, "normalized": normalized,
+                    "physical": physical, "recovered": bool(result.recovered), "reason": str(result.reason),
                     "sim_duration": float(result.sim_duration), "wall_duration": float(result.wall_duration)}))
                 self._cursor = end + (self.trial_gap_ns if traj is not None else 1_000_000)
                 self.stats.trials += 1
@@ -317,8 +326,7 @@ class RunLog:
             except OSError as exc:
                 self._failed(exc)
 
-    def iteration(self, iteration: int, radius: float, radius_lower: float, radius_upper: float, samples_done: int,
-                  samples_total: int, failures: int, all_recovered: bool | None = None) -> None:
+    def iteration(self, record: IterationRecord) -> None:
         """Log one finished bisection iteration (the bracket after it)."""
         if not self.enabled:
             return
@@ -327,11 +335,12 @@ class RunLog:
                 return
             try:
                 stamp = self._cursor
+                it = int(record.iteration)
                 self._add("/iteration", stamp, encode(TOPICS["/iteration"], {
-                    "header": header(stamp, f"iteration_{int(iteration)}"), "iteration": int(iteration),
-                    "radius": float(radius), "radius_lower": float(radius_lower), "radius_upper": float(radius_upper),
-                    "samples_done": int(samples_done), "samples_total": int(samples_total), "failures": int(failures),
-                    "all_recovered": bool(failures == 0 if all_recovered is None else all_recovered)}))
+                    "header": header(stamp, f"iteration_{it}"), "iteration": it, "radius": float(record.radius),
+                    "radius_lower": float(record.radius_lower), "radius_upper": float(record.radius_upper),
+                    "samples_done": int(record.samples_done), "samples_total": int(record.samples_total),
+                    "failures": int(record.failures), "all_recovered": bool(record.all_recovered)}))
                 self._cursor += 1_000_000
                 self.stats.iterations += 1
                 self._writer.flush()  # an iteration is a natural checkpoint
@@ -385,7 +394,7 @@ class RunLog:
     @classmethod
     def from_config(cls, config, run_info: Mapping[str, Any], directory: str | os.PathLike | None = None,
                     **kwargs) -> RunLog:
-        """A log for an experiment's ``log`` section (:class:`~robustness_ros.core.experiment.LogConfig`);
+        """A log for an experiment's ``log`` section (:class:`~robustness_ros.core.model.experiment.LogConfig`);
         pass ``dt=experiment.system.dt`` so decimation is by time (see :meth:`_keep`)."""
         return cls.create(directory or config.directory, run_info, config.mode, config.decimation, config.max_steps,
                           **kwargs)
@@ -395,8 +404,10 @@ class RunLog:
                        directory: str | os.PathLike | None = None, **kwargs) -> RunLog:
         """The log of a run of ``experiment`` as its ``log`` section says (mode, decimation by
         time with the experiment's ``system.dt``, max_steps, directory), named by
-        :func:`log_file_path`; ``run_info`` defaults to :func:`make_run_info` of it."""
+        :func:`log_file_path`, its trials named by the experiment's disturbance space;
+        ``run_info`` defaults to :func:`make_run_info` of it."""
         kwargs.setdefault("dt", experiment.system.dt)
+        kwargs.setdefault("names", experiment.space.names)
         info = run_info if run_info is not None else make_run_info(experiment)
         return cls.from_config(experiment.log, info, directory, **kwargs)
 

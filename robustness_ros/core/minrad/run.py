@@ -58,17 +58,14 @@ class MinRadRun:
         log = RunLog.create(self.log_directory, info, s.log_mode, exp.log.decimation, exp.log.max_steps,
                             dt=exp.system.dt)
         self.log_path = str(log.path) if log.path else None
-        names = exp.space.names
 
         def trial(record: TrialRecord) -> None:
-            log.trial(record.trial_id, record.iteration, record.radius, names, record.normalized,
-                      record.disturbance, record.result)
+            log.trial(record)
             if on_trial is not None:
                 on_trial(record)
 
         def iteration(record: IterationRecord) -> None:
-            log.iteration(record.iteration, record.radius, record.radius_lower, record.radius_upper,
-                          record.samples_done, record.samples_total, record.failures, record.all_recovered)
+            log.iteration(record)
             if on_iteration is not None:
                 on_iteration(record)
 

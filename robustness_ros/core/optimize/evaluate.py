@@ -116,21 +116,18 @@ class PoolEvaluator:
         return map_threads(lambda c: self.evaluate_one(c, should_stop), list(candidates))
 
     def evaluate_one(self, c: Candidate, should_stop: ShouldStop) -> CandidateResult:
-        names = self.experiment.space.names
         run_log = self.log.candidate(c.index, c.parameters, c.generation) if self.log is not None else None
 
         def on_trial(rec: TrialRecord) -> None:
             if run_log is not None:
-                run_log.trial(rec.trial_id, rec.iteration, rec.radius, names, rec.normalized, rec.disturbance,
-                              rec.result)
+                run_log.trial(rec)
             if self.on_trial is not None:
                 with self._trial_lock:
                     self.on_trial(rec)
 
         def on_iteration(rec) -> None:
             if run_log is not None:
-                run_log.iteration(rec.iteration, rec.radius, rec.radius_lower, rec.radius_upper, rec.samples_done,
-                                  rec.samples_total, rec.failures, rec.all_recovered)
+                run_log.iteration(rec)
 
         record = run_log is not None and run_log.record_trajectories
         try:
