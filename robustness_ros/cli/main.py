@@ -30,8 +30,10 @@ from ..core.minrad.settings import RequestError
 from ..core.minrad.strategies import STRATEGIES
 from ..core.model.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
 from ..core.model.spaces import SpaceError
+from .sigterm import exit_on_sigterm
 
 USAGE_ERRORS = (ExperimentError, SpaceError, RequestError)
+ROS_COMMANDS = frozenset({"replay", "send", "echo"})  # rclpy handles their signals (see .sigterm)
 
 
 class UsageError(ValueError):
@@ -294,10 +296,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; SIGTERM unwinds it like Ctrl-C so its logs are finalised (exit 143)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with contextlib.nullcontext() if args.command in ROS_COMMANDS else exit_on_sigterm():
+            return args.func(args)
     except (UsageError, *USAGE_ERRORS, ValueError) as exc:
         print(f"robustness {args.command}: error: {exc}", file=sys.stderr)
         return 2

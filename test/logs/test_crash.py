@@ -1,5 +1,7 @@
 """A writer killed mid-run: SIGKILL leaves every finished chunk readable and recover_log
-rebuilds a file standard readers open; SIGTERM and a plain exit finalise the file."""
+rebuilds a file standard readers open; a plain exit finalises the file (the library's atexit
+hook), and so does SIGTERM to a process that makes it unwind the way the `robustness` command
+does (the library itself installs no signal handler)."""
 
 from __future__ import annotations
 
@@ -23,29 +25,31 @@ ROOT = Path(__file__).resolve().parents[2]
 STEPS = 60
 
 CHILD = """
-import sys, time
+import contextlib, sys, time
 sys.path.insert(0, {root!r})
 from test.logs.synth import trajectory, run_info
+from robustness_ros.cli.sigterm import exit_on_sigterm
 from robustness_ros.core.logs.writer import RunLog
 from robustness_ros.core.model.records import TrialRecord
 from robustness_ros.core.model.system import TrialResult
 log = RunLog({path!r}, run_info(), mode="all", chunk_size=32 * 1024, flush_interval=1000.0)
 i = 0
-while True:  # no `with`, no close(): SIGTERM and exit go through the module's exit hooks
-    traj = trajectory({steps}, i)
-    log.trial(TrialRecord(i, i // 8, 0.5, [0.1, 0.2], [10.0, 16.0],
-                          TrialResult(recovered=i % 2 == 0, reason="" if i % 2 == 0 else "base_height",
-                                      sim_duration=float(traj.t[-1]), trajectory=traj)))
-    print(i, flush=True)
-    i += 1
-    if {exit_after} and i == {exit_after}:
-        sys.exit(3)
-    time.sleep(0.002)
+with exit_on_sigterm() if {unwind} else contextlib.nullcontext():
+    while True:  # no `with log`, no close(): SIGTERM and exit go through the library's atexit hook
+        traj = trajectory({steps}, i)
+        log.trial(TrialRecord(i, i // 8, 0.5, [0.1, 0.2], [10.0, 16.0],
+                              TrialResult(recovered=i % 2 == 0, reason="" if i % 2 == 0 else "base_height",
+                                          sim_duration=float(traj.t[-1]), trajectory=traj)))
+        print(i, flush=True)
+        i += 1
+        if {exit_after} and i == {exit_after}:
+            sys.exit(3)
+        time.sleep(0.002)
 """
 
 
-def start(path: Path, exit_after: int = 0) -> subprocess.Popen:
-    code = CHILD.format(root=str(ROOT), path=str(path), steps=STEPS, exit_after=exit_after)
+def start(path: Path, exit_after: int = 0, unwind: bool = True) -> subprocess.Popen:
+    code = CHILD.format(root=str(ROOT), path=str(path), steps=STEPS, exit_after=exit_after, unwind=unwind)
     return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)))
 
@@ -106,7 +110,7 @@ def test_sigkill_then_recover_keeps_every_finished_chunk(tmp_path):
     assert again.path == path and check_trials(path) == ids
 
 
-def test_sigterm_finalises_the_file(tmp_path):
+def test_sigterm_finalises_the_file_when_the_application_unwinds(tmp_path):
     path = tmp_path / "terminated.mcap"
     proc = start(path)
     try:
@@ -118,6 +122,84 @@ def test_sigterm_finalises_the_file(tmp_path):
     with open_log(path) as log:  # complete: no recover needed
         assert len(log.trials) >= seen
     assert check_trials(path)[: seen] == list(range(seen))
+
+
+def test_the_library_leaves_sigterm_alone(tmp_path):
+    """Without an application handler SIGTERM keeps Python's default (die at once): the log
+    is torn like after SIGKILL, and recover_log still rebuilds it."""
+    path = tmp_path / "default.mcap"
+    proc = start(path, unwind=False)
+    try:
+        seen = wait_for_trials(proc, 25)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=20)
+    assert proc.returncode == -signal.SIGTERM, proc.stderr.read()
+    with pytest.raises(LogReadError, match="truncated"):
+        open_log(path)
+    ids = check_trials(recover_log(path).path)
+    assert ids == list(range(len(ids))) and len(ids) >= seen - 2
+
+
+def test_sigterm_to_robustness_minrad_finalises_its_log(tmp_path):
+    """The guarantee end to end: `robustness minrad` (with a process pool) killed with
+    SIGTERM mid-run exits 143 and leaves a complete log holding the trials it finished."""
+    logs = tmp_path / "logs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robustness_ros.cli", "minrad", "analytic_ball", "--set", "system.settings.sleep=0.01",
+         "--samples", "400", "--iterations", "12", "--workers", "2", "--log-mode", "trials", "--log-dir", str(logs),
+         "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        deadline = time.monotonic() + 90
+        while (on_disk := trials_on_disk(logs)) < 10:  # mid-run: some trials written, the log still open
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline, "no trials logged"
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "Traceback" not in err and out == ""
+    (path,) = logs.glob("*.mcap")
+    with open_log(path) as log:  # complete: no recover needed
+        assert log.run_info.experiment == "analytic_ball" and log.mode == "trials"
+        assert len(log.trials) >= on_disk and log.trials[0].names == ["push_x", "push_y"]
+        assert len(log.iterations) < 12  # it was stopped, not finished
+
+
+def trials_on_disk(directory: Path) -> int:
+    """The /trial messages in the complete chunks of the one log in ``directory`` (0: none yet)."""
+    from mcap.records import Channel, Message
+
+    from robustness_ros.core.logs.recover import salvage_records
+
+    paths = list(directory.glob("*.mcap"))
+    if not paths or paths[0].stat().st_size < 8:
+        return 0
+    topics, count = {}, 0
+    for record in salvage_records(paths[0]):
+        if isinstance(record, Channel):
+            topics[record.id] = record.topic
+        elif isinstance(record, Message):
+            count += topics.get(record.channel_id) == "/trial"
+    return count
+
+
+def test_exit_on_sigterm_only_while_inside():
+    from robustness_ros.cli.sigterm import exit_on_sigterm
+
+    before = signal.getsignal(signal.SIGTERM)
+    if before is not signal.SIG_DFL:
+        pytest.skip("this process already handles SIGTERM")
+    with exit_on_sigterm():
+        assert signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+        with pytest.raises(SystemExit) as exc:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler runs at the next bytecode; never gets here
+        assert exc.value.code == 128 + signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
 def test_exit_without_close_is_finalised_at_exit(tmp_path):

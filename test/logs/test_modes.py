@@ -185,17 +185,14 @@ def test_decimation_by_time_is_not_applied_twice(tmp_path):
 def test_inconsistent_trajectory_is_rejected_and_the_log_goes_on(tmp_path):
     import signal
 
-    from robustness_ros.core.logs.writer import _on_sigterm
-
     bad, good = make_trials(2, steps=10)
     bad.result.trajectory.position = bad.result.trajectory.position[:, :5]
-    before = signal.getsignal(signal.SIGTERM)  # rclpy (an earlier test in this process) may own SIGTERM
+    before = signal.getsignal(signal.SIGTERM)
     with RunLog(tmp_path / "s.mcap", run_info(), mode="all") as log:
-        # finalise on SIGTERM while open, unless another handler (e.g. rclpy's) was there first
-        assert signal.getsignal(signal.SIGTERM) is (_on_sigterm if before is signal.SIG_DFL else before)
+        assert signal.getsignal(signal.SIGTERM) is before  # the library leaves signals to the application
         with pytest.raises(ValueError, match=r"trial 0: trajectory of 10 steps and 12 names"):
             log.trial(bad)
         log.trial(good)
-    assert signal.getsignal(signal.SIGTERM) is before  # given back once no log is open
+    assert signal.getsignal(signal.SIGTERM) is before
     with open_log(tmp_path / "s.mcap") as reader:
         assert [t.trial_id for t in reader.trials] == [1]

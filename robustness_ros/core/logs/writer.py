@@ -31,8 +31,15 @@ Crash safety: the file is written through to the OS after every chunk (chunks cl
 they reach ``chunk_size`` bytes, and at the end of a trial or iteration once
 ``flush_interval`` seconds passed since the last one), so a process killed with SIGKILL
 loses at most the chunk in progress; :func:`~.recover.recover_log` rebuilds a complete file
-from the chunks that made it to disk. ``close()`` (also on leaving the context manager, at
-interpreter exit and on SIGTERM when no other handler is installed) finalises the file.
+from the chunks that made it to disk. ``close()`` (also on leaving the context manager and
+at interpreter exit) finalises the file.
+
+Exit and signals: an ``atexit`` hook closes the logs still open when the interpreter exits
+(``sys.exit``, a script that never closed its log, the unwinding after a signal). It stays
+in the library because it touches only files this module opened and changes nothing else
+about the process. What a signal does is the application's decision, so the library
+installs no signal handler: the ``robustness`` command makes SIGTERM unwind
+(:mod:`robustness_ros.cli.sigterm`), rclpy handles it in the nodes.
 """
 
 from __future__ import annotations
@@ -40,7 +47,6 @@ from __future__ import annotations
 import atexit
 import logging
 import os
-import signal
 import threading
 import time
 import weakref
@@ -68,11 +74,9 @@ LIBRARY = "robustness_ros mcap_log"
 DEFAULT_CHUNK_SIZE = 256 * 1024
 
 # ---------------------------------------------------------------------------
-# closing on exit and SIGTERM
+# closing at interpreter exit (module docstring: why here and no signal handler)
 
 _OPEN: weakref.WeakSet[RunLog] = weakref.WeakSet()
-_SIGNAL_LOCK = threading.Lock()
-_sigterm_installed = False
 
 
 def _close_all() -> None:
@@ -84,39 +88,6 @@ def _close_all() -> None:
 
 
 atexit.register(_close_all)
-
-
-def _on_sigterm(signum, frame):  # noqa: ARG001
-    # unwind the main thread: context managers and finally blocks close their logs,
-    # the atexit hook closes the rest; the exit status is the shell's 128 + SIGTERM
-    raise SystemExit(128 + signum)
-
-
-def _install_sigterm() -> None:
-    global _sigterm_installed
-    with _SIGNAL_LOCK:
-        if _sigterm_installed or threading.current_thread() is not threading.main_thread():
-            return
-        try:
-            if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-                signal.signal(signal.SIGTERM, _on_sigterm)
-                _sigterm_installed = True
-        except (ValueError, OSError):  # not the main interpreter thread / unsupported
-            pass
-
-
-def _uninstall_sigterm() -> None:
-    """Give SIGTERM its default back once no log is open (only from the main thread)."""
-    global _sigterm_installed
-    with _SIGNAL_LOCK:
-        if not _sigterm_installed or _OPEN or threading.current_thread() is not threading.main_thread():
-            return
-        try:
-            if signal.getsignal(signal.SIGTERM) is _on_sigterm:
-                signal.signal(signal.SIGTERM, signal.SIG_DFL)
-            _sigterm_installed = False
-        except (ValueError, OSError):
-            pass
 
 
 # ---------------------------------------------------------------------------
@@ -147,7 +118,7 @@ class RunLog:
     def __init__(self, path: str | os.PathLike | None, run_info: Mapping[str, Any] | None = None, mode: str = "trials",
                  decimation: int = 1, max_steps: int = 100000, *, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval: float = 2.0, trial_gap: float = 0.25, min_free_bytes: int = DEFAULT_MIN_FREE_BYTES,
-                 handle_sigterm: bool = True, start_time_ns: int | None = None, dt: float | None = None,
+                 start_time_ns: int | None = None, dt: float | None = None,
                  names: Sequence[str] | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"log mode {mode!r} is not one of {list(MODES)}")
@@ -202,8 +173,6 @@ class RunLog:
             raise
         self._closed = False
         _OPEN.add(self)
-        if handle_sigterm:
-            _install_sigterm()
 
     #: raise :class:`LogSetupError` unless logs can be written to a directory (call it at start)
     check_writable = staticmethod(check_writable)
@@ -369,7 +338,6 @@ class RunLog:
                 self._failed(exc)
             self._closed = True
             _OPEN.discard(self)
-        _uninstall_sigterm()
 
     def __enter__(self) -> RunLog:
         return self
