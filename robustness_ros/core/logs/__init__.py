@@ -7,6 +7,7 @@ Modules, each one concept (none imports from outside ``core.model`` and ``core.v
 - :mod:`.cdr`               CDR encoding of the messages, fast paths for the per-step ones
 - :mod:`.files`             directory checks, unique file names, the write-through file
 - :mod:`.run_info`          the run info a log starts with
+- :mod:`.steps`             which recorded steps of a trajectory a log keeps (decimation)
 - :mod:`.writer`            :class:`RunLog`, the log of one run
 - :mod:`.optimization_log`  :class:`OptimizationLog`, one run log per candidate plus an index
 - :mod:`.reader`            :func:`open_log` / :class:`LogFile`, reading a log back

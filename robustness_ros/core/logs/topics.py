@@ -1,5 +1,14 @@
 """The topics of a run log, their message types and the QoS metadata of their channels.
 
+Every per-trial message has ``header.frame_id = f"trial_{id}"``:
+
+``/run_info``      robustness_interfaces/RunInfo, once, first message (transient local QoS)
+``/disturbance``   robustness_interfaces/Disturbance, physical values, at each trial start
+``/joint_states``  sensor_msgs/JointState, every recorded step of a logged trajectory
+``/base_pose``     geometry_msgs/PoseStamped, every recorded step when the trajectory has one
+``/trial``         robustness_interfaces/TrialOutcome, at each trial's end
+``/iteration``     robustness_interfaces/IterationRecord, after each bisection iteration
+
 One table, used by the writer (to register channels), the reader (to pick the record
 topics) and the schema tests. The QoS metadata is what rosbag2 (Jazzy, metadata version 9)
 writes as ``offered_qos_profiles``, so ``ros2 bag play`` republishes each topic with the

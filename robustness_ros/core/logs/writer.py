@@ -4,14 +4,7 @@ One file per run, ``profile="ros2"`` MCAP with ``cdr`` messages and ``ros2msg`` 
 zstd-compressed chunks and the ``offered_qos_profiles`` channel metadata rosbag2 writes, so
 ``ros2 bag play FILE.mcap``, Foxglove and ``rosbags`` open it. See docs/logging.md.
 
-Topics (every per-trial message has ``header.frame_id = f"trial_{id}"``; types in :mod:`.topics`):
-
-``/run_info``      robustness_interfaces/RunInfo, once, first message (transient local QoS)
-``/disturbance``   robustness_interfaces/Disturbance, physical values, at each trial start
-``/joint_states``  sensor_msgs/JointState, every recorded step of a logged trajectory
-``/base_pose``     geometry_msgs/PoseStamped, every recorded step when the trajectory has one
-``/trial``         robustness_interfaces/TrialOutcome, at each trial's end
-``/iteration``     robustness_interfaces/IterationRecord, after each bisection iteration
+What is written when: :mod:`.topics`.
 
 Timeline: log times (and header stamps) start at the wall clock of the run's start and
 then follow a *playback timeline* that increases monotonically across trials: trial k
@@ -55,7 +48,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
@@ -64,6 +56,7 @@ from . import schemas as ros2_schemas
 from .cdr import encode, encode_joint_states, encode_poses, floats, header
 from .files import DEFAULT_MIN_FREE_BYTES, LogSetupError, WriteThroughFile, check_writable, log_file_path
 from .run_info import make_run_info, run_info_message
+from .steps import logged_steps
 from .topics import TOPICS, channel_metadata
 
 log = logging.getLogger(__name__)
@@ -192,21 +185,6 @@ class RunLog:
     def wants_trajectory(self, recovered: bool) -> bool:
         return self.mode == "all" or (self.mode == "failures" and not recovered)
 
-    def _keep(self, t: np.ndarray) -> np.ndarray:
-        """Indices of the recorded steps to log. Without ``dt``: every ``decimation``-th
-        record. With ``dt`` (the system's time step): the first record in each interval of
-        ``decimation * dt`` seconds, which leaves a trajectory the system already decimated
-        (the pybullet systems record every ``log.decimation``-th step themselves) unchanged
-        and decimates a full-rate one (the ODE systems) - never both."""
-        if self.decimation == 1 or len(t) == 0:
-            keep = np.arange(len(t))
-        elif self.dt is None:
-            keep = np.arange(0, len(t), self.decimation)
-        else:
-            bins = np.floor((t - t[0]) / (self.decimation * self.dt) + 1e-6).astype(np.int64)
-            keep = np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]])
-        return keep[: self.max_steps]
-
     def _add(self, topic: str, log_time: int, data: bytes) -> None:
         self._writer.add_message(self._channels[topic], log_time, data, log_time)
 
@@ -246,41 +224,29 @@ class RunLog:
         if traj is not None and len(traj) == 0:
             traj = None
         frame = f"trial_{trial_id}"
-        if traj is not None:  # validate before taking the lock or writing anything
-            t = np.asarray(traj.t, dtype=float)
-            keep = self._keep(t)
-            n = len(traj.names)
-            try:
-                pos = np.asarray(traj.position, dtype=float).reshape(len(t), n)[keep]
-                vel = np.asarray(traj.velocity, dtype=float).reshape(len(t), n)[keep]
-                eff = None if traj.effort is None else np.asarray(traj.effort, dtype=float).reshape(len(t), n)[keep]
-                pose = None if traj.base_pose is None else np.asarray(traj.base_pose, dtype=float).reshape(len(t), 7)[keep]
-            except ValueError:
-                shapes = {k: np.shape(getattr(traj, k)) for k in ("position", "velocity", "effort", "base_pose")}
-                raise ValueError(f"trial {trial_id}: trajectory of {len(t)} steps and {n} names has inconsistent "
-                                 f"shapes {shapes}") from None
-            rel_ns = np.round(t[keep] * 1e9).astype(np.int64)
+        steps = None if traj is None else logged_steps(traj, trial_id, self.decimation, self.max_steps, self.dt)
         with self._lock:
             if not self.enabled:
                 return
             try:
                 start = self._cursor
                 end = start
-                if traj is not None:
-                    start = self._cursor - min(0, int(rel_ns[0]))
-                    times = start + rel_ns
+                if steps is not None:
+                    start = self._cursor - min(0, int(steps.rel_ns[0]))
+                    times = start + steps.rel_ns
                     end = int(times[-1])
                 self._add("/disturbance", start, encode(TOPICS["/disturbance"], {
                     "header": header(start, frame), "names": self.names, "values": physical}))
-                if traj is not None:
+                if steps is not None:
                     channel = self._channels["/joint_states"]
                     add = self._writer.add_message
-                    for ts, data in zip(times.tolist(), encode_joint_states(times, frame, traj.names, pos, vel, eff),
-                                        strict=True):
+                    joint_states = encode_joint_states(times, frame, steps.names, steps.position, steps.velocity,
+                                                       steps.effort)
+                    for ts, data in zip(times.tolist(), joint_states, strict=True):
                         add(channel, ts, data, ts)
-                    if pose is not None:
+                    if steps.base_pose is not None:
                         channel = self._channels["/base_pose"]
-                        for ts, data in zip(times.tolist(), encode_poses(times, frame, pose), strict=True):
+                        for ts, data in zip(times.tolist(), encode_poses(times, frame, steps.base_pose), strict=True):
                             add(channel, ts, data, ts)
                     self.stats.trajectories += 1
                     self.stats.steps += len(times)
@@ -289,7 +255,7 @@ class RunLog:
                     "radius": float(record.radius), "names": self.names, "normalized": normalized,
                     "physical": physical, "recovered": bool(result.recovered), "reason": str(result.reason),
                     "sim_duration": float(result.sim_duration), "wall_duration": float(result.wall_duration)}))
-                self._cursor = end + (self.trial_gap_ns if traj is not None else 1_000_000)
+                self._cursor = end + (self.trial_gap_ns if steps is not None else 1_000_000)
                 self.stats.trials += 1
                 self._maybe_flush()
             except OSError as exc:
@@ -363,7 +329,7 @@ class RunLog:
     def from_config(cls, config, run_info: Mapping[str, Any], directory: str | os.PathLike | None = None,
                     **kwargs) -> RunLog:
         """A log for an experiment's ``log`` section (:class:`~robustness_ros.core.model.experiment.LogConfig`);
-        pass ``dt=experiment.system.dt`` so decimation is by time (see :meth:`_keep`)."""
+        pass ``dt=experiment.system.dt`` so decimation is by time (:func:`~.steps.kept_indices`)."""
         return cls.create(directory or config.directory, run_info, config.mode, config.decimation, config.max_steps,
                           **kwargs)
 
