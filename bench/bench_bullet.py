@@ -24,7 +24,7 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-from robustness_ros.core.evaluation.pool import ExperimentSystemFactory, ProcessPool
+from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool
 from robustness_ros.core.minrad.api import run_experiment_minrad
 from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.systems import build_system

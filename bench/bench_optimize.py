@@ -18,7 +18,7 @@ import statistics
 import tempfile
 import time
 
-from robustness_ros.core.evaluation.pool import SerialPool
+from robustness_ros.core.evaluation import SerialPool
 from robustness_ros.core.optimize.run import optimize_experiment
 
 OPTIMUM = 2 / 3

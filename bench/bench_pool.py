@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from robustness_ros.core.evaluation.pool import ExperimentSystemFactory, ProcessPool, SerialPool
+from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool, SerialPool
 from robustness_ros.core.minrad.api import run_experiment_minrad
 from robustness_ros.core.model.experiment import load_experiment
 

@@ -66,7 +66,7 @@ def request(i: int, samples: int, iterations: int) -> dict:
 
 def core_answer(req: dict) -> tuple:
     """The core's result for the same request (serial, no ROS)."""
-    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.minrad.run import MinRadRun
 
     with SerialPool() as pool:

@@ -6,7 +6,7 @@ The public Python API (no ROS needed)::
     from robustness_ros import Dimension, DisturbanceSpace, estimate_min_radius
 """
 
-from .core.evaluation.pool import ProcessPool, SerialPool, make_pool
+from .core.evaluation import ProcessPool, SerialPool, make_pool
 from .core.minrad.algorithm import STRATEGIES, IterationRecord, MinRadError, MinRadResult, TrialRecord
 from .core.minrad.api import estimate_min_radius, run_experiment_minrad
 from .core.model.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError

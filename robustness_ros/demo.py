@@ -106,7 +106,7 @@ def _grid_map(args, result, out: Path) -> None:
 
     from .core.analysis.brute_force import grid_map
     from .core.analysis.plots import plot_grid
-    from .core.evaluation.pool import ExperimentSystemFactory, make_pool
+    from .core.evaluation import ExperimentSystemFactory, make_pool
     from .core.model.experiment import load_experiment
 
     experiment = load_experiment(args.experiment)

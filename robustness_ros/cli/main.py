@@ -23,9 +23,9 @@ import sys
 from collections.abc import Callable
 
 from ..core.analysis.brute_force import grid_map
-from ..core.evaluation.pool import ExperimentSystemFactory, PoolError, make_pool
+from ..core.evaluation import ExperimentSystemFactory, PoolError, make_pool, open_pool
 from ..core.minrad.algorithm import STRATEGIES, MinRadError, MinRadResult
-from ..core.minrad.run import MinRadRun, open_pool
+from ..core.minrad.run import MinRadRun
 from ..core.model.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
 from ..core.model.spaces import SpaceError
 

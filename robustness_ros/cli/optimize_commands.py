@@ -66,7 +66,7 @@ def _fmt_params(values: dict) -> str:
 
 def cmd_optimize(args) -> int:
     """Maximise R* over the experiment's design parameters (grid or CMA-ES)."""
-    from ..core.evaluation.pool import make_pool
+    from ..core.evaluation import make_pool
     from ..core.optimize.run import Optimization, resolve_optimize
     from .main import UsageError
 
@@ -147,7 +147,7 @@ def optimize_summary(result) -> str:
 
 def cmd_variance(args) -> int:
     """Spread of R* over seeds against samples per radius (to choose n_s)."""
-    from ..core.evaluation.pool import make_pool
+    from ..core.evaluation import make_pool
     from ..core.optimize.variance import radius_spread
 
     experiment, params = _experiment(args, starts_as_defaults=False)

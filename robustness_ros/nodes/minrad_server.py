@@ -21,7 +21,8 @@ from rclpy.qos import QoSProfile
 
 from robustness_interfaces.action import MinRad
 
-from ..core.minrad.run import MinRadRun, open_pool
+from ..core.evaluation.pools import open_pool
+from ..core.minrad.run import MinRadRun
 from ..core.minrad.settings import RequestError
 from .runtime import declare, end_goal, run_node, wait_until_idle
 

@@ -5,7 +5,7 @@ and the ODE ``pendulum`` experiment's classification and minimal radius."""
 import numpy as np
 import pytest
 
-from robustness_ros.core.evaluation.pool import SerialPool
+from robustness_ros.core.evaluation import SerialPool
 from robustness_ros.core.minrad.api import run_experiment_minrad
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment
 from robustness_ros.core.systems import build_system

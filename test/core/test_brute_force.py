@@ -8,7 +8,7 @@ import pytest
 from robustness_ros import Dimension, DisturbanceSpace, estimate_min_radius
 from robustness_ros.core.analysis.brute_force import grid_map
 from robustness_ros.core.analysis.plots import plot_grid, radius_curve
-from robustness_ros.core.evaluation.pool import CallableSystemFactory, SerialPool
+from robustness_ros.core.evaluation import CallableSystemFactory, SerialPool
 from robustness_ros.core.model.spaces import SpaceError
 from robustness_ros.core.systems.analytic import AnalyticEllipsoid
 

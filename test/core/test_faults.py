@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from robustness_ros.core.evaluation.pool import ProcessPool, SerialPool
+from robustness_ros.core.evaluation import ProcessPool, SerialPool
 from robustness_ros.core.minrad.run import MinRadRun
 
 from ..faults import FAULT_FROM, write_faulty

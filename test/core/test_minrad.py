@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from robustness_ros import Dimension, DisturbanceSpace, MinRadError, estimate_min_radius
-from robustness_ros.core.evaluation.pool import CallableSystemFactory, SerialPool
+from robustness_ros.core.evaluation import CallableSystemFactory, SerialPool
 from robustness_ros.core.minrad.algorithm import minimal_radius
 from robustness_ros.core.systems.analytic import AnalyticEllipsoid
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from robustness_ros.core.evaluation.pool import SerialPool
+from robustness_ros.core.evaluation import SerialPool
 from robustness_ros.core.minrad.settings import RequestError
 from robustness_ros.core.optimize.run import (
     Optimization,

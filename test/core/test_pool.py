@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from robustness_ros.core.evaluation.pool import CallableSystemFactory, ExperimentSystemFactory, ProcessPool, SerialPool
+from robustness_ros.core.evaluation import CallableSystemFactory, ExperimentSystemFactory, ProcessPool, SerialPool
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment
 from robustness_ros.core.model.spaces import Dimension, DisturbanceSpace
 
@@ -191,7 +191,7 @@ def test_batch_systems_go_in_chunks_with_the_same_outcomes(pool):
         assert flags(pool.evaluate(batch, PHYSICAL, stop_on_failure=False)) == truth(PHYSICAL)
         want = truth(PHYSICAL)
         assert flags(pool.evaluate(batch, PHYSICAL)) == want[: want.index(False) + 1]
-    assert pool._batch_keys[batch.key] is True
+    assert pool.scheduler.is_batch(batch.key) is True
 
 
 def test_dispatch_is_fair_a_later_small_job_does_not_wait_for_a_big_one(pool):

@@ -4,7 +4,7 @@ never a caller that waits forever."""
 import numpy as np
 import pytest
 
-from robustness_ros.core.evaluation.pool import CallableSystemFactory, PoolError, ProcessPool
+from robustness_ros.core.evaluation import CallableSystemFactory, PoolError, ProcessPool
 from robustness_ros.core.model.spaces import Dimension, DisturbanceSpace
 
 SPACE = DisturbanceSpace([Dimension("a", -1.0, 1.0)])

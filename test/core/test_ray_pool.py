@@ -12,9 +12,9 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from robustness_ros.core.evaluation.pool import ExperimentSystemFactory, ProcessPool, SerialPool  # noqa: E402
+from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool, SerialPool, open_pool  # noqa: E402
 from robustness_ros.core.evaluation.ray_backend import RayPool  # noqa: E402
-from robustness_ros.core.minrad.run import MinRadRun, open_pool  # noqa: E402
+from robustness_ros.core.minrad.run import MinRadRun  # noqa: E402
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment  # noqa: E402
 
 pytestmark = [pytest.mark.ray, pytest.mark.timeout(120)]

@@ -65,7 +65,7 @@ goals = st.fixed_dictionaries({
 
 
 def core_result(g):
-    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.minrad.run import MinRadRun
 
     with SerialPool() as pool:

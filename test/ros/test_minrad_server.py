@@ -36,7 +36,7 @@ SERVER = "robustness_ros.nodes.minrad_server"
 
 def core_minrad(**request):
     """The same request answered by the core directly, without ROS."""
-    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.minrad.run import MinRadRun
 
     with SerialPool() as pool:

@@ -71,7 +71,7 @@ REQUEST = dict(method="cmaes", budget=12, samples=32, iterations=6, seed=3)
 @pytest.fixture(scope="module")
 def core_reference(tmp_path_factory):
     """REQUEST answered by the core through its own pool (no ROS)."""
-    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.optimize.run import optimize_experiment
 
     with SerialPool() as pool:

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def pendulum_log(tmp_path_factory):
-    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.minrad.run import MinRadRun
 
     directory = tmp_path_factory.mktemp("logs")

@@ -19,7 +19,7 @@ def robustness(*args, timeout=120):
 
 
 def test_send_minrad_prints_feedback_and_the_core_result(tmp_path):
-    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.minrad.run import MinRadRun
 
     with node_process("robustness_ros.nodes.minrad_server", "workers:=1", f"log_directory:={tmp_path}"):

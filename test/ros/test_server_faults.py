@@ -23,7 +23,7 @@ SERVER = "robustness_ros.nodes.minrad_server"
 
 
 def core_minrad(experiment: str, **request):
-    from robustness_ros.core.evaluation.pool import SerialPool
+    from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.minrad.run import MinRadRun
 
     with SerialPool() as pool:

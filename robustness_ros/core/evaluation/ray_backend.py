@@ -1,28 +1,15 @@
-"""Ray backend of the evaluation pool: the same contract as :class:`~.pool.ProcessPool`,
-with the workers as long-lived Ray actors, so trials can run on a cluster.
+"""The Ray backend: the workers are long-lived Ray actors (1 CPU each), so trials can run
+on a cluster; scheduling, retries, timeouts and the stop rule are the dispatcher's, as for
+processes, so a seed gives the same results as with the process pool.
 
-``RayPool(workers, address=None)`` keeps ``workers`` actors (1 CPU each). Each builds a
-system once per factory key (:class:`~.pool.SystemCache`) and applies design parameters
-only when they change, exactly like a process worker. Every actor runs one trial at a time
-and a dispatcher thread hands the next trial to an idle actor, round-robin over the
-concurrent callers, so fairness, stop-on-first-failure (trials after the deciding failure
-are never submitted, running ones are discarded) and therefore the results for a seed are
-the same as with the process pool.
-
-Faults: a trial that raises or returns NaN is a failure with a reason (``run_one``); an
-actor that dies (SIGKILL, segfault, node lost) is replaced and its trial retried once (a
-second death is ``"worker_died"``); with ``trial_timeout`` a hung trial's actor is killed
-and the trial is ``"timeout_wall"``. A system that cannot be built raises in the caller.
-
-``address=None`` starts a local Ray instance listening on 127.0.0.1 only (no dashboard)
-unless Ray is already initialised in this process; ``"host:port"`` (the head's GCS) or
-``"auto"`` joins an existing cluster (its nodes need ``robustness_ros`` importable; with
-token authentication the driver needs the cluster's token, e.g. ``RAY_AUTH_TOKEN``, as any
-Ray driver does). ``ray://`` (Ray Client) is refused: tried with Ray 2.60, its server
-started a second cluster and the run hung; run the driver on a cluster node instead.
-Actors take 1 CPU each: a cluster
-without ``workers`` free CPUs is an error at once. :meth:`close` kills the actors and
-shuts Ray down only if this pool started it.
+``RayPool(workers, address=None)``: ``address=None`` starts a local Ray instance listening
+on 127.0.0.1 only (no dashboard) unless Ray is already initialised in this process;
+``"host:port"`` (the head's GCS) or ``"auto"`` joins an existing cluster (its nodes need
+``robustness_ros`` importable; with token authentication the driver needs the cluster's
+token, e.g. ``RAY_AUTH_TOKEN``, as any Ray driver does). ``ray://`` (Ray Client) is refused:
+tried with Ray 2.60, its server started a second cluster and the run hung; run the driver on
+a cluster node instead. A cluster without ``workers`` free CPUs is an error at once.
+:meth:`RayPool.close` kills the actors and shuts Ray down only if this pool started it.
 """
 
 from __future__ import annotations
@@ -30,21 +17,17 @@ from __future__ import annotations
 import os
 import socket
 import threading
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import ray
 
-from .pool import (
-    DispatchedPool,
-    PoolError,
-    SystemCache,
-    TrialResult,
-    _exception_reason,
-    run_one,
-)
+from ..model.system import TrialResult
+from .backend import Backend, Died, Done, Failed, Started
+from .contract import PoolError, check_trial_timeout, check_workers
+from .dispatcher import DispatchedPool
+from .trials import Task, TrialRunner, exception_reason, portable_error
 
-WAIT = 0.02  # s, longest dispatcher wait (a new caller's trials wait at most this for an idle actor)
+WAIT = 0.02  # s, longest wait on busy actors (Ray cannot be woken: a new caller waits at most this)
 
 _ray_lock = threading.Lock()
 _ray_users = 0            # open RayPools in this process
@@ -97,129 +80,80 @@ def _release_ray() -> None:
             _ray_started_here = False
 
 
-class TrialWorker:
-    """The actor: a cache of built systems; ``prepare`` then ``run`` one trial at a time."""
+class TrialActor:
+    """The actor: a :class:`TrialRunner`. A task is two calls submitted together, ``prepare``
+    (build the system, apply parameters) then ``run``, so the dispatcher learns when the
+    trials start (``trial_timeout`` counts from there, not from a slow build)."""
 
     def __init__(self):
-        self._cache = SystemCache()
-        self._factories: dict = {}
+        self._runner = TrialRunner()
 
     def pid(self) -> int:
         return os.getpid()
 
-    def prepare(self, key, factory, parameters):
-        """Build (once per key) and apply parameters; returns an exception instead of raising,
-        so the caller re-raises the original error (an ExperimentError names its field)."""
-        if factory is not None:
-            self._factories[key] = factory
+    def prepare(self, task: Task) -> BaseException | None:
+        """``None``, or the build error (returned, not raised: the caller re-raises it)."""
         try:
-            self._cache.get(key, self._factories[key], parameters)
+            self._runner.prepare(task)
         except Exception as exc:
-            try:
-                import pickle
-
-                pickle.dumps(exc)
-                return exc
-            except Exception:
-                return PoolError(_exception_reason(exc))
+            return portable_error(exc)
         return None
 
-    def run(self, key, disturbance, record) -> TrialResult:
-        system = self._cache._systems[key]
-        return run_one(system, disturbance, record)
+    def run(self, task: Task) -> tuple[list[TrialResult], bool] | None:
+        """The task's results and whether its system is a BatchSystem (``None`` when it could not be prepared)."""
+        return self._runner.run(task) if self._runner.is_prepared(task) else None
 
 
-_RemoteWorker = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(TrialWorker)
+_RemoteActor = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(TrialActor)
+_DEATHS = (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError, ray.exceptions.ObjectLostError)
 
 
 @dataclass
 class _Actor:
     handle: object
     pid_ref: object
-    task: tuple | None = None     # (job, index)
-    ref: object = None            # the outstanding call
-    phase: str = ""               # "prepare" or "run"
-    started: float | None = None  # when the trial's run call was submitted
-    keys: set = field(default_factory=set)  # factories this actor holds
-    state: tuple | None = None    # (key, parameters) it last prepared
+    task: Task | None = None
+    prepare_ref: object = None  # outstanding until the trials start
+    run_ref: object = None
 
 
-class RayPool(DispatchedPool):
-    """``workers`` Ray actors, one trial at a time each, shared fairly by concurrent callers."""
+class RayBackend(Backend):
+    """``workers`` actors; ``poll`` waits on their outstanding calls."""
 
-    def __init__(self, workers: int = 2, *, address: str | None = None, trial_timeout: float | None = None,
-                 start_timeout: float = 60.0):
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be a positive integer, got {workers!r}")
-        if trial_timeout is not None and not trial_timeout > 0:
-            raise ValueError(f"trial_timeout must be > 0 s, got {trial_timeout!r}")
-        if address is not None and not (isinstance(address, str) and address):
-            raise ValueError(f"ray address must be 'auto' or the head's host:port, got {address!r}")
-        if address is not None and address.startswith("ray://"):
-            raise ValueError(f"ray address {address!r}: Ray Client (ray://) is not supported; run on a cluster "
-                             "node and give the head's host:port (its GCS port, 6379 by default) or 'auto'")
-        self.workers = workers
-        self.trial_timeout = trial_timeout
-        self.address = address
+    def __init__(self, workers: int, address: str | None = None, start_timeout: float = 60.0):
+        self.size = workers
         try:
             _acquire_ray(address, workers)
         except Exception as exc:
             raise PoolError(f"cannot start or join Ray (address {address or 'local'}): {exc}") from None
-        self._init_dispatch()
+        self._woken = threading.Event()
         self._closed = False
-        self.replaced = 0
-        self._actors = []
+        self._actors: list[_Actor] = []
         try:
             self._start_actors(start_timeout)
         except BaseException:
             self._kill_actors()
             _release_ray()
             raise
-        self._start_dispatcher("robustness-ray-pool")
-
-    # -- public -------------------------------------------------------------
-
-    def worker_pids(self) -> list[int]:
-        """Process ids of the current actors (for tests and diagnostics; local Ray only)."""
-        with self._lock:
-            refs = [a.pid_ref for a in self._actors]
-        return [int(p) for p in ray.get(refs, timeout=60)]
-
-    def close(self) -> None:
-        """Kill the actors and stop the dispatcher; shut Ray down if this pool started it."""
-        with self._cond:
-            if self._closing:
-                return
-            self._closing = True
-            self._cond.notify_all()
-        self._thread.join(timeout=5)
-        self._kill_actors()
-        self._closed = True
-        _release_ray()
-
-    def __del__(self):
-        if getattr(self, "_closed", True) is False:
-            try:
-                self.close()
-            except Exception:
-                pass
-
-    # -- internals (dispatcher thread, under the lock unless said otherwise) ------------
 
     def _start_actors(self, timeout: float) -> None:
         """Start the actors and wait until they run: a cluster without ``workers`` free CPUs
         is an error now, not a run that never progresses."""
         free = ray.available_resources().get("CPU", 0.0)
-        if free < self.workers:
-            raise PoolError(f"the Ray cluster has {free:g} free CPUs for {self.workers} workers "
+        if free < self.size:
+            raise PoolError(f"the Ray cluster has {free:g} free CPUs for {self.size} workers "
                             f"(of {ray.cluster_resources().get('CPU', 0.0):g}); use fewer workers or more nodes")
-        self._actors = [self._spawn() for _ in range(self.workers)]
+        self._actors = [self._spawn() for _ in range(self.size)]
         refs = [a.pid_ref for a in self._actors]
         ready, _ = ray.wait(refs, num_returns=len(refs), timeout=timeout)
         if len(ready) < len(refs):
-            raise PoolError(f"only {len(ready)} of {self.workers} Ray workers started within {timeout:g} s "
+            raise PoolError(f"only {len(ready)} of {self.size} Ray workers started within {timeout:g} s "
                             f"(free CPUs: {ray.available_resources().get('CPU', 0.0):g})")
         ray.get(refs)  # an actor that died at start-up raises here
+
+    def _spawn(self) -> _Actor:
+        handle = _RemoteActor.remote()
+        return _Actor(handle, handle.pid.remote())
 
     def _kill_actors(self) -> None:
         for a in self._actors:
@@ -229,132 +163,110 @@ class RayPool(DispatchedPool):
                 pass
         self._actors = []
 
-    def _spawn(self) -> _Actor:
-        handle = _RemoteWorker.remote()
-        return _Actor(handle, handle.pid.remote())
+    def send(self, slot: int, task: Task) -> None:
+        a = self._actors[slot]
+        prepare = a.handle.prepare.remote(task)  # an unpicklable factory raises here
+        a.task, a.prepare_ref, a.run_ref = task, prepare, a.handle.run.remote(task)
 
-    def _next_task(self):
-        """Round-robin over jobs with work left (fair to concurrent callers)."""
-        jobs = [j for j in self._jobs if not j.closed]
-        if not jobs:
-            return None
-        start = next(self._turn) % len(jobs)
-        for job in jobs[start:] + jobs[:start]:
-            index = job.next_task()
-            if index is not None:
-                return job, index
-        return None
+    def wake(self) -> None:
+        self._woken.set()
 
-    def _submit_run(self, a: _Actor) -> None:
-        job, index = a.task
-        a.ref = a.handle.run.remote(job.factory.key, job.disturbances[index], job.record)
-        a.phase = "run"
-        a.started = time.monotonic()
+    def poll(self, timeout: float | None) -> list:
+        calls = [ref for a in self._actors if a.task is not None for ref in (a.prepare_ref, a.run_ref)
+                 if ref is not None]
+        if not calls:
+            if self._woken.wait(timeout):
+                self._woken.clear()
+            return []
+        wait = WAIT if timeout is None else min(timeout, WAIT)
+        ready, rest = ray.wait(calls, num_returns=1, timeout=wait)
+        if ready and rest:
+            ready += ray.wait(rest, num_returns=len(rest), timeout=0)[0]
+        ready = set(ready)
+        events = []
+        for number, a in enumerate(self._actors):
+            if a.task is not None and a.prepare_ref in ready:
+                events += self._prepared(number, a)
+            if a.task is not None and a.prepare_ref is None and a.run_ref in ready:
+                events += self._ran(number, a)
+        return events
 
-    def _assign(self) -> None:
-        for a in self._actors:
-            if a.task is not None:
-                continue
-            task = self._next_task()
-            if task is None:
-                return
-            job, index = task
-            a.task = task
-            job.executed += 1
-            job.running += 1
-            key = job.factory.key
-            state = (key, tuple(sorted(job.parameters.items())))
-            if a.state == state:
-                self._submit_run(a)
-            else:
-                factory = None if key in a.keys else job.factory
-                a.ref = a.handle.prepare.remote(key, factory, job.parameters)
-                a.phase, a.started = "prepare", None
-                a.keys.add(key)
-                a.state = state
-
-    def _finish(self, a: _Actor, result: TrialResult | None = None) -> None:
-        job, index = a.task
-        a.task, a.ref, a.phase, a.started = None, None, "", None
-        job.running -= 1
-        if result is not None:
-            job.record_result(index, result)
-
-    def _replace(self, a: _Actor) -> None:
+    @staticmethod
+    def _get(ref) -> tuple[bool, object]:
+        """(the actor is alive, the call's value or the RayError it raised)."""
         try:
-            ray.kill(a.handle, no_restart=True)
+            return True, ray.get(ref)
+        except _DEATHS:
+            return False, None
+        except ray.exceptions.RayError as exc:  # e.g. a value that could not be deserialised
+            return True, exc
+
+    def _prepared(self, number: int, a: _Actor) -> list:
+        alive, value = self._get(a.prepare_ref)
+        task, a.prepare_ref = a.task, None
+        if not alive:
+            return [self._death(number)]
+        if value is None:
+            return [Started(number, task.id)]
+        a.task, a.run_ref = None, None  # its run call returns None
+        error = value if isinstance(value, BaseException) else PoolError(str(value))
+        return [Failed(number, task.id, error)]
+
+    def _ran(self, number: int, a: _Actor) -> list:
+        alive, value = self._get(a.run_ref)
+        task, a.task, a.run_ref = a.task, None, None
+        if not alive:
+            return [self._death(number)]
+        if isinstance(value, tuple):
+            return [Done(number, task.id, *value)]
+        reason = exception_reason(value) if isinstance(value, BaseException) else f"invalid_result: {value!r:.60}"
+        return [Done(number, task.id, [TrialResult.failure(reason) for _ in task.disturbances], False)]
+
+    def _death(self, number: int) -> Died:
+        a = self._actors[number]
+        a.task, a.prepare_ref, a.run_ref = None, None, None
+        return Died(number)
+
+    def restart(self, slot: int) -> None:
+        try:
+            ray.kill(self._actors[slot].handle, no_restart=True)
         except Exception:
             pass
-        self._actors[self._actors.index(a)] = self._spawn()
-        self.replaced += 1
+        self._actors[slot] = self._spawn()
 
-    def _on_death(self, a: _Actor) -> None:
-        job, index = a.task
-        self._finish(a)
-        job.attempts[index] = job.attempts.get(index, 0) + 1
-        if job.attempts[index] >= 2:
-            job.record_result(index, TrialResult.failure("worker_died"))
-        else:
-            job.retry.appendleft(index)
-        self._replace(a)
+    def worker_pids(self) -> list[int]:
+        return [int(p) for p in ray.get([a.pid_ref for a in list(self._actors)], timeout=60)]
 
-    def _on_ready(self, a: _Actor, value) -> None:
-        job, _ = a.task
-        if a.phase == "prepare":
-            if value is None:
-                if job.closed:
-                    self._finish(a)  # the job ended while the system was being prepared
-                else:
-                    self._submit_run(a)
-                return
-            self._finish(a)
-            a.keys.discard(job.factory.key)
-            a.state = None
-            job.error = value if isinstance(value, BaseException) else PoolError(str(value))
+    def close(self) -> None:
+        if self._closed:
             return
-        self._finish(a, value)
+        self._closed = True
+        self._kill_actors()
+        _release_ray()
 
-    def _dispatch(self) -> None:
-        while True:
-            with self._cond:
-                if self._closing:
-                    return
-                self._assign()
-                busy = {a.ref: a for a in self._actors if a.ref is not None}
-                if not busy:
-                    self._cond.wait(WAIT)
-                    continue
-            timeout = WAIT
-            if self.trial_timeout is not None:
-                starts = [a.started for a in busy.values() if a.started is not None]
-                if starts:
-                    timeout = min(timeout, max(0.0, min(starts) + self.trial_timeout - time.monotonic()))
-            ready, rest = ray.wait(list(busy), num_returns=1, timeout=timeout)
-            if ready and rest:
-                ready += ray.wait(rest, num_returns=len(rest), timeout=0)[0]
-            outcomes = []
-            for ref in ready:
-                try:
-                    outcomes.append((busy[ref], ref, True, ray.get(ref)))
-                except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
-                        ray.exceptions.ObjectLostError):
-                    outcomes.append((busy[ref], ref, False, None))
-                except ray.exceptions.RayError as exc:  # e.g. a result that could not be deserialised
-                    outcomes.append((busy[ref], ref, True, TrialResult.failure(_exception_reason(exc))))
-            with self._cond:
-                if self._closing:
-                    return
-                for a, ref, ok, value in outcomes:
-                    if a not in self._actors or a.ref is not ref:
-                        continue
-                    if ok:
-                        self._on_ready(a, value)
-                    else:
-                        self._on_death(a)
-                if self.trial_timeout is not None:
-                    now = time.monotonic()
-                    for a in list(self._actors):
-                        if a.started is not None and now - a.started > self.trial_timeout:
-                            self._finish(a, TrialResult.failure("timeout_wall", wall_duration=self.trial_timeout))
-                            self._replace(a)
-                self._cond.notify_all()
+
+class RayPool(DispatchedPool):
+    """``workers`` Ray actors, one task at a time each, shared fairly by concurrent callers.
+
+    ``trial_timeout`` (s, wall clock, from the trial's start in the actor) kills a hung
+    trial's actor and counts the trial as failed ``"timeout_wall"``."""
+
+    def __init__(self, workers: int = 2, *, address: str | None = None, trial_timeout: float | None = None,
+                 start_timeout: float = 60.0):
+        check_workers(workers)
+        check_trial_timeout(trial_timeout)
+        if address is not None and not (isinstance(address, str) and address):
+            raise ValueError(f"ray address must be 'auto' or the head's host:port, got {address!r}")
+        if address is not None and address.startswith("ray://"):
+            raise ValueError(f"ray address {address!r}: Ray Client (ray://) is not supported; run on a cluster "
+                             "node and give the head's host:port (its GCS port, 6379 by default) or 'auto'")
+        self.address = address
+        super().__init__(RayBackend(workers, address, start_timeout), trial_timeout=trial_timeout,
+                         name="robustness-ray-pool")
+
+    def __del__(self):
+        if getattr(self, "_closing", True) is False:
+            try:
+                self.close()
+            except Exception:
+                pass

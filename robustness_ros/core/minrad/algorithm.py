@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..evaluation.pool import Evaluation, as_should_stop
+from ..evaluation.contract import Evaluation, as_should_stop
 from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult

@@ -13,7 +13,7 @@ import functools
 import threading
 from collections.abc import Callable, Mapping
 
-from ..evaluation.pool import CallableSystemFactory, EvaluationPool, ExperimentSystemFactory, make_pool
+from ..evaluation import CallableSystemFactory, EvaluationPool, ExperimentSystemFactory, make_pool
 from ..model.experiment import Experiment
 from ..model.spaces import DisturbanceSpace
 from .algorithm import IterationRecord, MinRadResult, TrialRecord, check_settings, minimal_radius

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 
-from ..evaluation.pool import EvaluationPool, make_pool
+from ..evaluation.contract import EvaluationPool
+from ..evaluation.pools import open_pool  # noqa: F401  (it lived here; callers now import it from evaluation)
 from ..logs.writer import RunLog, make_run_info
 from ..model.experiment import Experiment
 from .algorithm import STRATEGIES, IterationRecord, MinRadResult, TrialRecord
@@ -72,27 +73,3 @@ class MinRadRun:
         result.log_path = self.log_path
         return result
 
-
-def open_pool(backend: str = "process", workers: int = 1, address: str | None = None,
-              trial_timeout: float | None = None) -> EvaluationPool:
-    """The evaluation pool a long-running service owns: ``serial``, ``process`` or ``ray``.
-    ``trial_timeout`` (s, wall clock; process and ray) stops a hung trial as failed
-    ``"timeout_wall"`` so one bad trial cannot hold a worker forever."""
-    if backend == "serial":
-        return make_pool(1)
-    if backend == "process":
-        from ..evaluation.pool import ProcessPool
-
-        return ProcessPool(workers, trial_timeout=trial_timeout)
-    if backend == "ray":
-        try:
-            from ..evaluation.ray_backend import RayPool
-        except ImportError as exc:
-            raise ValueError(f"backend ray is not available: {exc}") from None
-        from ..evaluation.pool import PoolError
-
-        try:
-            return RayPool(workers, address=address, trial_timeout=trial_timeout)
-        except PoolError as exc:  # no cluster at that address, too few free CPUs: a setting to fix
-            raise ValueError(f"backend ray: {exc}") from None
-    raise ValueError(f"parameter backend: {backend!r} is not one of ['process', 'serial', 'ray']")

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..evaluation.pool import EvaluationPool
+from ..evaluation.contract import EvaluationPool
 from ..logs.writer import OptimizationLog, make_run_info
 from ..minrad.algorithm import MinRadResult, TrialRecord
 from ..minrad.api import run_experiment_minrad

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..evaluation.pool import EvaluationPool
+from ..evaluation.contract import EvaluationPool
 from ..logs.writer import log_file_path
 from ..minrad.settings import RequestError, resolve_minrad
 from ..model.experiment import Experiment, parse_experiment

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..evaluation.pool import EvaluationPool
+from ..evaluation.contract import EvaluationPool
 from ..minrad.api import run_experiment_minrad
 from ..minrad.settings import RequestError, resolve_minrad
 from .evaluate import map_threads

@@ -1,0 +1,147 @@
+"""Running trials safely inside a worker, the same for every backend.
+
+A :class:`Task` is what the dispatcher sends a worker: some trials of one evaluate call.
+A :class:`TrialRunner` is a worker's state: it builds a system once per factory key, applies
+design parameters only when they change, and runs a task's trials so that a trial that
+raises or returns something other than a boolean is a failure with a reason, not a crash.
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+import time
+from collections.abc import Hashable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.system import TrialResult
+from .contract import PoolError
+
+
+def as_trial_result(value) -> TrialResult:
+    """Normalise what a system returned: a TrialResult or a boolean; NaN and anything else
+    count as failures with a reason."""
+    if isinstance(value, TrialResult):
+        if isinstance(value.recovered, (bool, np.bool_)):
+            value.recovered = bool(value.recovered)
+            return value
+        value = value.recovered
+    if isinstance(value, (bool, np.bool_)):
+        return TrialResult(recovered=bool(value))
+    if isinstance(value, (float, np.floating)) and math.isnan(value):
+        return TrialResult.failure("nan")
+    return TrialResult.failure(f"invalid_result: {value!r:.60}")
+
+
+def exception_reason(exc: BaseException) -> str:
+    """The failure reason of a trial that raised ``exc``."""
+    return f"exception: {type(exc).__name__}: {exc}"[:300]
+
+
+def portable_error(exc: BaseException) -> BaseException:
+    """``exc`` if it can travel back to the caller (pickle), else a PoolError naming it, so
+    the caller re-raises the original error where it can (an ExperimentError names its field)."""
+    try:
+        pickle.dumps(exc)
+        return exc
+    except Exception:
+        return PoolError(exception_reason(exc))
+
+
+def is_batch(system) -> bool:
+    """The system simulates many disturbances at once (``run_batch``)."""
+    return getattr(system, "run_batch", None) is not None
+
+
+class SystemCache:
+    """Systems by factory key, with the design parameters last applied to each."""
+
+    def __init__(self):
+        self._systems: dict = {}
+        self._params: dict = {}
+
+    def get(self, key, factory, parameters: Mapping[str, float] | None):
+        if key not in self._systems:
+            self._systems[key] = factory()
+        system = self._systems[key]
+        params = dict(parameters or {})
+        if self._params.get(key) != params:
+            system.set_parameters(params)
+            self._params[key] = params
+        return system
+
+
+def run_one(system, disturbance: np.ndarray, record: bool) -> TrialResult:
+    """Run one trial; exceptions and bad return values become failures with a reason."""
+    start = time.perf_counter()
+    try:
+        result = as_trial_result(system.run_trial(np.asarray(disturbance, dtype=float), record))
+    except Exception as exc:  # a faulty trial is a failed trial, not a crashed run
+        result = TrialResult.failure(exception_reason(exc))
+    if not result.wall_duration:
+        result.wall_duration = time.perf_counter() - start
+    return result
+
+
+def run_many(system, disturbances: np.ndarray, record: bool) -> list[TrialResult]:
+    """Run a batch with ``run_batch`` when the system has one, else trial by trial; a batch
+    that raises or returns the wrong count falls back to single trials (same outcomes)."""
+    batch = getattr(system, "run_batch", None)
+    if batch is not None and len(disturbances) > 1:
+        start = time.perf_counter()
+        try:
+            results = [as_trial_result(r) for r in batch(np.asarray(disturbances, dtype=float), record)]
+            if len(results) == len(disturbances):
+                wall = (time.perf_counter() - start) / len(results)
+                for r in results:
+                    r.wall_duration = r.wall_duration or wall
+                return results
+        except Exception:
+            pass
+    return [run_one(system, s, record) for s in disturbances]
+
+
+@dataclass
+class Task:
+    """Trials of one evaluate call for one worker: a single trial, or a chunk of a
+    BatchSystem's trials. ``factory`` is ``None`` when the worker already holds the one
+    of ``key`` (a factory is sent to a worker once)."""
+
+    id: int
+    key: Hashable
+    factory: object | None
+    parameters: dict
+    disturbances: np.ndarray  # (k, d) physical
+    record: bool
+
+
+class TrialRunner:
+    """A worker's state and its two steps: ``prepare`` a task's system (may raise: the
+    caller re-raises it), then ``run`` its trials (never raises for a faulty trial)."""
+
+    def __init__(self):
+        self._cache = SystemCache()
+        self._factories: dict = {}
+        self._prepared: tuple | None = None  # (task id, its system)
+
+    def system(self, key, factory, parameters: Mapping[str, float] | None):
+        """The system of ``key`` (built on first use) with ``parameters`` applied."""
+        if factory is not None:
+            self._factories[key] = factory
+        return self._cache.get(key, self._factories[key], parameters)
+
+    def prepare(self, task: Task) -> None:
+        self._prepared = None
+        self._prepared = (task.id, self.system(task.key, task.factory, task.parameters))
+
+    def is_prepared(self, task: Task) -> bool:
+        return self._prepared is not None and self._prepared[0] == task.id
+
+    def run(self, task: Task) -> tuple[list[TrialResult], bool]:
+        """The results of a prepared task in order, and whether its system runs vectorised batches."""
+        system = self._prepared[1] if self.is_prepared(task) else self.system(task.key, task.factory, task.parameters)
+        if len(task.disturbances) == 1:
+            return [run_one(system, task.disturbances[0], task.record)], is_batch(system)
+        return run_many(system, task.disturbances, task.record), is_batch(system)
