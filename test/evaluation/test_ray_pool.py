@@ -1,5 +1,5 @@
-"""Ray backend: the same minRad results as the process pool for the same seed, fair and
-correct under concurrent callers, build errors raised in the caller, cancel, shutdown."""
+"""Ray backend beyond the shared contract (test_contract.py): the same minRad results as the
+process pool for the same seed, concurrent minRad runs, a full instance, arguments, shutdown."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ ray = pytest.importorskip("ray")
 from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool, SerialPool, open_pool  # noqa: E402
 from robustness_ros.core.evaluation.ray_backend import RayPool  # noqa: E402
 from robustness_ros.core.minrad.run import MinRadRun  # noqa: E402
-from robustness_ros.core.model.experiment import ExperimentError, load_experiment  # noqa: E402
+
+from .helpers import gone  # noqa: E402
 
 pytestmark = [pytest.mark.ray, pytest.mark.timeout(120)]
 
@@ -78,36 +79,6 @@ def test_concurrent_callers_each_get_their_own_correct_result(ray_pool):
     assert got == want
 
 
-def test_stop_on_failure_returns_the_prefix_and_does_not_run_the_rest(ray_pool):
-    factory = ExperimentSystemFactory.from_experiment(
-        load_experiment("analytic_ball", {"system.settings.batch": False, "system.settings.sleep": 0.05}))
-    points = np.array([[10.0, 0.0], [0.0, 10.0], [190.0, 0.0]] + [[5.0, 5.0]] * 20)  # index 2 fails
-    ev = ray_pool.evaluate(factory, points)
-    assert [r.recovered for r in ev.results] == [True, True, False]
-    assert ev.results[2].reason == "outside_ellipsoid"
-    assert ev.executed <= 3 + ray_pool.workers, f"{ev.executed} trials run after the deciding failure"
-
-
-def test_should_stop_cancels_promptly(ray_pool):
-    factory = ExperimentSystemFactory.from_experiment(
-        load_experiment("analytic_ball", {"system.settings.batch": False, "system.settings.sleep": 0.2}))
-    stop_at = time.monotonic() + 0.5
-    start = time.monotonic()
-    ev = ray_pool.evaluate(factory, np.zeros((100, 2)), should_stop=lambda: time.monotonic() > stop_at)
-    assert ev.cancelled and len(ev.results) < 100
-    assert time.monotonic() - start < 2.0
-    # the pool is usable straight away
-    assert [r.recovered for r in ray_pool.evaluate(factory, np.zeros((2, 2))).results] == [True, True]
-
-
-def test_a_bad_experiment_raises_in_the_caller_naming_the_field(ray_pool):
-    bad = ExperimentSystemFactory.from_experiment(load_experiment("analytic_ball"))
-    bad.raw = {**bad.raw, "system": {**bad.raw["system"], "settings": {"semi_axes": [1.0]}}}
-    bad.key = ("experiment", "bad-for-ray")
-    with pytest.raises(ExperimentError, match="system.settings.semi_axes"):
-        ray_pool.evaluate(bad, np.zeros((2, 2)))
-
-
 def test_a_second_pool_on_a_full_instance_is_a_clear_error_not_a_hang(ray_pool):
     start = time.monotonic()
     with pytest.raises(ValueError, match="backend ray: .*0 free CPUs for 1 workers"):
@@ -130,25 +101,12 @@ def test_invalid_arguments_name_the_problem():
         RayPool(1, address="ray://127.0.0.1:10001")
 
 
-def _gone(pid: int, timeout: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            with open(f"/proc/{pid}/stat") as fh:
-                if fh.read().rsplit(")", 1)[1].split()[0] == "Z":
-                    return True
-        except OSError:
-            return True
-        time.sleep(0.1)
-    return False
-
-
 def test_close_stops_the_actors_and_the_ray_instance_it_started(ray_pool):  # keep last: closes the fixture
     pids = ray_pool.worker_pids()
     assert all(isinstance(p, int) and p != os.getpid() for p in pids)
     ray_pool.close()
     assert not ray.is_initialized()
-    assert all(_gone(p) for p in pids)
+    assert all(gone(p) for p in pids)
     with pytest.raises(RuntimeError, match="closed"):
         ray_pool.evaluate(ExperimentSystemFactory.from_name("analytic_ball"), np.zeros((1, 2)))
     ray_pool.close()  # idempotent
