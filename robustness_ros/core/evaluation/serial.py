@@ -1,9 +1,9 @@
 """The serial backend: one worker, the calling thread, so nothing is pickled and a
 BatchSystem's trials run as one vectorised ``run_batch`` call.
 
-Concurrent callers take turns, one evaluation at a time: a system's parameters then change
-at most once per evaluation (a change re-settles the system), as with one worker there is
-nothing to share. A caller waiting for its turn still notices ``should_stop``.
+Concurrent callers take turns, one evaluation at a time (one worker could not run two at
+once anyway), so a system's parameters change at most once per evaluation: a change
+re-settles the system. A caller waiting for its turn still notices ``should_stop``.
 """
 
 from __future__ import annotations
