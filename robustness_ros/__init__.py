@@ -6,7 +6,7 @@ The public Python API (no ROS needed)::
     from robustness_ros import Dimension, DisturbanceSpace, estimate_min_radius
 """
 
-from .core.evaluation.pool import ProcessPool, SerialPool, make_pool
+from .core.evaluation import ProcessPool, SerialPool, make_pool
 from .core.minrad.api import estimate_min_radius, run_experiment_minrad
 from .core.minrad.result import MinRadResult
 from .core.minrad.settings import MinRadError, MinRadSettings, RequestError

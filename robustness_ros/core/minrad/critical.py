@@ -32,7 +32,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..evaluation.pool import as_should_stop
+from ..evaluation.contract import as_should_stop
 from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from .profile import profile_of

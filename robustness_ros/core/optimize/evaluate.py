@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..evaluation.pool import EvaluationPool
+from ..evaluation.contract import EvaluationPool
 from ..logs.optimization_log import OptimizationLog
 from ..logs.run_info import make_run_info
 from ..minrad.algorithm import MinRadResult, TrialRecord
