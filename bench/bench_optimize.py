@@ -32,10 +32,10 @@ def first_within(result, tol: float) -> int | None:
     """Evaluations after which the best-so-far design is within tol of the optimum for good."""
     best, hit = None, None
     for c in result.candidates:
-        if best is None or c["radius"] > best["radius"]:
+        if best is None or c.radius > best.radius:
             best = c
-        ok = abs(best["parameters"]["shape"] - OPTIMUM) <= tol
-        hit = (hit if hit is not None else c["index"] + 1) if ok else None
+        ok = abs(best.parameters["shape"] - OPTIMUM) <= tol
+        hit = (hit if hit is not None else c.index + 1) if ok else None
     return hit
 
 

@@ -7,7 +7,7 @@
     robustness variance EXPERIMENT --samples 4,8,16,32 --repeats N [--iterations N] [--seed S]
         [--param name=value] [--workers N] [--plot out.png] [--json]
 
-Thin over :mod:`robustness_ros.core.optimize` and :mod:`robustness_ros.core.variance`; the
+Thin over :mod:`robustness_ros.core.optimize` (``run``, ``settings``, ``variance``); the
 progress bar goes to stderr. Registered on the ``robustness`` parser by
 :func:`add_optimize_commands`; bad input exits 2 with one line naming the field.
 """
@@ -67,7 +67,8 @@ def _fmt_params(values: dict) -> str:
 def cmd_optimize(args) -> int:
     """Maximise R* over the experiment's design parameters (grid or CMA-ES)."""
     from ..core.evaluation.pool import make_pool
-    from ..core.optimize.run import Optimization, resolve_optimize
+    from ..core.optimize.run import Optimization
+    from ..core.optimize.settings import resolve_optimize
     from .main import UsageError
 
     limits = {"budget": args.budget, "max_generations": args.generations, "max_time": args.max_time}
@@ -98,18 +99,18 @@ def cmd_optimize(args) -> int:
     s = opt.settings
     with make_pool(args.workers or s.experiment.minrad.workers) as pool, \
             _bar(s.budget, f"optimize {s.experiment.name} ({s.method})", args.quiet, "eval") as bar:
-        bar.update(opt.state["evaluations"])
-        sims = [opt.state["simulations"]]
+        bar.update(opt.state.evaluations)
+        sims = [opt.state.simulations]
 
         def on_trial(_rec):
             sims[0] += 1
             if sims[0] % 25 == 0:
-                bar.set_postfix_str(_postfix(opt.state["history"][-1] if opt.state["history"] else None, sims[0]),
+                bar.set_postfix_str(_postfix(opt.state.history[-1] if opt.state.history else None, sims[0]),
                                     refresh=True)
 
         def on_generation(rec):
             bar.update(rec.evaluations - bar.n)
-            bar.set_postfix_str(_postfix(rec.__dict__, sims[0]), refresh=True)
+            bar.set_postfix_str(_postfix(rec, sims[0]), refresh=True)
 
         result = opt.run(opt.pool_evaluator(pool, on_trial=on_trial), on_generation=on_generation,
                          landscape=landscape)
@@ -123,18 +124,18 @@ def cmd_optimize(args) -> int:
 def _postfix(rec, sims: int) -> str:
     if rec is None:
         return f"sims {sims}"
-    return f"gen {rec['generation']} best R* {rec['best_radius']:.4g} sigma {rec['sigma']:.3g} sims {sims}"
+    return f"gen {rec.generation} best R* {rec.best_radius:.4g} sigma {rec.sigma:.3g} sims {sims}"
 
 
 def optimize_summary(result) -> str:
     """A human-readable account of an optimisation result."""
-    lines = [f"experiment      {result.experiment} ({result.method}, seed {result.settings['seed']})"]
+    lines = [f"experiment      {result.experiment} ({result.method}, seed {result.settings.seed})"]
     if result.best is not None:
         b = result.best
-        lines.append(f"best            {_fmt_params(b['parameters'])}: R* in [{b['radius']:.5g}, "
-                     f"{b['radius_upper']:.5g}] (candidate {b['index']}, generation {b['generation']})")
+        lines.append(f"best            {_fmt_params(b.parameters)}: R* in [{b.radius:.5g}, "
+                     f"{b.radius_upper:.5g}] (candidate {b.index}, generation {b.generation})")
     if result.mean is not None:
-        lines.append(f"CMA-ES mean     {_fmt_params(result.mean['parameters'])} (sigma {result.mean['sigma']:.3g})")
+        lines.append(f"CMA-ES mean     {_fmt_params(result.mean.parameters)} (sigma {result.mean.sigma:.3g})")
     lines.append(f"evaluations     {result.evaluations} in {result.generations} generations, "
                  f"{result.simulations} simulations, {result.elapsed:.1f} s")
     lines.append("history         " + " ".join(f"{h.best_radius:.4g}" for h in result.history))

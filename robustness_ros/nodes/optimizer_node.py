@@ -241,7 +241,7 @@ class OptimizerNode(Node):
         def should_stop():
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
-        evaluator = MinRadGoalEvaluator(self._client, experiment, settings.samples, settings.iterations,
+        evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad.samples, settings.minrad.iterations,
                                         self.log_mode, server_timeout=self.server_timeout)
         try:
             result = opt.run(evaluator, on_generation=on_generation, should_stop=should_stop)
@@ -253,10 +253,10 @@ class OptimizerNode(Node):
         best = result.best
         msg = Optimize.Result(
             cancelled=bool(result.cancelled), parameter_names=names,
-            best_parameters=[float(best["parameters"][k]) for k in names] if best else [],
-            best_radius_lower=float(best["radius"]) if best else 0.0,
-            best_radius_upper=float(best["radius_upper"]) if best else 0.0,
-            mean_parameters=[float(result.mean["parameters"][k]) for k in names] if result.mean else [],
+            best_parameters=[float(best.parameters[k]) for k in names] if best else [],
+            best_radius_lower=float(best.radius) if best else 0.0,
+            best_radius_upper=float(best.radius_upper) if best else 0.0,
+            mean_parameters=[float(result.mean.parameters[k]) for k in names] if result.mean else [],
             evaluations=result.evaluations, generations=result.generations,
             history_best=[float(h.best_radius) for h in result.history], report_path=result.report_path,
             warnings=list(result.warnings), message="; ".join(result.stop_reasons))

@@ -13,12 +13,8 @@ import yaml
 
 from robustness_ros.core.evaluation.pool import SerialPool
 from robustness_ros.core.minrad.settings import RequestError
-from robustness_ros.core.optimize.run import (
-    Optimization,
-    generation_seed,
-    optimize_experiment,
-    resolve_optimize,
-)
+from robustness_ros.core.optimize.run import Optimization, generation_seed, optimize_experiment
+from robustness_ros.core.optimize.settings import resolve_optimize
 from robustness_ros.core.optimize.variance import radius_spread
 
 OPTIMUM = 2 / 3
@@ -71,7 +67,7 @@ def test_cmaes_finds_the_optimum(pool, tmp_path):
     assert [g.seed for g in result.history] == [generation_seed(1, g) for g in range(10)]
     # common random numbers: every candidate of a generation used the generation's seed
     for c in result.candidates:
-        assert c["seed"] == generation_seed(1, c["generation"])
+        assert c.seed == generation_seed(1, c.generation)
     best = [g.best_radius for g in result.history]
     assert best == sorted(best) and best[-1] == result.best_radius
 
@@ -82,7 +78,7 @@ def test_same_seed_same_result_and_resume_after_interruption(pool, tmp_path):
     again = run(pool, tmp_path, "again", seed=5, **fields)
     other = run(pool, tmp_path, "other", seed=6, **fields)
     assert again.candidates == full.candidates and again.mean == full.mean
-    assert [c["x"] for c in other.candidates] != [c["x"] for c in full.candidates]
+    assert [c.x for c in other.candidates] != [c.x for c in full.candidates]
 
     # cut by a generation limit after 2 generations, then resumed with the same budget
     cut = run(pool, tmp_path, "cut", seed=5, max_generations=2, **fields)
@@ -138,9 +134,9 @@ def test_per_candidate_logs(pool, tmp_path):
     entries = sorted(index["candidates"], key=lambda e: e["candidate"])  # listed as their threads started
     assert [e["candidate"] for e in entries] == [0, 1, 2]
     for entry, cand in zip(entries, result.candidates, strict=True):
-        assert entry["radius"] == cand["radius"] and entry["seed"] == cand["seed"]
+        assert entry["radius"] == cand.radius and entry["seed"] == cand.seed
         assert (log_dir / entry["file"]).stat().st_size > 0
-        assert cand["log_path"].endswith(entry["file"])
+        assert cand.log_path.endswith(entry["file"])
 
 
 def test_two_dimensional_path_plot(tmp_path):
@@ -191,3 +187,28 @@ def test_variance_narrows_with_more_samples(pool):
     assert many.mean_simulations > few.mean_simulations
     with pytest.raises(RequestError, match="repeats"):
         radius_spread("ellipsoid", pool, [4], 1)
+
+
+def test_report_and_checkpoint_keep_their_keys(pool, tmp_path):
+    """result.json and checkpoint.json are read by people and by resumed runs: their keys stay."""
+    run(pool, tmp_path, method="grid", resolution=2, samples=4, iterations=3, seed=0)
+    report = json.loads((tmp_path / "run" / "result.json").read_text())
+    saved = json.loads((tmp_path / "run" / "checkpoint.json").read_text())
+    assert set(report) == {"experiment", "method", "parameter_names", "best", "mean", "evaluations", "generations",
+                           "simulations", "history", "candidates", "stop_reasons", "cancelled", "elapsed",
+                           "settings", "run_dir", "report_path", "plots", "landscape", "warnings"}
+    assert set(saved) == {"format", "settings", "generations", "evaluations", "simulations", "elapsed",
+                          "candidates", "history", "search_file"}
+    settings = {"method", "budget", "resolution", "sigma0", "popsize", "samples", "iterations", "seed",
+                "max_generations", "max_time", "log_mode", "tie_break", "cma_options", "experiment",
+                "experiment_source"}
+    assert set(report["settings"]) == settings and set(saved["settings"]) == settings | {"experiment_raw"}
+    assert (report["settings"]["samples"], report["settings"]["iterations"]) == (4, 3)
+    candidate = {"index", "generation", "x", "parameters", "seed", "radius", "radius_upper", "resolution",
+                 "simulations", "cancelled", "log_path", "warnings", "error", "score"}
+    assert all(set(c) == candidate for c in report["candidates"] + saved["candidates"])
+    assert report["best"] == max(report["candidates"], key=lambda c: (c["score"], -c["index"]))
+    generation = {"generation", "evaluations", "seed", "sigma", "mean_x", "mean_parameters",
+                  "generation_best_radius", "generation_mean_radius", "best_radius", "best_radius_upper",
+                  "best_parameters", "best_index", "simulations", "elapsed"}
+    assert all(set(h) == generation for h in report["history"] + saved["history"])

@@ -15,7 +15,7 @@ the first failure at the failing radii. That measures the *size* of the failing 
 not R*: on the ellipsoid it prefers unbalanced designs over the balanced optimum (both axes
 fail there) and did not improve the optimum found (docs/optimization.md). Under bisection the
 closest failure's norm is always ``radius_upper``, so it carries nothing either. The default
-handling of flat fitness is therefore pycma's own, made tolerant (:mod:`.optimize_search`).
+handling of flat fitness is therefore pycma's own, made tolerant (:mod:`.search`).
 """
 
 from __future__ import annotations
@@ -23,15 +23,17 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..evaluation.pool import EvaluationPool
 from ..logs.writer import OptimizationLog, make_run_info
-from ..minrad.algorithm import MinRadResult, TrialRecord
 from ..minrad.api import run_experiment_minrad
+from ..minrad.result import MinRadResult
+from ..minrad.settings import MinRadSettings
 from ..model.experiment import Experiment
+from ..model.records import TrialRecord
 
 ShouldStop = Callable[[], bool]
 MAX_THREADS = 64  # candidates of one generation in flight at once (each mostly waits on the pool)
@@ -71,9 +73,6 @@ class CandidateResult:
         return cls(float(result.radius), float(result.radius_upper), float(result.resolution),
                    int(result.simulations), bool(result.cancelled), log_path, list(result.warnings))
 
-    def to_dict(self) -> dict:
-        return asdict(self)
-
 
 Evaluate = Callable[[Sequence[Candidate], ShouldStop], list[CandidateResult]]
 
@@ -98,15 +97,15 @@ def map_threads(fn: Callable, items: Sequence, max_threads: int = MAX_THREADS) -
 
 
 class PoolEvaluator:
-    """Evaluates candidates with minRad through one shared pool, concurrently, logging each
-    candidate to its own MCAP file via ``log`` (an :class:`OptimizationLog`, may be ``None``)."""
+    """Evaluates candidates with minRad through one shared pool, concurrently, each with
+    ``minrad`` at the candidate's seed, logging each candidate to its own MCAP file via
+    ``log`` (an :class:`OptimizationLog`, may be ``None``)."""
 
-    def __init__(self, experiment: Experiment, pool: EvaluationPool, *, samples: int, iterations: int,
+    def __init__(self, experiment: Experiment, pool: EvaluationPool, minrad: MinRadSettings, *,
                  log: OptimizationLog | None = None, on_trial: Callable[[TrialRecord], None] | None = None):
         self.experiment = experiment
         self.pool = pool
-        self.samples = samples
-        self.iterations = iterations
+        self.minrad = minrad
         self.log = log
         self.on_trial = on_trial
         self._trial_lock = threading.Lock()
@@ -134,8 +133,8 @@ class PoolEvaluator:
         record = run_log is not None and run_log.record_trajectories
         try:
             result = run_experiment_minrad(
-                self.experiment, self.pool, parameters=c.parameters, samples=self.samples,
-                iterations=self.iterations, seed=c.seed, record=record, on_trial=on_trial,
+                self.experiment, self.pool, parameters=c.parameters, settings=replace(self.minrad, seed=c.seed),
+                record=record, on_trial=on_trial,
                 on_iteration=on_iteration, should_stop=should_stop)
         except Exception as exc:  # a design the system cannot run is a bad design, not a crashed optimisation
             message = f"candidate {c.index}: {type(exc).__name__}: {exc}"[:500]

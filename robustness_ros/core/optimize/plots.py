@@ -2,7 +2,7 @@
 landscape R*(p) for 1-/2-D P, the CMA-ES path over it, and the n_s variance study that
 sizes the minRad runs an optimisation makes.
 
-All take the result objects of :mod:`.optimize` / :mod:`.variance` (or their dicts from
+All take the result objects of :mod:`.result` / :mod:`.variance` (or their dicts from
 ``result.json``) and return the path written.
 """
 
@@ -77,8 +77,8 @@ def plot_landscape(landscape: Mapping, path, result=None) -> Path:
         ax.fill_between(axes[i], r, u, color="tab:blue", alpha=0.25, step=None, label="R* bracket")
         ax.plot(axes[i], r, "o-", c="tab:blue", label="R* (lower)")
         if best is not None:
-            ax.plot([best["parameters"][landscape["names"][i]]], [best["radius"]], "*", ms=14, c="tab:orange",
-                    label="best")
+            ax.plot([_get(best, "parameters")[landscape["names"][i]]], [_get(best, "radius")], "*", ms=14,
+                    c="tab:orange", label="best")
         ax.set_xlabel(_axis_label(landscape, i))
         ax.set_ylabel("R* (normalised)")
         ax.legend(fontsize=8)
@@ -88,7 +88,8 @@ def plot_landscape(landscape: Mapping, path, result=None) -> Path:
         mesh = ax.pcolormesh(axes[i], axes[j], z.T, shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label="R* (normalised)")
         if best is not None:
-            ax.plot([best["parameters"][landscape["names"][i]]], [best["parameters"][landscape["names"][j]]], "*",
+            best_p = _get(best, "parameters")
+            ax.plot([best_p[landscape["names"][i]]], [best_p[landscape["names"][j]]], "*",
                     ms=16, c="tab:orange", mec="k", label="best")
             ax.legend(fontsize=8)
         ax.set_xlabel(_axis_label(landscape, i))
@@ -111,21 +112,22 @@ def plot_path(result, path, landscape: Mapping | None = None) -> Path:
         mesh = ax.pcolormesh(axes[0], axes[1], z.T, shading="nearest", cmap="viridis", alpha=0.85)
         fig.colorbar(mesh, ax=ax, label="grid R* (normalised)")
     cands = _get(result, "candidates")
-    p = np.array([[c["parameters"][n] for n in names] for c in cands])
-    gens = np.array([c["generation"] for c in cands])
+    p = np.array([[_get(c, "parameters")[n] for n in names] for c in cands])
+    gens = np.array([_get(c, "generation") for c in cands])
     sc = ax.scatter(p[:, 0], p[:, 1], c=gens, cmap="autumn", s=18, edgecolors="k", linewidths=0.3, zorder=3)
     fig.colorbar(sc, ax=ax, label="generation")
     means = [h for h in (_get(g, "mean_parameters") for g in _get(result, "history")) if h is not None]
     mean = _get(result, "mean")
     if mean is not None:
-        means.append(mean["parameters"])
+        means.append(_get(mean, "parameters"))
     if means:
         m = np.array([[q[n] for n in names] for q in means])
         ax.plot(m[:, 0], m[:, 1], "o-", c="white", mec="k", ms=5, lw=1.5, zorder=4, label="CMA-ES mean")
     best = _get(result, "best")
     if best is not None:
-        ax.plot([best["parameters"][names[0]]], [best["parameters"][names[1]]], "*", ms=16, c="tab:cyan", mec="k",
-                zorder=5, label=f"best R* = {best['radius']:.3g}")
+        best_p = _get(best, "parameters")
+        ax.plot([best_p[names[0]]], [best_p[names[1]]], "*", ms=16, c="tab:cyan", mec="k",
+                zorder=5, label=f"best R* = {_get(best, 'radius'):.3g}")
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.set_title(f"{_get(result, 'experiment')}: CMA-ES path")

@@ -1,6 +1,6 @@
 """Variance study: how much R* moves between seeds for each number of samples per radius.
 
-minRad is stochastic (DESIGN.md 1): with few samples per sphere a failing cap is missed and
+minRad is stochastic: with few samples per sphere a failing cap is missed and
 R* comes out too high, and differently for every seed. Running the same design for seeds
 ``seed, seed + 1, ...`` at several ``n_s`` shows the spread (std, range, IQR) against the
 cost (simulations per run), to choose ``n_s`` before an optimisation multiplies it by the
