@@ -54,18 +54,13 @@ def result_lines(experiment: str, result) -> list[str]:
 
 
 def cmd_send_minrad(args) -> int:
-    from robustness_interfaces.action import MinRad
-
     from ..nodes.client import send_minrad_goal
+    from ..nodes.convert import minrad_goal
 
     params = [p.partition("=") for p in args.param or []]
-    goal = MinRad.Goal(experiment=args.experiment, parameter_names=[n for n, _, _ in params],
-                       parameter_values=[float(v) for _, _, v in params],
-                       samples=-1 if args.samples is None else args.samples,
-                       iterations=-1 if args.iterations is None else args.iterations,
-                       max_radius=-1.0 if args.max_radius is None else args.max_radius,
-                       strategy=args.strategy or "", seed=-1 if args.seed is None else args.seed,
-                       log_mode=args.log_mode or "")
+    goal = minrad_goal(args.experiment, {n: float(v) for n, _, v in params}, samples=args.samples,
+                       iterations=args.iterations, max_radius=args.max_radius, strategy=args.strategy,
+                       seed=args.seed, log_mode=args.log_mode)
     last = [None]
 
     def on_feedback(fb):

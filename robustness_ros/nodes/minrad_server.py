@@ -1,8 +1,8 @@
 """minrad_server: the ``MinRad`` action over a shared pool of simulator worker processes.
 
-A goal names an experiment and optional overrides; the server validates it (an invalid goal
-ends ABORTED at once with a message naming the field), runs the core minRad through the
-pool, publishes feedback every finished trial (throttled) and every iteration, honours
+A goal names an experiment and optional overrides; the core validates it (an invalid goal
+ends ABORTED at once with a message naming the field) and runs minRad through the pool;
+the server publishes feedback every finished trial (throttled) and every iteration, honours
 cancel (returning the partial bracket) and logs the run. Several goals at once share the
 one pool of ``workers`` processes. No algorithm lives here.
 
@@ -23,6 +23,7 @@ from robustness_interfaces.action import MinRad
 
 from ..core.minrad.run import MinRadRun, open_pool
 from ..core.minrad.settings import RequestError
+from . import convert
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
@@ -93,18 +94,10 @@ class MinRadServer(Node):
     def _run_goal(self, goal_handle, goal):
         log = self.get_logger()
         try:
-            run = MinRadRun.from_request(
-                goal.experiment,
-                parameters=_parameter_overrides(goal),
-                samples=None if goal.samples == -1 else goal.samples,
-                iterations=None if goal.iterations == -1 else goal.iterations,
-                max_radius=None if goal.max_radius == -1.0 else goal.max_radius,
-                strategy=goal.strategy or None,
-                seed=None if goal.seed == -1 else goal.seed,
-                log_mode=goal.log_mode or self.default_log_mode or None,
-                log_directory=self.log_directory or None,
-                command=f"MinRad goal {bytes(goal_handle.goal_id.uuid).hex()}",
-            )
+            request = convert.minrad_request(goal)
+            request["log_mode"] = request.get("log_mode") or self.default_log_mode or None
+            run = MinRadRun.from_request(**request, log_directory=self.log_directory or None,
+                                         command=f"MinRad goal {bytes(goal_handle.goal_id.uuid).hex()}")
         except RequestError as exc:
             log.warning(f"rejected MinRad goal: goal.{exc}")
             goal_handle.abort()
@@ -112,8 +105,7 @@ class MinRadServer(Node):
         settings = run.settings
         log.info(f"MinRad goal: {run.experiment.name}, {settings.samples} samples x "
                  f"{settings.iterations} iterations, strategy {settings.strategy}, seed {settings.seed}")
-        feedback = MinRad.Feedback(iterations=settings.iterations, samples_total=settings.samples,
-                                   radius_upper=settings.max_radius, radius=settings.max_radius)
+        feedback = convert.minrad_feedback(settings)
         last_sent = [0.0]
 
         def send(force=False):
@@ -123,27 +115,12 @@ class MinRadServer(Node):
                 goal_handle.publish_feedback(feedback)
 
         def on_trial(record):
-            if record.iteration < 0:  # the zero-disturbance check before iteration 0
-                feedback.simulations += 1
-                return
-            if record.iteration != feedback.iteration:
-                feedback.samples_done = feedback.failures = 0
-            feedback.samples_done += 1
-            feedback.simulations += 1
-            feedback.radius = record.radius
-            feedback.iteration = record.iteration
-            if not record.result.recovered:
-                feedback.failures += 1
-            send()
+            convert.add_trial(feedback, record)
+            if record.iteration >= 0:
+                send()
 
-        def on_iteration(info):
-            feedback.iteration = info.iteration
-            feedback.radius = info.radius
-            feedback.radius_lower = info.radius_lower
-            feedback.radius_upper = info.radius_upper
-            feedback.samples_done = info.samples_done
-            feedback.failures = info.failures
-            feedback.simulations = info.simulations
+        def on_iteration(record):
+            convert.add_iteration(feedback, record)
             send(force=True)
 
         def should_stop():
@@ -155,7 +132,7 @@ class MinRadServer(Node):
             log.error(f"MinRad goal failed: {exc!r}")
             goal_handle.abort()
             return MinRad.Result(success=False, message=f"run failed: {exc}", log_path=run.log_path or "")
-        msg = _result_message(result, run)
+        msg = convert.minrad_result(result)
         msg.success, msg.message = end_goal(goal_handle, result.cancelled, "the bracket is partial")
         log.info(f"MinRad {run.experiment.name}: R* in [{result.radius:.4f}, {result.radius_upper:.4f}] "
                  f"after {result.simulations} simulations")
@@ -172,34 +149,6 @@ class MinRadServer(Node):
         self._server.destroy()
         self.pool.close()
         return super().destroy_node()
-
-
-def _parameter_overrides(goal) -> dict[str, float]:
-    names, values = list(goal.parameter_names), list(goal.parameter_values)
-    if len(names) != len(values):
-        raise RequestError("parameter_values", f"has {len(values)} entries for {len(names)} parameter_names")
-    return dict(zip(names, values, strict=True))
-
-
-def _result_message(result, run) -> MinRad.Result:
-    closest = result.closest_failure
-    return MinRad.Result(
-        cancelled=bool(result.cancelled),
-        radius_lower=float(result.radius),
-        radius_upper=float(result.radius_upper),
-        resolution=float(result.resolution),
-        history=[float(h.radius) for h in result.history],
-        history_recovered=[bool(h.all_recovered) for h in result.history],
-        simulations=int(result.simulations),
-        dimension_names=list(run.experiment.space.names),
-        closest_failure=[] if closest is None else [float(v) for v in closest],
-        closest_failure_norm=float(result.closest_failure_norm) if closest is not None else 0.0,
-        # no accepted radius: nothing is bounded (1.0 = the trivial bound)
-        failure_fraction_bound=1.0 if result.failure_fraction_bound is None else float(result.failure_fraction_bound),
-        confidence=float(result.confidence),
-        log_path=run.log_path or "",
-        warnings=list(result.warnings),
-    )
 
 
 def main(args=None):

@@ -2,14 +2,13 @@
 
 A goal names an experiment and optional settings and limits (budget, generations, wall
 time), or ``resume``: the run directory of an interrupted optimisation to continue. The
-node validates it with the core (an invalid goal ends ABORTED at once, the message naming
-the field), then runs the core
-optimiser (:class:`~robustness_ros.core.optimize.Optimization`) with an evaluator that sends
-a generation's candidates as MinRad goals to the minrad server all at once (common random
-numbers: the generation's seed in every goal) and waits for their results. Feedback after
-every generation; cancel cancels the outstanding MinRad goals and returns the best so far;
-the report (result.json, plots, checkpoints) goes to ``output_directory``. No algorithm
-lives here.
+core validates it (an invalid goal ends ABORTED at once, the message naming the field) and
+runs the optimiser (:class:`~robustness_ros.core.optimize.run.Optimization`) with an
+evaluator that sends a generation's candidates as MinRad goals to the minrad server all at
+once (common random numbers: the generation's seed in every goal) and waits for their
+results. Feedback after every generation; cancel cancels the outstanding MinRad goals and
+returns the best so far; the report (result.json, plots, checkpoints) goes to
+``output_directory``. No algorithm lives here.
 
     ros2 run robustness_ros minrad_server --ros-args -p workers:=2
     ros2 run robustness_ros optimizer_node
@@ -27,38 +26,14 @@ from rclpy.node import Node
 
 from robustness_interfaces.action import MinRad, Optimize
 
-from ..core.minrad.settings import RequestError
-from ..core.model.experiment import ExperimentError, load_experiment
-from ..core.optimize.evaluate import CandidateResult
+from ..core.minrad.settings import MinRadSettings, RequestError
+from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
+from . import convert
 from .goals import GoalClient, ResultRetry, ServerWatch, expired
 from .runtime import declare, end_goal, run_node, wait_until_idle
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
-
-
-def given_fields(goal) -> dict:
-    """The goal's fields that were set (-1 / "" mean "the experiment's default" or "no limit")."""
-    fields = {"method": goal.method or None}
-    for name in ("budget", "resolution", "popsize", "samples", "iterations", "seed", "max_generations"):
-        fields[name] = None if getattr(goal, name) == -1 else getattr(goal, name)
-    for name in ("sigma0", "max_time"):
-        fields[name] = None if getattr(goal, name) == -1.0 else getattr(goal, name)
-    return {k: v for k, v in fields.items() if v is not None}
-
-
-def candidate_experiment(experiment, field: str = "resume") -> str:
-    """How the candidates' MinRad goals name the run's experiment: by name, or by its file
-    (an absolute path: the minrad server may run elsewhere) when that is what gives the same
-    document. Raises a :class:`RequestError` naming ``field`` when neither does."""
-    for reference in (experiment.name, str(Path(experiment.source).resolve()) if experiment.source else ""):
-        try:
-            if reference and load_experiment(reference).raw == experiment.raw:
-                return reference
-        except ExperimentError:
-            pass
-    raise RequestError(field, f"the run's experiment {experiment.name!r} is not one the minrad server can load "
-                              "as it was (was it changed, or made with --set overrides?)")
 
 
 class MinRadGoalEvaluator:
@@ -67,17 +42,16 @@ class MinRadGoalEvaluator:
     futures with a threading event (never spinning: the node's executor spins in other
     threads)."""
 
-    def __init__(self, client: GoalClient, experiment: str, samples: int, iterations: int, log_mode: str = "off",
+    def __init__(self, client: GoalClient, experiment: str, settings: MinRadSettings, log_mode: str = "off",
                  cancel_timeout: float = 15.0, server_timeout: float = 30.0):
         self.client = client
-        self.server_timeout = server_timeout
         self.experiment = experiment
-        self.samples = samples
-        self.iterations = iterations
+        self.settings = settings
         self.log_mode = log_mode
         self.cancel_timeout = cancel_timeout
+        self.server_timeout = server_timeout
 
-    def __call__(self, candidates, should_stop) -> list[CandidateResult]:
+    def __call__(self, candidates: list[Candidate], should_stop) -> list[CandidateResult]:
         n = len(candidates)
         handles: list = [None] * n
         responses: list = [None] * n
@@ -95,10 +69,7 @@ class MinRadGoalEvaluator:
             changed.set()
 
         for i, c in enumerate(candidates):
-            names = list(c.parameters)
-            goal = MinRad.Goal(experiment=self.experiment, parameter_names=names,
-                               parameter_values=[float(c.parameters[k]) for k in names], samples=self.samples,
-                               iterations=self.iterations, seed=int(c.seed), log_mode=self.log_mode)
+            goal = convert.candidate_goal(c, self.experiment, self.settings, self.log_mode)
             # a lost acceptance is adopted, a busy server waited for (goals.py)
             handle = self.client.send(goal, should_stop=lambda: should_stop() or server.gone())
             if handle is None:  # stopped, or the server went, before it took the goal
@@ -136,24 +107,22 @@ class MinRadGoalEvaluator:
             self._cancel_outstanding(handles, responses, lock)
         if errors:
             raise RuntimeError(errors[0])
-        out = []
-        for c, response in zip(candidates, responses, strict=True):
-            if response is None:  # cancelled before it answered
-                out.append(CandidateResult(0.0, 0.0, 0.0, 0, cancelled=True))
-                continue
-            if expired(response):
-                raise RuntimeError(f"MinRad goal for candidate {c.index}: its result expired at the server "
-                                   "before it was fetched (raise the server's result_timeout)")
-            r = response.result
-            if not r.success and not r.cancelled:
-                if r.message.startswith("goal rejected"):  # a request error: the optimisation is wrong
-                    raise RuntimeError(f"MinRad goal for candidate {c.index}: {r.message}")
-                out.append(CandidateResult.failed(f"candidate {c.index}: {r.message}", r.log_path))
-                continue
-            out.append(CandidateResult(float(r.radius_lower), float(r.radius_upper), float(r.resolution),
-                                       int(r.simulations), bool(r.cancelled) or cancelled, r.log_path,
-                                       list(r.warnings)))
-        return out
+        return [self._candidate_result(c, response, cancelled)
+                for c, response in zip(candidates, responses, strict=True)]
+
+    @staticmethod
+    def _candidate_result(c: Candidate, response, cancelled: bool) -> CandidateResult:
+        if response is None:  # cancelled before it answered
+            return CandidateResult(0.0, 0.0, 0.0, 0, cancelled=True)
+        if expired(response):
+            raise RuntimeError(f"MinRad goal for candidate {c.index}: its result expired at the server "
+                               "before it was fetched (raise the server's result_timeout)")
+        r = response.result
+        if not r.success and not r.cancelled:
+            if r.message.startswith("goal rejected"):  # a request error: the optimisation is wrong
+                raise RuntimeError(f"MinRad goal for candidate {c.index}: {r.message}")
+            return CandidateResult.failed(f"candidate {c.index}: {r.message}", r.log_path)
+        return convert.candidate_result(r, cancelled)
 
     def _cancel_outstanding(self, handles, responses, lock) -> None:
         """Cancel every accepted goal without a result and wait (bounded) until they end."""
@@ -206,10 +175,12 @@ class OptimizerNode(Node):
     def _run_goal(self, goal_handle, goal):
         log = self.get_logger()
         try:
-            opt = Optimization.from_request(goal.experiment, resume=goal.resume or None, parent=self.output_directory,
+            request = convert.optimize_request(goal)
+            opt = Optimization.from_request(request.pop("experiment"), parent=self.output_directory,
                                             command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}",
-                                            **given_fields(goal))
-            experiment = candidate_experiment(opt.settings.experiment, "resume" if goal.resume else "experiment")
+                                            **request)
+            experiment = convert.experiment_reference(opt.settings.experiment,
+                                                      "resume" if goal.resume else "experiment")
             run_dir = self._claim(opt.run_dir)
         except RequestError as exc:
             log.warning(f"rejected Optimize goal: goal.{exc}")
@@ -232,17 +203,14 @@ class OptimizerNode(Node):
         log.info(f"Optimize goal: {settings.experiment.name} by {settings.method}, budget {settings.budget}, "
                  f"seed {settings.seed}, {'resuming ' if goal.resume else ''}run directory {opt.run_dir}")
 
-        def on_generation(rec):
-            goal_handle.publish_feedback(Optimize.Feedback(
-                generation=rec.generation, evaluations=rec.evaluations, budget=settings.budget,
-                best_radius=float(rec.best_radius), best_parameters=[float(rec.best_parameters[k]) for k in names],
-                sigma=float(rec.sigma)))
+        def on_generation(record):
+            goal_handle.publish_feedback(convert.optimize_feedback(record, settings.budget, names))
 
         def should_stop():
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
-        evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad.samples, settings.minrad.iterations,
-                                        self.log_mode, server_timeout=self.server_timeout)
+        evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad, self.log_mode,
+                                        server_timeout=self.server_timeout)
         try:
             result = opt.run(evaluator, on_generation=on_generation, should_stop=should_stop)
         except Exception as exc:  # a failing candidate goal or report: this goal fails, the node lives on
@@ -250,16 +218,7 @@ class OptimizerNode(Node):
             goal_handle.abort()
             return Optimize.Result(success=False, message=f"optimisation failed: {exc}",
                                    report_path=str(opt.run_dir))
-        best = result.best
-        msg = Optimize.Result(
-            cancelled=bool(result.cancelled), parameter_names=names,
-            best_parameters=[float(best.parameters[k]) for k in names] if best else [],
-            best_radius_lower=float(best.radius) if best else 0.0,
-            best_radius_upper=float(best.radius_upper) if best else 0.0,
-            mean_parameters=[float(result.mean.parameters[k]) for k in names] if result.mean else [],
-            evaluations=result.evaluations, generations=result.generations,
-            history_best=[float(h.best_radius) for h in result.history], report_path=result.report_path,
-            warnings=list(result.warnings), message="; ".join(result.stop_reasons))
+        msg = convert.optimize_result(result)
         msg.success, stopped = end_goal(goal_handle, result.cancelled, "the result is the best so far")
         msg.message = stopped or msg.message
         log.info(f"Optimize {settings.experiment.name}: best R* in [{msg.best_radius_lower:.4f}, "

@@ -1,6 +1,6 @@
 """replay_node: republishes logged trials on ``joint_states`` with their recorded timing.
 
-Reads a run's MCAP log (core ``log_reader``) and plays one trial (``trial:=K``) or every
+Reads a run's MCAP log (:mod:`robustness_ros.core.logs.reader`) and plays one trial (``trial:=K``) or every
 trial that has a trajectory (``trial:=-1``, in order, ``gap`` seconds apart) on
 ``joint_states`` (sensor_msgs/JointState) and ``base_pose`` (geometry_msgs/PoseStamped), so
 RViz or Foxglove show it. ``rate`` scales time (2.0 = twice as fast); ``loop`` repeats;
@@ -19,12 +19,13 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from ..core.logs.reader import LogReadError, open_log
+from . import convert
 from .runtime import declare, run_node
 
 
-def replay_frames(path: str, trial: int = -1, gap: float = 0.5):
-    """Frames ``(t, trial_id, names, position, velocity, effort, base_pose)`` of a log, on one
-    timeline starting at 0: one trial, or every trial with a trajectory ``gap`` s apart."""
+def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, convert.Frame]]:
+    """``(trial_id, frame)`` pairs of a log, on one timeline starting at 0: one trial, or
+    every trial with a trajectory ``gap`` s apart."""
     with open_log(path) as log:
         steps = log.trajectory_steps()
         if trial >= 0:
@@ -37,13 +38,8 @@ def replay_frames(path: str, trial: int = -1, gap: float = 0.5):
                                    "record with log_mode all or failures")
         frames, offset = [], 0.0
         for k in trial_ids:
-            traj = log.trajectory(k)
-            for i in range(len(traj)):
-                pose = None if traj.base_pose is None else traj.base_pose[i]
-                effort = [] if traj.effort is None else traj.effort[i]
-                frames.append((offset + float(traj.t[i]), k, list(traj.names), traj.position[i], traj.velocity[i],
-                               effort, pose))
-            offset = (frames[-1][0] if frames else offset) + gap
+            frames += [(k, frame) for frame in convert.trajectory_frames(log.trajectory(k), offset)]
+            offset = (frames[-1][1].t if frames else offset) + gap
     return frames
 
 
@@ -70,14 +66,14 @@ class ReplayNode(Node):
         self._next = 0
         self._start = time.monotonic()
         self.timer = self.create_timer(0.002, self._tick)
-        trials = sorted({f[1] for f in self.frames})
+        trials = sorted({trial_id for trial_id, _ in self.frames})
         self.get_logger().info(f"replaying {len(self.frames)} steps of trial(s) {trials} from {path} "
                                f"at {self.speed}x")
 
     def _tick(self):
         elapsed = (time.monotonic() - self._start) * self.speed
-        while self._next < len(self.frames) and self.frames[self._next][0] <= elapsed:
-            self._publish(self.frames[self._next])
+        while self._next < len(self.frames) and self.frames[self._next][1].t <= elapsed:
+            self._publish(*self.frames[self._next])
             self._next += 1
         if self._next >= len(self.frames):
             if self.loop:
@@ -87,22 +83,13 @@ class ReplayNode(Node):
                 self.timer.cancel()
                 self.done.set_result(True)
 
-    def _publish(self, frame):
-        _t, trial_id, names, position, velocity, effort, pose = frame
+    def _publish(self, trial_id: int, frame: convert.Frame):
         stamp = self.get_clock().now().to_msg()
-        msg = JointState(name=names, position=[float(v) for v in position], velocity=[float(v) for v in velocity],
-                         effort=[float(v) for v in effort])
-        msg.header.stamp = stamp
-        msg.header.frame_id = f"trial_{trial_id}"
-        self.joint_pub.publish(msg)
+        self.joint_pub.publish(convert.joint_state(frame, stamp, frame_id=f"trial_{trial_id}"))
         self.published += 1
+        pose = convert.base_pose(frame, stamp)
         if pose is not None:
-            p = PoseStamped()
-            p.header.stamp = stamp
-            p.header.frame_id = "world"
-            pos, ori = p.pose.position, p.pose.orientation
-            pos.x, pos.y, pos.z, ori.x, ori.y, ori.z, ori.w = (float(v) for v in pose)
-            self.pose_pub.publish(p)
+            self.pose_pub.publish(pose)
 
 
 def main(args=None) -> int:

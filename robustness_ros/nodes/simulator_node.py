@@ -35,9 +35,8 @@ from robustness_interfaces.srv import Evaluate
 from ..core.model.experiment import ExperimentError, load_experiment
 from ..core.model.spaces import SpaceError
 from ..core.systems import build_system
+from . import convert
 from .runtime import declare, run_node
-
-PUSH_KINDS = {"push_x": 0, "push_y": 1, "push_z": 2}
 
 
 class SimulatorNode(Node):
@@ -62,8 +61,7 @@ class SimulatorNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         self._lock = threading.Lock()  # one trial at a time
         self._stopping = threading.Event()  # set by destroy_node: playback ends, no new trials
-        self._frames: list[tuple[float, list[float], list[float], list[float], np.ndarray | None]] = []
-        self._settled_frame = None
+        self._settled_frame: convert.Frame | None = None
         self._state = SimulatorStatus.SETTLING
         self._reason = ""
         self._sim_time = 0.0
@@ -109,7 +107,7 @@ class SimulatorNode(Node):
         self._set_state(SimulatorStatus.SETTLING)
         self.system.set_parameters(self._design_values())
         rest = self.system.run_trial(np.zeros(self.experiment.space.dim), record=True)
-        frames = _frames(rest.trajectory)
+        frames = convert.trajectory_frames(rest.trajectory)
         self._settled_frame = frames[-1] if frames else None
         self._set_state(SimulatorStatus.SETTLED)
 
@@ -123,14 +121,8 @@ class SimulatorNode(Node):
             result = self.system.run_trial(disturbance, record=True)
             wall = time.monotonic() - t0
             if play and result.trajectory is not None:
-                self._play(_frames(result.trajectory))
-            outcome = TrialOutcome(
-                trial_id=self._trial_id, names=list(self.experiment.space.names),
-                normalized=[float(v) for v in self.experiment.space.to_normalized(disturbance)],
-                physical=[float(v) for v in disturbance], recovered=bool(result.recovered),
-                reason=result.reason, sim_duration=float(result.sim_duration), wall_duration=wall,
-            )
-            outcome.radius = float(np.linalg.norm(outcome.normalized))
+                self._play(convert.trajectory_frames(result.trajectory))
+            outcome = convert.trial_outcome(self._trial_id, self.experiment.space, disturbance, result, wall)
             outcome.header.stamp = self.get_clock().now().to_msg()
             self._set_state(SimulatorStatus.RECOVERED if result.recovered else SimulatorStatus.FAILED, result.reason)
             self._publish(self.outcome_pub, outcome)
@@ -146,7 +138,7 @@ class SimulatorNode(Node):
         for k, frame in enumerate(frames):
             if self._stopping.is_set() or not self.context.ok():
                 return
-            t = frame[0]
+            t = frame.t
             if rtf > 0:
                 if t < next_t and k < len(frames) - 1:
                     continue
@@ -159,7 +151,7 @@ class SimulatorNode(Node):
 
     def _on_disturbance(self, msg: Disturbance):
         try:
-            vector = self._vector(list(msg.names), list(msg.values))
+            vector = convert.disturbance_vector(self.experiment.space, msg.names, msg.values)
         except (SpaceError, ValueError) as exc:
             self.get_logger().warning(f"ignored disturbance: {exc}")
             return
@@ -170,17 +162,11 @@ class SimulatorNode(Node):
         self.get_logger().info(f"disturbance {values}: {'recovered' if outcome.recovered else 'failed: ' + outcome.reason}")
 
     def _on_wrench(self, msg: WrenchStamped):
-        space = self.experiment.space
-        vector = np.zeros(space.dim)
         force = (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z)
-        mapped = False
-        for i, dim in enumerate(space.dimensions):
-            if dim.kind in PUSH_KINDS:
-                vector[i] = force[PUSH_KINDS[dim.kind]]
-                mapped = True
-        if not mapped:
+        vector = convert.wrench_disturbance(force, self.experiment.space)
+        if vector is None:
             self.get_logger().warning(f"experiment {self.experiment.name} has no push dimensions "
-                                      f"(kinds {sorted(PUSH_KINDS)}); wrench ignored")
+                                      f"(kinds {sorted(convert.PUSH_KINDS)}); wrench ignored")
             return
         self._run(vector, play=True)
 
@@ -193,7 +179,8 @@ class SimulatorNode(Node):
 
     def _on_evaluate(self, request, response):
         try:
-            vector = self._vector(list(request.disturbance.names), list(request.disturbance.values))
+            vector = convert.disturbance_vector(self.experiment.space, request.disturbance.names,
+                                                request.disturbance.values)
         except (SpaceError, ValueError) as exc:
             response.success = False
             response.message = f"disturbance: {exc}"
@@ -205,14 +192,6 @@ class SimulatorNode(Node):
         response.outcome = outcome
         response.success = True
         return response
-
-    def _vector(self, names, values) -> np.ndarray:
-        space = self.experiment.space
-        if names:
-            if len(names) != len(values):
-                raise ValueError(f"{len(names)} names but {len(values)} values")
-            return space.vector(dict(zip(names, values, strict=True)))
-        return space.vector(values)
 
     # --- publishing --------------------------------------------------------------------
 
@@ -236,20 +215,12 @@ class SimulatorNode(Node):
         if not self._lock.locked() and self._settled_frame is not None:
             self._publish_frame(self._settled_frame)
 
-    def _publish_frame(self, frame):
-        _t, names, position, velocity, effort, pose = frame
+    def _publish_frame(self, frame: convert.Frame):
         stamp = self.get_clock().now().to_msg()
-        js = JointState(name=names, position=position, velocity=velocity, effort=effort)
-        js.header.stamp = stamp
-        self._publish(self.joint_pub, js)
+        self._publish(self.joint_pub, convert.joint_state(frame, stamp))
+        pose = convert.base_pose(frame, stamp)
         if pose is not None:
-            msg = PoseStamped()
-            msg.header.stamp = stamp
-            msg.header.frame_id = "world"
-            p, o = msg.pose.position, msg.pose.orientation
-            p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in pose)
-            self._publish(self.pose_pub, msg)
-
+            self._publish(self.pose_pub, pose)
 
     def request_stop(self):
         """Stop taking work and end what runs (called before the executor shuts down)."""
@@ -261,20 +232,6 @@ class SimulatorNode(Node):
         if self._lock.acquire(timeout=30.0):
             self._lock.release()
         return super().destroy_node()
-
-
-def _frames(traj):
-    """Trajectory -> list of (t, names, position, velocity, effort, base_pose) frames."""
-    if traj is None or len(traj) == 0:
-        return []
-    names = list(traj.names)
-    frames = []
-    for k in range(len(traj)):
-        effort = [] if traj.effort is None else [float(v) for v in traj.effort[k]]
-        pose = None if traj.base_pose is None else traj.base_pose[k]
-        frames.append((float(traj.t[k]), names, [float(v) for v in traj.position[k]],
-                       [float(v) for v in traj.velocity[k]], effort, pose))
-    return frames
 
 
 def main(args=None):

@@ -211,13 +211,13 @@ def test_candidate_goals_name_an_experiment_the_server_loads_as_it_was(tmp_path)
 
     from robustness_ros.core.minrad.settings import RequestError
     from robustness_ros.core.model.experiment import load_experiment
-    from robustness_ros.nodes.optimizer_node import candidate_experiment
+    from robustness_ros.nodes.convert import experiment_reference
 
-    assert candidate_experiment(load_experiment(EXPERIMENT)) == EXPERIMENT
+    assert experiment_reference(load_experiment(EXPERIMENT)) == EXPERIMENT
     doc = yaml.safe_load(load_experiment(EXPERIMENT).to_yaml())
     doc["minrad"]["samples"] = 5  # same name, a different document: only the file gives it
     path = tmp_path / "mine.yaml"
     path.write_text(yaml.safe_dump(doc))
-    assert candidate_experiment(load_experiment(path)) == str(path)
+    assert experiment_reference(load_experiment(path)) == str(path)
     with pytest.raises(RequestError, match="^resume: .*overrides"):
-        candidate_experiment(load_experiment(EXPERIMENT, {"minrad.samples": 7}))
+        experiment_reference(load_experiment(EXPERIMENT, {"minrad.samples": 7}))
