@@ -20,18 +20,15 @@ import threading
 import time
 from pathlib import Path
 
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
-
 from robustness_interfaces.action import MinRad, Optimize
 
 from ..core.minrad.settings import MinRadSettings, RequestError
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
 from . import convert
+from .goal_server import GoalServer
 from .goals import GoalClient, ResultRetry, ServerWatch, expired
-from .runtime import declare, end_goal, run_node, wait_until_idle
+from .runtime import declare, run_node
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
 
@@ -138,8 +135,10 @@ class MinRadGoalEvaluator:
             time.sleep(POLL)
 
 
-class OptimizerNode(Node):
+class OptimizerNode(GoalServer):
     """Serves ``optimize`` (robustness_interfaces/action/Optimize) over the ``minrad`` action."""
+
+    idle_timeout = 20.0  # cancelling a generation's MinRad goals takes up to the evaluator's cancel_timeout
 
     def __init__(self):
         super().__init__("optimizer_node")
@@ -151,29 +150,14 @@ class OptimizerNode(Node):
                                 "log_mode of the candidates' MinRad goals ('' = the experiment's)")
         self.server_timeout = declare(self, "server_timeout", 30.0, "s to wait for the minrad server",
                                       float_range=(0.0, 3600.0))
-        self._stopping = threading.Event()
-        self._active = 0
-        self._active_lock = threading.Lock()
         self._run_dirs: set[str] = set()  # run directories of the goals in progress
-        group = ReentrantCallbackGroup()
-        self._client = GoalClient(self, MinRad, self.minrad_action, callback_group=group)
-        self._server = ActionServer(
-            self, Optimize, "optimize", execute_callback=self._execute,
-            goal_callback=lambda _goal: GoalResponse.ACCEPT,
-            cancel_callback=lambda _handle: CancelResponse.ACCEPT, callback_group=group)
+        self._run_dirs_lock = threading.Lock()
+        self._client = GoalClient(self, MinRad, self.minrad_action, callback_group=self.callback_group)
+        self.serve(Optimize, "optimize")
         self.get_logger().info(f"optimize action server ready (candidates via '{self.minrad_action}')")
 
-    def _execute(self, goal_handle):
-        with self._active_lock:
-            self._active += 1
-        try:
-            return self._run_goal(goal_handle, goal_handle.request)
-        finally:
-            with self._active_lock:
-                self._active -= 1
-
-    def _run_goal(self, goal_handle, goal):
-        log = self.get_logger()
+    def execute_goal(self, goal_handle):
+        goal = goal_handle.request
         try:
             request = convert.optimize_request(goal)
             opt = Optimization.from_request(request.pop("experiment"), parent=self.output_directory,
@@ -183,16 +167,14 @@ class OptimizerNode(Node):
                                                       "resume" if goal.resume else "experiment")
             run_dir = self._claim(opt.run_dir)
         except RequestError as exc:
-            log.warning(f"rejected Optimize goal: goal.{exc}")
-            goal_handle.abort()
-            return Optimize.Result(success=False, message=f"goal rejected: goal.{exc}")
+            return self.reject(goal_handle, exc)
         try:
-            return self._optimize(goal_handle, goal, opt, experiment)
+            return self._optimize(goal_handle, opt, experiment, resuming=bool(goal.resume))
         finally:
-            with self._active_lock:
+            with self._run_dirs_lock:
                 self._run_dirs.discard(run_dir)
 
-    def _optimize(self, goal_handle, goal, opt, experiment):
+    def _optimize(self, goal_handle, opt: Optimization, experiment: str, resuming: bool):
         log = self.get_logger()
         if not self._client.wait_for_server(timeout_sec=self.server_timeout):
             goal_handle.abort()
@@ -201,26 +183,20 @@ class OptimizerNode(Node):
         settings = opt.settings
         names = settings.experiment.parameters.names
         log.info(f"Optimize goal: {settings.experiment.name} by {settings.method}, budget {settings.budget}, "
-                 f"seed {settings.seed}, {'resuming ' if goal.resume else ''}run directory {opt.run_dir}")
+                 f"seed {settings.seed}, {'resuming ' if resuming else ''}run directory {opt.run_dir}")
 
         def on_generation(record):
             goal_handle.publish_feedback(convert.optimize_feedback(record, settings.budget, names))
 
-        def should_stop():
-            return goal_handle.is_cancel_requested or self._stopping.is_set()
-
         evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad, self.log_mode,
                                         server_timeout=self.server_timeout)
         try:
-            result = opt.run(evaluator, on_generation=on_generation, should_stop=should_stop)
+            result = opt.run(evaluator, on_generation=on_generation,
+                             should_stop=lambda: self.should_stop(goal_handle))
         except Exception as exc:  # a failing candidate goal or report: this goal fails, the node lives on
-            log.error(f"Optimize goal failed: {exc!r}")
-            goal_handle.abort()
-            return Optimize.Result(success=False, message=f"optimisation failed: {exc}",
-                                   report_path=str(opt.run_dir))
-        msg = convert.optimize_result(result)
-        msg.success, stopped = end_goal(goal_handle, result.cancelled, "the result is the best so far")
-        msg.message = stopped or msg.message
+            return self.fail(goal_handle, "optimisation failed", exc, report_path=str(opt.run_dir))
+        msg = self.finish(goal_handle, convert.optimize_result(result), result.cancelled,
+                          "the result is the best so far")
         log.info(f"Optimize {settings.experiment.name}: best R* in [{msg.best_radius_lower:.4f}, "
                  f"{msg.best_radius_upper:.4f}] after {result.evaluations} evaluations ({msg.message})")
         return msg
@@ -228,23 +204,15 @@ class OptimizerNode(Node):
     def _claim(self, run_dir) -> str:
         """One goal per run directory: a second goal resuming a run in progress is refused."""
         key = str(Path(run_dir).resolve())
-        with self._active_lock:
+        with self._run_dirs_lock:
             if key in self._run_dirs:
                 raise RequestError("resume", f"{run_dir} is being run by another goal")
             self._run_dirs.add(key)
         return key
 
-    def request_stop(self):
-        """Stop taking work and end what runs (called before the executor shuts down)."""
-        self._stopping.set()
-
-    def destroy_node(self):
-        """Stop running goals (their MinRad goals are cancelled), then the servers."""
-        self._stopping.set()
-        wait_until_idle(lambda: self._active, 20.0)
-        self._server.destroy()
+    def close(self) -> None:
+        """Destroy the MinRad client once no goal uses it."""
         self._client.destroy()
-        return super().destroy_node()
 
 
 def main(args=None):

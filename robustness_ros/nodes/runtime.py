@@ -84,27 +84,3 @@ def declare(node: Node, name: str, default, description: str, *, integer_range=N
     if float_range is not None:
         descriptor.floating_point_range = [FloatingPointRange(from_value=float_range[0], to_value=float_range[1])]
     return node.declare_parameter(name, default, descriptor).value
-
-
-def end_goal(goal_handle, cancelled: bool, partial: str) -> tuple[bool, str]:
-    """Put a finished goal in its terminal state and say so: CANCELED when its client asked,
-    ABORTED when the node stopped it (shutting down), SUCCEEDED otherwise. Returns
-    ``(success, message)`` for the result; ``partial`` describes what a stopped goal returns."""
-    if cancelled and goal_handle.is_cancel_requested:
-        goal_handle.canceled()
-        return False, f"cancelled; {partial}"
-    if cancelled:
-        goal_handle.abort()
-        return False, f"node shutting down; {partial}"
-    goal_handle.succeed()
-    return True, ""
-
-
-def wait_until_idle(is_busy: Callable[[], bool], timeout: float) -> bool:
-    """Poll ``is_busy()`` until it is false or ``timeout`` s passed; True when idle."""
-    import time
-
-    deadline = time.monotonic() + timeout
-    while is_busy() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return not is_busy()
