@@ -114,7 +114,7 @@ def _grid_map(args, result, out: Path) -> None:
         return
     t0 = time.monotonic()
     factory = ExperimentSystemFactory.from_experiment(experiment)
-    from .cli.main import stdout_to_stderr
+    from .cli.common import stdout_to_stderr
 
     with stdout_to_stderr(), make_pool(args.workers) as pool:  # keep pybullet's banner out of the output
         evaluate = functools.partial(pool.evaluate, factory, parameters=experiment.parameters.defaults())

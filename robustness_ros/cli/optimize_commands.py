@@ -7,9 +7,10 @@
     robustness variance EXPERIMENT --samples 4,8,16,32 --repeats N [--iterations N] [--seed S]
         [--param name=value] [--workers N] [--plot out.png] [--json]
 
-Thin over :mod:`robustness_ros.core.optimize` (``run``, ``settings``, ``variance``); the
-progress bar goes to stderr. Registered on the ``robustness`` parser by
-:func:`add_optimize_commands`; bad input exits 2 with one line naming the field.
+Thin over :mod:`robustness_ros.core.optimize` (:class:`~robustness_ros.core.optimize.run.Optimization`,
+:func:`~robustness_ros.core.optimize.variance.radius_spread`); the progress bar goes to
+stderr. Registered on the ``robustness`` parser by :func:`add_optimize_commands`; bad input
+exits 2 with one line naming the field.
 """
 
 from __future__ import annotations
@@ -18,10 +19,15 @@ import json
 import sys
 from pathlib import Path
 
+from ..core.evaluation.pool import make_pool
+from ..core.optimize.result import OptimizationResult
+from ..core.optimize.run import Optimization
+from ..core.optimize.settings import resolve_optimize
+from ..core.optimize.variance import radius_spread
+from .common import UsageError, add_command, experiment_args, load_experiment_arg, parameter_values, progress
+
 
 def _ints(text: str, flag: str) -> list[int]:
-    from .main import UsageError
-
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -42,22 +48,11 @@ def _resolution(text: str | None):
 def _experiment(args, starts_as_defaults: bool):
     """The experiment with --set overrides; --param values become parameter defaults (the
     CMA-ES start) for optimize, the evaluated design for variance."""
-    from ..core.model.experiment import load_experiment
-    from .main import key_values, parameter_values
-
-    overrides = key_values(args.set, "--set")
     params = parameter_values(args)
     if starts_as_defaults:
-        overrides.update({f"parameters.{name}.default": value for name, value in params.items()})
-        params = {}
-    return load_experiment(args.experiment, overrides), params
-
-
-def _bar(total, desc: str, quiet: bool, unit: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, file=sys.stderr, disable=True if quiet else None, leave=False, unit=unit,
-                dynamic_ncols=True)
+        defaults = {f"parameters.{name}.default": value for name, value in params.items()}
+        return load_experiment_arg(args, defaults), {}
+    return load_experiment_arg(args), params
 
 
 def _fmt_params(values: dict) -> str:
@@ -66,11 +61,6 @@ def _fmt_params(values: dict) -> str:
 
 def cmd_optimize(args) -> int:
     """Maximise R* over the experiment's design parameters (grid or CMA-ES)."""
-    from ..core.evaluation.pool import make_pool
-    from ..core.optimize.run import Optimization
-    from ..core.optimize.settings import resolve_optimize
-    from .main import UsageError
-
     limits = {"budget": args.budget, "max_generations": args.generations, "max_time": args.max_time}
     limits = {k: v for k, v in limits.items() if v is not None}
     if args.resume:
@@ -98,7 +88,7 @@ def cmd_optimize(args) -> int:
             raise UsageError(f"--landscape {args.landscape}: not a grid result.json ({exc})") from None
     s = opt.settings
     with make_pool(args.workers or s.experiment.minrad.workers) as pool, \
-            _bar(s.budget, f"optimize {s.experiment.name} ({s.method})", args.quiet, "eval") as bar:
+            progress(s.budget, f"optimize {s.experiment.name} ({s.method})", args.quiet, "eval") as bar:
         bar.update(opt.state.evaluations)
         sims = [opt.state.simulations]
 
@@ -127,7 +117,7 @@ def _postfix(rec, sims: int) -> str:
     return f"gen {rec.generation} best R* {rec.best_radius:.4g} sigma {rec.sigma:.3g} sims {sims}"
 
 
-def optimize_summary(result) -> str:
+def optimize_summary(result: OptimizationResult) -> str:
     """A human-readable account of an optimisation result."""
     lines = [f"experiment      {result.experiment} ({result.method}, seed {result.settings.seed})"]
     if result.best is not None:
@@ -148,13 +138,10 @@ def optimize_summary(result) -> str:
 
 def cmd_variance(args) -> int:
     """Spread of R* over seeds against samples per radius (to choose n_s)."""
-    from ..core.evaluation.pool import make_pool
-    from ..core.optimize.variance import radius_spread
-
     experiment, params = _experiment(args, starts_as_defaults=False)
     samples = _ints(args.samples, "--samples")
     with make_pool(args.workers or experiment.minrad.workers) as pool, \
-            _bar(len(samples) * args.repeats, f"variance {experiment.name}", args.quiet, "run") as bar:
+            progress(len(samples) * args.repeats, f"variance {experiment.name}", args.quiet, "run") as bar:
         study = radius_spread(experiment, pool, samples, args.repeats, parameters=params, iterations=args.iterations,
                               seed=args.seed, on_run=lambda *_: bar.update(1))
     plot = None
@@ -178,8 +165,6 @@ def cmd_variance(args) -> int:
 
 def add_optimize_commands(subparsers) -> None:
     """Register ``optimize`` and ``variance`` on the ``robustness`` subparsers."""
-    from .main import add_command, experiment_args
-
     p = add_command(subparsers, "optimize", cmd_optimize, "maximise R* over the design parameters (grid or CMA-ES)")
     experiment_args(p)
     p.add_argument("--method", help="cmaes or grid (default: the experiment's optimize.method)")

@@ -1,14 +1,18 @@
-"""``robustness send ...`` and ``robustness echo ...``: talk to running nodes over DDS.
+"""``robustness send | echo | replay``: the commands that need ROS 2 (``./run.sh -- ...``).
 
-The embedded set-up has no ``ros2`` tool; these are its equivalents of
-``ros2 action send_goal /minrad``, ``ros2 topic pub /disturbance``, ``ros2 service call
-/evaluate`` and ``ros2 topic echo``. They need the ROS 2 environment (``./run.sh -- ...``).
+``send`` and ``echo`` talk to running nodes over DDS: the embedded set-up has no ``ros2``
+tool, and these are its equivalents of ``ros2 action send_goal /minrad``, ``ros2 topic pub
+/disturbance``, ``ros2 service call /evaluate`` and ``ros2 topic echo``. ``replay`` runs
+the replay node on a log. Registered by :func:`add_ros_commands`; ROS is imported only when
+one of them runs.
 """
 
 from __future__ import annotations
 
 import json
 import math
+
+from .common import UsageError, add_command
 
 TOPICS = {  # topic -> (package.module, type name)
     "status": ("robustness_interfaces.msg", "SimulatorStatus"),
@@ -128,8 +132,23 @@ def cmd_echo(args) -> int:
     return 0 if n or not args.count else 1
 
 
+def cmd_replay(args) -> int:
+    """Run the replay node on a log."""
+    if not args.rate > 0:
+        raise UsageError(f"--rate: must be > 0, got {args.rate}")
+    from ..core.logs.reader import open_log
+
+    with open_log(args.log) as log:  # a missing or broken log is a usage error, before ROS starts
+        if args.trial >= 0:
+            log.trial(args.trial)
+    from ..nodes.replay_node import main as replay_main
+
+    return replay_main(["replay", "--ros-args", "-p", f"log:={args.log}", "-p", f"trial:={args.trial}",
+                        "-p", f"rate:={float(args.rate)}", "-p", f"loop:={'true' if args.loop else 'false'}"])
+
+
 def add_ros_commands(subparsers) -> None:
-    """Register ``send`` (minrad / disturbance / evaluate) and ``echo``."""
+    """Register ``send`` (minrad / disturbance / evaluate), ``echo`` and ``replay``."""
     send = subparsers.add_parser("send", help="send a MinRad goal, a disturbance or an Evaluate request to "
                                  "running nodes over DDS", description=__doc__.split("\n\n")[0])
     kinds = send.add_subparsers(dest="what", required=True, metavar="WHAT")
@@ -159,3 +178,8 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("topic", help=f"one of {', '.join(sorted(TOPICS))}")
     p.add_argument("--count", type=int, default=0, help="stop after N messages (0 = until Ctrl-C)")
     p.add_argument("--timeout", type=float, default=0.0, help="stop after S seconds (0 = no limit)")
+    p = add_command(subparsers, "replay", cmd_replay, "republish logged trials on joint_states over ROS 2 (replay_node)")
+    p.add_argument("log", help="MCAP log of a run")
+    p.add_argument("--trial", type=int, default=-1, help="trial id (default: every trial with a trajectory)")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed (default: recorded timing)")
+    p.add_argument("--loop", action="store_true", help="start again at the end")

@@ -1,0 +1,184 @@
+"""``robustness experiments | minrad | grid``: listing experiments and estimating R*.
+
+    robustness experiments [--json]
+    robustness minrad EXPERIMENT [--samples N] [--iterations N] [--max-radius R] [--strategy S]
+                                 [--workers N] [--seed S] [--set key=value ...] [--param name=value ...] [--json]
+                                 [--backend serial|process|ray [--ray-address ADDR]]
+    robustness grid EXPERIMENT --resolution N [--plot out.png] [--workers N] [--json]
+
+Thin over :class:`~robustness_ros.core.minrad.run.MinRadRun` (validation, the MCAP log) and
+:func:`~robustness_ros.core.analysis.brute_force.grid_map`; registered by
+:func:`add_minrad_commands`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+
+from ..core.analysis.brute_force import grid_map
+from ..core.evaluation.pool import ExperimentSystemFactory, make_pool
+from ..core.minrad.result import MinRadResult
+from ..core.minrad.run import MinRadRun, open_pool
+from ..core.minrad.strategies import STRATEGIES
+from ..core.model.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
+from .common import (
+    UsageError,
+    add_command,
+    experiment_args,
+    load_experiment_arg,
+    parameter_values,
+    progress,
+    stdout_to_stderr,
+)
+
+
+def _pool(args, experiment):
+    """The pool --backend/--ray-address/--workers ask for (default: serial for 1 worker, else processes)."""
+    workers = args.workers or experiment.minrad.workers
+    if args.ray_address and args.backend != "ray":
+        raise UsageError("--ray-address: only with --backend ray")
+    if args.backend is None:
+        return make_pool(workers)
+    return open_pool(args.backend, workers, address=args.ray_address)
+
+
+def _run_minrad(args, experiment, pool, params) -> MinRadResult:
+    """minRad with a progress bar; logged to MCAP as ``--log-mode``/the experiment says."""
+    run = MinRadRun.from_request(
+        experiment, params, samples=args.samples, iterations=args.iterations, max_radius=args.max_radius,
+        strategy=args.strategy, seed=args.seed, log_mode=getattr(args, "log_mode", None) or "off",
+        log_directory=getattr(args, "log_dir", None), command=" ".join(["robustness", *sys.argv[1:]]))
+    iterations = run.settings.iterations
+    with progress(None, f"minRad {experiment.name}", args.quiet) as bar:
+        def on_iteration(rec):
+            bar.set_postfix_str(f"it {rec.iteration + 1}/{iterations} R in [{rec.radius_lower:.4g}, "
+                                f"{rec.radius_upper:.4g}]", refresh=False)
+
+        return run.execute(pool, on_trial=lambda rec: bar.update(1), on_iteration=on_iteration)
+
+
+def summary(result: MinRadResult, experiment) -> str:
+    """A human-readable account of a minRad result."""
+    lines = [
+        f"experiment      {experiment.name}",
+        f"R*              in [{result.radius:.6g}, {result.radius_upper:.6g}] (normalised; resolution "
+        f"{result.resolution:.3g}, strategy {result.strategy}, seed {result.seed})",
+        f"simulations     {result.simulations} counted, {result.simulations_total} run",
+    ]
+    if result.failure_fraction_bound is not None:
+        lines.append(f"confidence      failing fraction at R = {result.radius:.6g} is below "
+                     f"{result.failure_fraction_bound:.3g} with {result.confidence:.0%} confidence")
+    if result.closest_failure is not None:
+        parts = ", ".join(f"{d.name} = {v:.4g}{(' ' + d.unit) if d.unit else ''}"
+                          for d, v in zip(experiment.space.dimensions, result.closest_failure, strict=True))
+        lines.append(f"closest failure {parts} (|u| = {result.closest_failure_norm:.4g})")
+    lines.append("history         " + " ".join(
+        f"{h.radius:.4g}{'+' if h.all_recovered else '-'}" for h in result.history))
+    lines += [f"warning         {w}" for w in result.warnings]
+    if result.log_path:
+        lines.append(f"log             {result.log_path}")
+    if result.cancelled:
+        lines.append("cancelled       the result is partial")
+    return "\n".join(lines)
+
+
+def cmd_experiments(args) -> int:
+    """List the experiments found in the config directories."""
+    found = available_experiments()
+    if args.json:
+        print(json.dumps({name: str(path) for name, path in found.items()}, indent=2))
+        return 0
+    width = max((len(n) for n in found), default=0)
+    for name, path in sorted(found.items()):
+        try:
+            description = load_experiment(path).description
+        except ExperimentError as exc:
+            description = f"(invalid: {exc})"
+        print(f"{name:<{width}}  {' '.join(description.split())}")
+    return 0
+
+
+def cmd_minrad(args) -> int:
+    """Estimate R* of an experiment (logged to MCAP unless --log-mode off)."""
+    experiment = load_experiment_arg(args)
+    params = experiment.parameters.resolve(parameter_values(args))
+    args.log_mode = args.log_mode or experiment.log.mode
+    with stdout_to_stderr(), _pool(args, experiment) as pool:
+        result = _run_minrad(args, experiment, pool, params)
+    if args.json:
+        print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict()}, indent=2))
+    else:
+        print(summary(result, experiment))
+    return 0
+
+
+def cmd_grid(args) -> int:
+    """Brute-force recover/fail map over a 2-D D, with the minRad bracket over it."""
+    experiment = load_experiment_arg(args)
+    params = experiment.parameters.resolve(parameter_values(args))
+    if experiment.space.dim != 2:
+        raise UsageError(f"disturbances: grid needs a 2-D disturbance space, {experiment.name} has "
+                         f"{experiment.space.dim} ({', '.join(experiment.space.names)})")
+    factory = ExperimentSystemFactory.from_experiment(experiment)
+    with stdout_to_stderr(), _pool(args, experiment) as pool:
+        evaluate = functools.partial(pool.evaluate, factory, parameters=params)
+        with progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
+            grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))
+        result = None if args.no_minrad else _run_minrad(args, experiment, pool, params)
+    if args.plot:
+        from ..core.analysis.plots import plot_grid
+
+        plot_grid(grid, args.plot, result, title=f"{experiment.name}: {args.resolution}x{args.resolution} grid")
+    if args.json:
+        out = {"experiment": experiment.name, "parameters": params, "grid": grid.to_dict(),
+               "minrad": None if result is None else result.to_dict(), "plot": args.plot}
+        print(json.dumps(out, indent=2))
+    else:
+        n_fail = int((~grid.recovered).sum())
+        cf = grid.closest_failure_norm
+        print(f"grid            {args.resolution}x{args.resolution} nodes, {n_fail} fail; closest failing node "
+              f"|u| = {'none' if cf is None else f'{cf:.4g}'}")
+        if result is not None:
+            print(summary(result, experiment))
+        if args.plot:
+            print(f"plot            {args.plot}")
+    return 0
+
+
+def _minrad_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--samples", type=int, help="samples per radius n_s")
+    p.add_argument("--iterations", type=int, help="bisection iterations n_i")
+    p.add_argument("--max-radius", type=float, help="R_max, normalised")
+    p.add_argument("--strategy", help=f"one of {', '.join(STRATEGIES)}")
+    p.add_argument("--seed", type=int, help="random seed (>= 0)")
+    p.add_argument("--log-mode", choices=LOG_MODES,
+                   help="MCAP log: off, trials (records only), failures (+ failed trajectories), all "
+                        "(default: the experiment's log.mode for minrad, off for grid)")
+    p.add_argument("--log-dir", metavar="DIR", help="where logs go (default: the experiment's log.directory)")
+
+
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("serial", "process", "ray"),
+                   help="evaluation pool (default: serial for 1 worker, else process)")
+    p.add_argument("--ray-address", metavar="ADDR",
+                   help="with --backend ray: join this cluster (the head's host:port, or auto); default local")
+
+
+def add_minrad_commands(subparsers) -> None:
+    """Register ``experiments``, ``minrad`` and ``grid``."""
+    p = add_command(subparsers, "experiments", cmd_experiments, "list the experiments (name and description)")
+    p.add_argument("--json", action="store_true", help="print name -> file as JSON")
+    p = add_command(subparsers, "minrad", cmd_minrad, "estimate the minimal radius R* of an experiment")
+    experiment_args(p)
+    _minrad_args(p)
+    _backend_args(p)
+    p = add_command(subparsers, "grid", cmd_grid, "brute-force recover/fail map over a 2-D disturbance space")
+    experiment_args(p)
+    _minrad_args(p)
+    p.add_argument("--resolution", type=int, required=True, help="nodes per dimension")
+    p.add_argument("--plot", metavar="PNG", help="save the map with the minRad bracket drawn over it")
+    p.add_argument("--no-minrad", action="store_true", help="only the grid, no minRad run")
+    _backend_args(p)
