@@ -12,7 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 
 from ..evaluation.contract import EvaluationPool
-from ..logs.writer import RunLog, make_run_info
+from ..logs.run_info import make_run_info
+from ..logs.writer import RunLog
 from ..model.experiment import Experiment
 from ..model.records import IterationRecord, TrialRecord
 from .api import run_experiment_minrad
