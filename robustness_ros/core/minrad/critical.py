@@ -76,7 +76,7 @@ def critical_radius(evaluate: Callable, space: DisturbanceSpace, settings: MinRa
     def refine_from(point: np.ndarray, target: float | None, near: bool = False) -> None:
         """Bracket the boundary on a failing point's ray (galloping down from it when the
         boundary is probably ``near``), refine, tighten; the status of the refinement that
-        found the closest failure is the run's."""
+        found the closest failure (or started from it and found nothing closer) is the run's."""
         r = float(np.linalg.norm(point))
         start = session.fold(point) / r
         refined.append(start)
@@ -92,7 +92,7 @@ def critical_radius(evaluate: Callable, space: DisturbanceSpace, settings: MinRa
                 run_rays(session, [Ray(cur.direction, eta, r_max, hi=cur.hi, lo=cur.lo)], "ray", refine_budget)
         except OutOfBudget:
             status = "budget"
-        if session.best_r < best_before:
+        if session.best_r < best_before or r <= best_before:  # it found, or started from, the closest failure
             state["status"] = status
 
     try:

@@ -98,12 +98,13 @@ class Session:
         if self.should_stop is not None and self.should_stop():
             raise Cancelled
         iteration = len(self.history)
+        trial_iteration = -1 if phase == "origin" else iteration  # TrialRecord: -1 is the zero-disturbance check
         physical = self.space.to_physical(points)
         first_id = self._trial_id
 
         def on_result(i: int, result: TrialResult) -> None:
             if self.on_trial is not None:
-                self.on_trial(TrialRecord(first_id + i, iteration, float(np.linalg.norm(points[i])),
+                self.on_trial(TrialRecord(first_id + i, trial_iteration, float(np.linalg.norm(points[i])),
                                           points[i].copy(), physical[i].copy(), result, phase))
 
         ev = self.evaluate(physical, on_result=on_result, should_stop=self.should_stop,
