@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from robustness_ros import Dimension, DisturbanceSpace, MinRadSettings, estimate_min_radius
-from robustness_ros.core.evaluation.pool import CallableSystemFactory, Evaluation, SerialPool
+from robustness_ros.core.evaluation import CallableSystemFactory, Evaluation, SerialPool
 from robustness_ros.core.minrad.algorithm import minimal_radius
 from robustness_ros.core.minrad.confidence import clopper_pearson_interval, geometric_interval
 
