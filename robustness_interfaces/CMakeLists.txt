@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/IterationRecord.msg"
   "msg/SimulatorStatus.msg"
   "msg/RunInfo.msg"
+  "msg/MinRadSummary.msg"
   "srv/Evaluate.srv"
   "action/MinRad.action"
   "action/Optimize.action"

@@ -45,6 +45,7 @@ def main(argv=None) -> int:
     from robustness_interfaces.action import MinRad
 
     from .cli.ros_commands import feedback_line, result_lines
+    from .core.model.experiment import load_experiment
     from .nodes.client import send_minrad_goal
 
     server = subprocess.Popen(  # its log goes to stderr; stdout only has pybullet's banner
@@ -77,11 +78,12 @@ def main(argv=None) -> int:
         if not result.success:
             print(f"[demo] MinRad failed: {result.message}", file=sys.stderr)
             return 1
-        print("\n".join(result_lines(args.experiment, result)))
+        units = [d.unit for d in load_experiment(args.experiment).space.dimensions]
+        print("\n".join(result_lines(args.experiment, result, units)))
         print(f"[demo] the goal took {elapsed:.1f} s")
-        png = out / f"{args.experiment}_minrad_history.png"
-        _plot_history(result, png, args.experiment)
-        print(f"[demo] radius history: {png}")
+        png = out / f"{args.experiment}_profile.png"
+        _plot_profile(result, png, args.experiment)
+        print(f"[demo] failing-fraction profile p(r): {png}")
         if args.grid:
             _grid_map(args, result, out)
         status = 0
@@ -90,11 +92,12 @@ def main(argv=None) -> int:
     return status
 
 
-def _plot_history(result, path: Path, experiment: str) -> None:
-    from .core.analysis.plots import plot_bisection_history
+def _plot_profile(result, path: Path, experiment: str) -> None:
+    from .core.analysis.plots import plot_profile
 
-    plot_bisection_history(list(result.history), list(result.history_recovered), result.radius_lower,
-                           result.radius_upper, path, title=f"{experiment}: minRad bisection")
+    plot_profile(result.profile_radius, result.profile_samples, result.profile_failures, result.profile_low,
+                 result.profile_high, result.radius_lower, result.radius_upper if result.certified else None, path,
+                 title=f"{experiment}: failing fraction per sphere (MinRad goal)")
 
 
 def _grid_map(args, result, out: Path) -> None:
@@ -120,9 +123,10 @@ def _grid_map(args, result, out: Path) -> None:
         evaluate = functools.partial(pool.evaluate, factory, parameters=experiment.parameters.defaults())
         grid = grid_map(evaluate, experiment.space, args.grid)
     closest = np.asarray(result.closest_failure) if len(result.closest_failure) else None
-    bracket = SimpleNamespace(radius=result.radius_lower, radius_upper=result.radius_upper, closest_failure=closest)
+    bracket = SimpleNamespace(radius=result.radius_lower, radius_upper=result.radius_upper,
+                              closest_failure=closest if result.certified else None)
     png = plot_grid(grid, out / f"{args.experiment}_map.png", bracket,
-                    title=f"{args.experiment}: {args.grid}x{args.grid} brute-force grid and the minRad bracket")
+                    title=f"{args.experiment}: {args.grid}x{args.grid} brute-force grid and minRad's two ends")
     fails = int((~grid.recovered).sum())
     cf = grid.closest_failure_norm
     print(f"[demo] brute-force map: {fails} of {grid.recovered.size} grid nodes fail, the closest at "

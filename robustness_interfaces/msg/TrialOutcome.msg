@@ -10,3 +10,4 @@ bool recovered
 string reason              # why it failed ("" when it recovered), e.g. "base_height", "timeout"
 float64 sim_duration       # simulated seconds until the outcome was decided
 float64 wall_duration      # wall-clock seconds the trial took
+string phase               # the step that simulated it (origin, bisection, probe; critical: search, ray, ..., verify)

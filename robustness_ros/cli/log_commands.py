@@ -16,6 +16,7 @@ import yaml
 from ..core.logs.files import LogSetupError
 from ..core.logs.reader import LogReadError, open_log
 from ..core.logs.recover import recover_log
+from ..core.minrad.wording import lower_end, upper_end
 
 
 def _fail(command: str, message: str) -> int:
@@ -113,8 +114,16 @@ def cmd_inspect(args) -> int:
                     bracket = f"[{_fmt(it.radius_lower)}, {_fmt(it.radius_upper)}]"
                     print(f"  {it.iteration:>3} {_fmt(it.radius):>8} {bracket:>20} "
                           f"{f'{it.samples_done}/{it.samples_total}':>9} {it.failures:>8}")
+            if log.result is not None:  # the run's own result (logs of finished runs)
+                r = log.result
+                bound = r["failure_fraction_bound"] if r["lower_samples"] else None
+                print("upper end: " + upper_end(r["radius_upper"], r["certified"], r["dimension_names"],
+                                                r["closest_failure"], r["critical_direction"]))
+                print("lower end: " + lower_end(r["radius_lower"], r["lower_samples"], bound, r["confidence"]))
+            elif log.iterations:  # an interrupted run: where its ends were after the last iteration
                 last = log.iterations[-1]
-                print(f"estimate: R* in [{_fmt(last.radius_lower)}, {_fmt(last.radius_upper)}]")
+                print(f"after the last iteration: closest failure at |u| = {_fmt(last.radius_upper)}, "
+                      f"statistical lower end {_fmt(last.radius_lower)} (the run did not finish)")
             if args.trials:
                 print("trials:")
                 print(f"  {'id':>5} {'it':>3} {'radius':>8} {'outcome':>14} {'sim s':>7} {'steps':>6}  disturbance")

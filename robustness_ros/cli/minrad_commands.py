@@ -23,6 +23,7 @@ from ..core.evaluation import ExperimentSystemFactory, make_pool, open_pool
 from ..core.minrad.result import MinRadResult
 from ..core.minrad.run import MinRadRun
 from ..core.minrad.strategies import STRATEGIES
+from ..core.minrad.wording import result_lines
 from ..core.model.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
 from .common import (
     UsageError,
@@ -50,33 +51,31 @@ def _run_minrad(args, experiment, pool, params) -> MinRadResult:
     run = MinRadRun.from_request(
         experiment, params, samples=args.samples, iterations=args.iterations, max_radius=args.max_radius,
         strategy=args.strategy, seed=args.seed, log_mode=getattr(args, "log_mode", None) or "off",
+        refine_budget=args.refine_budget, verify_samples=args.verify_samples, confidence=args.confidence,
         log_directory=getattr(args, "log_dir", None), command=" ".join(["robustness", *sys.argv[1:]]))
-    iterations = run.settings.iterations
     with progress(None, f"minRad {experiment.name}", args.quiet) as bar:
         def on_iteration(rec):
-            bar.set_postfix_str(f"it {rec.iteration + 1}/{iterations} R in [{rec.radius_lower:.4g}, "
-                                f"{rec.radius_upper:.4g}]", refresh=False)
+            bar.set_postfix_str(f"{rec.phase} R_hi {rec.radius_upper:.4g} R_lo {rec.radius_lower:.4g}", refresh=False)
 
         return run.execute(pool, on_trial=lambda rec: bar.update(1), on_iteration=on_iteration)
 
 
 def summary(result: MinRadResult, experiment) -> str:
     """A human-readable account of a minRad result."""
+    upper, lower = result_lines(result, [d.unit for d in experiment.space.dimensions])
+    phases = ", ".join(f"{k} {v}" for k, v in result.phase_simulations.items())
     lines = [
-        f"experiment      {experiment.name}",
-        f"R*              in [{result.radius:.6g}, {result.radius_upper:.6g}] (normalised; resolution "
-        f"{result.resolution:.3g}, strategy {result.strategy}, seed {result.seed})",
-        f"simulations     {result.simulations} counted, {result.simulations_total} run",
+        f"experiment      {experiment.name} (strategy {result.strategy}, seed {result.seed}, normalised units, "
+        f"resolution {result.resolution:.3g})",
+        f"upper end       {upper}",
+        f"lower end       {lower}",
+        f"simulations     {result.simulations} counted, {result.simulations_total} run" + (f" ({phases})" if phases else ""),
+        "p(r)            " + "  ".join(f"{r.radius:.4g}: {r.failures}/{r.samples} [{r.p_low:.2g}, {r.p_high:.2g}]"
+                                       for r in sorted(result.profile, key=lambda r: r.radius)),
     ]
-    if result.failure_fraction_bound is not None:
-        lines.append(f"confidence      failing fraction at R = {result.radius:.6g} is below "
-                     f"{result.failure_fraction_bound:.3g} with {result.confidence:.0%} confidence")
-    if result.closest_failure is not None:
-        parts = ", ".join(f"{d.name} = {v:.4g}{(' ' + d.unit) if d.unit else ''}"
-                          for d, v in zip(experiment.space.dimensions, result.closest_failure, strict=True))
-        lines.append(f"closest failure {parts} (|u| = {result.closest_failure_norm:.4g})")
-    lines.append("history         " + " ".join(
-        f"{h.radius:.4g}{'+' if h.all_recovered else '-'}" for h in result.history))
+    if result.strategy != "critical":
+        lines.append("history         " + " ".join(
+            f"{h.radius:.4g}{'+' if h.all_recovered else '-'}" for h in result.history))
     lines += [f"warning         {w}" for w in result.warnings]
     if result.log_path:
         lines.append(f"log             {result.log_path}")
@@ -109,9 +108,20 @@ def cmd_minrad(args) -> int:
     with stdout_to_stderr(), _pool(args, experiment) as pool:
         result = _run_minrad(args, experiment, pool, params)
     if args.json:
-        print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict()}, indent=2))
+        print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict(),
+                          "plot": args.plot}, indent=2))
     else:
         print(summary(result, experiment))
+    if args.plot:
+        from ..core.analysis.plots import plot_profile
+
+        rows = result.profile
+        plot_profile([r.radius for r in rows], [r.samples for r in rows], [r.failures for r in rows],
+                     [r.p_low for r in rows], [r.p_high for r in rows], result.radius,
+                     result.radius_upper if result.certified else None, args.plot,
+                     title=f"{experiment.name}: failing fraction per sphere ({result.strategy}, seed {result.seed})")
+        if not args.json:
+            print(f"plot            {args.plot}")
     return 0
 
 
@@ -152,8 +162,13 @@ def _minrad_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, help="samples per radius n_s")
     p.add_argument("--iterations", type=int, help="bisection iterations n_i")
     p.add_argument("--max-radius", type=float, help="R_max, normalised")
-    p.add_argument("--strategy", help=f"one of {', '.join(STRATEGIES)}")
+    p.add_argument("--strategy", help=f"one of {', '.join(STRATEGIES)} (default: the experiment's, critical)")
     p.add_argument("--seed", type=int, help="random seed (>= 0)")
+    p.add_argument("--refine-budget", type=int, help="critical: simulations for refining failures "
+                                                     "(default samples x iterations)")
+    p.add_argument("--verify-samples", type=int, help="critical: uniform samples on the sphere below the closest "
+                                                      "failure (default 4 x samples)")
+    p.add_argument("--confidence", type=float, help="confidence of the lower end's statement (default 0.95)")
     p.add_argument("--log-mode", choices=LOG_MODES,
                    help="MCAP log: off, trials (records only), failures (+ failed trajectories), all "
                         "(default: the experiment's log.mode for minrad, off for grid)")
@@ -174,11 +189,12 @@ def add_minrad_commands(subparsers) -> None:
     p = add_command(subparsers, "minrad", cmd_minrad, "estimate the minimal radius R* of an experiment")
     experiment_args(p)
     _minrad_args(p)
+    p.add_argument("--plot", metavar="PNG", help="save p(r), the failing fraction per sampled sphere, with both ends")
     _backend_args(p)
     p = add_command(subparsers, "grid", cmd_grid, "brute-force recover/fail map over a 2-D disturbance space")
     experiment_args(p)
     _minrad_args(p)
     p.add_argument("--resolution", type=int, required=True, help="nodes per dimension")
-    p.add_argument("--plot", metavar="PNG", help="save the map with the minRad bracket drawn over it")
+    p.add_argument("--plot", metavar="PNG", help="save the map with minRad's two ends drawn over it")
     p.add_argument("--no-minrad", action="store_true", help="only the grid, no minRad run")
     _backend_args(p)

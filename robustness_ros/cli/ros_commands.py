@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 
+from ..core.minrad.wording import lower_end, upper_end
 from .common import UsageError, add_command
 
 TOPICS = {  # topic -> (package.module, type name)
@@ -38,23 +39,37 @@ def _name_values(items: list[str]) -> tuple[list[str], list[float]]:
 
 
 def feedback_line(fb) -> str:
-    return (f"[feedback] iteration {fb.iteration + 1}/{fb.iterations}  radius {fb.radius:.4f}  "
-            f"bracket [{fb.radius_lower:.4f}, {fb.radius_upper:.4f}]  samples {fb.samples_done}/{fb.samples_total}  "
+    step = f"{fb.phase} " if fb.phase else ""
+    return (f"[feedback] {step}iteration {fb.iteration + 1}  radius {fb.radius:.4f}  "
+            f"R_hi {fb.radius_upper:.4f}  R_lo {fb.radius_lower:.4f}  samples {fb.samples_done}/{fb.samples_total}  "
             f"failures {fb.failures}  simulations {fb.simulations}")
 
 
-def result_lines(experiment: str, result) -> list[str]:
-    lines = [f"[result] {experiment}: minimal radius R* in [{result.radius_lower:.4f}, {result.radius_upper:.4f}] "
-             f"(resolution {result.resolution:.4f}), {result.simulations} simulations",
-             f"[result] at R = {result.radius_lower:.4f} the failing fraction is below "
-             f"{result.failure_fraction_bound:.3f} with {result.confidence:.0%} confidence"]
-    if len(result.closest_failure):
-        pairs = ", ".join(f"{n}={v:.3g}" for n, v in zip(result.dimension_names, result.closest_failure, strict=True))
-        lines.append(f"[result] closest failing disturbance: {pairs} (normalised norm {result.closest_failure_norm:.4f})")
+def result_lines(experiment: str, result, units=()) -> list[str]:
+    """A MinRad result message in words: the certified upper end, the statistical lower end, p(r)."""
+    bound = result.failure_fraction_bound if result.lower_samples else None
+    lines = [f"[result] {experiment} (strategy {result.strategy}, {result.simulations} simulations): "
+             + upper_end(result.radius_upper, result.certified, result.dimension_names, result.closest_failure,
+                         result.critical_direction, units),
+             "[result] " + lower_end(result.radius_lower, result.lower_samples, bound, result.confidence)]
+    if len(result.profile_radius):
+        lines.append("[result] p(r) " + "  ".join(
+            f"{r:.4g}: {f}/{n}" for r, n, f in sorted(zip(result.profile_radius, result.profile_samples,
+                                                          result.profile_failures, strict=True))))
     lines += [f"[result] warning: {w}" for w in result.warnings]
     if result.log_path:
         lines.append(f"[result] trajectories logged to {result.log_path}")
     return lines
+
+
+def _units(experiment: str) -> list[str]:
+    """The units of an experiment's disturbances, when this machine can load it (else none)."""
+    from ..core.model.experiment import ExperimentError, load_experiment
+
+    try:
+        return [d.unit for d in load_experiment(experiment).space.dimensions]
+    except ExperimentError:
+        return []
 
 
 def cmd_send_minrad(args) -> int:
@@ -78,7 +93,7 @@ def cmd_send_minrad(args) -> int:
         fields = result.get_fields_and_field_types()
         print(json.dumps({k: _plain(getattr(result, k)) for k in fields}, indent=2))
     elif result.success:
-        print("\n".join(result_lines(args.experiment, result)))
+        print("\n".join(result_lines(args.experiment, result, _units(args.experiment))))
     else:
         print(f"[result] {result.message}")
     return 0 if result.success else 1

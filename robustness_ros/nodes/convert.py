@@ -42,8 +42,8 @@ UNSET_INT = -1       # an integer goal field left at its default
 UNSET_FLOAT = -1.0   # a float goal field left at its default
 PUSH_KINDS = {"push_x": 0, "push_y": 1, "push_z": 2}  # disturbance kinds a wrench's force maps onto
 
-MINRAD_INTS = ("samples", "iterations", "seed")
-MINRAD_FLOATS = ("max_radius",)
+MINRAD_INTS = ("samples", "iterations", "seed", "refine_budget", "verify_samples")
+MINRAD_FLOATS = ("max_radius", "confidence")
 MINRAD_STRINGS = ("strategy", "log_mode")
 OPTIMIZE_INTS = ("budget", "resolution", "popsize", "samples", "iterations", "seed", "max_generations")
 OPTIMIZE_FLOATS = ("sigma0", "max_time")
@@ -101,6 +101,7 @@ def add_trial(feedback: MinRad.Feedback, record: TrialRecord) -> None:
         return
     if record.iteration != feedback.iteration:
         feedback.samples_done = feedback.failures = 0
+    feedback.phase = record.phase
     feedback.samples_done += 1
     feedback.radius = record.radius
     feedback.iteration = record.iteration
@@ -111,6 +112,7 @@ def add_trial(feedback: MinRad.Feedback, record: TrialRecord) -> None:
 def add_iteration(feedback: MinRad.Feedback, record: IterationRecord) -> None:
     """Put a finished iteration's bracket and counts into the feedback."""
     feedback.iteration = record.iteration
+    feedback.phase = record.phase
     feedback.radius = record.radius
     feedback.radius_lower = record.radius_lower
     feedback.radius_upper = record.radius_upper
@@ -122,23 +124,16 @@ def add_iteration(feedback: MinRad.Feedback, record: IterationRecord) -> None:
 def minrad_result(result: MinRadResult) -> MinRad.Result:
     """The result message of a finished (or cancelled) run; ``success`` and ``message`` are
     the goal's ending's to set."""
-    closest = result.closest_failure
+    fields = result.summary_fields("")  # the same numbers the log's /summary holds
+    for name in ("experiment", "seed"):
+        del fields[name]
     return MinRad.Result(
-        cancelled=bool(result.cancelled),
-        radius_lower=float(result.radius),
-        radius_upper=float(result.radius_upper),
-        resolution=float(result.resolution),
+        **fields,
+        closest_failure_norm=float(result.closest_failure_norm) if result.certified else 0.0,
         history=[float(h.radius) for h in result.history],
         history_recovered=[bool(h.all_recovered) for h in result.history],
-        simulations=int(result.simulations),
-        dimension_names=list(result.dimension_names),
-        closest_failure=[] if closest is None else [float(v) for v in closest],
-        closest_failure_norm=float(result.closest_failure_norm) if closest is not None else 0.0,
-        # no accepted radius: nothing is bounded (1.0 = the trivial bound)
-        failure_fraction_bound=1.0 if result.failure_fraction_bound is None else float(result.failure_fraction_bound),
-        confidence=float(result.confidence),
+        history_phase=[str(h.phase) for h in result.history],
         log_path=result.log_path or "",
-        warnings=list(result.warnings),
     )
 
 
@@ -195,7 +190,8 @@ def candidate_goal(candidate: Candidate, experiment: str, settings: MinRadSettin
     candidate's seed, logged as ``log_mode`` ("" = the experiment's)."""
     return minrad_goal(experiment, candidate.parameters, samples=settings.samples, iterations=settings.iterations,
                        max_radius=settings.max_radius, strategy=settings.strategy, seed=int(candidate.seed),
-                       log_mode=log_mode)
+                       log_mode=log_mode, refine_budget=settings.refine_budget,
+                       verify_samples=settings.verify_samples, confidence=settings.confidence)
 
 
 def candidate_result(result: MinRad.Result, cancelled: bool = False) -> CandidateResult:

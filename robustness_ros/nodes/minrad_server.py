@@ -18,6 +18,7 @@ from robustness_interfaces.action import MinRad
 from ..core.evaluation.pools import open_pool
 from ..core.minrad.run import MinRadRun
 from ..core.minrad.settings import RequestError
+from ..core.minrad.wording import result_lines
 from . import convert
 from .goal_server import RESULT_TIMEOUT, GoalServer
 from .runtime import declare, run_node
@@ -85,8 +86,8 @@ class MinRadServer(GoalServer):
         except Exception as exc:  # a broken system or pool: the goal fails, the server lives on
             return self.fail(goal_handle, "run failed", exc, log_path=run.log_path or "")
         msg = self.finish(goal_handle, convert.minrad_result(result), result.cancelled, "the bracket is partial")
-        log.info(f"MinRad {run.experiment.name}: R* in [{result.radius:.4f}, {result.radius_upper:.4f}] "
-                 f"after {result.simulations} simulations")
+        log.info(f"MinRad {run.experiment.name} after {result.simulations} simulations: "
+                 + "; ".join(result_lines(result, [d.unit for d in run.experiment.space.dimensions])))
         return msg
 
     def close(self) -> None:

@@ -37,10 +37,11 @@ def test_minrad_json_brackets_the_known_radius():
 def test_param_and_set_reach_the_system_and_the_summary_is_readable():
     out = robustness("minrad", "analytic_ball", "--param", "scale=1.5", "--set", "minrad.samples=8", "--workers", "2")
     assert out.returncode == 0, out.stderr
-    lo, hi = (float(v) for v in out.stdout.split("in [")[1].split("]")[0].split(","))
-    # R*(scale) = scale * R*; the anisotropic cap just above R* may be missed within one resolution step
-    assert lo - 2.0 ** -8 <= 1.5 * R_STAR <= hi
-    assert "simulations" in out.stdout and "closest failure" in out.stdout
+    hi = float(out.stdout.split("R* <= ")[1].split(",")[0])
+    lo = float(out.stdout.split("samples at |u| = ")[1].split(":")[0])
+    # R*(scale) = scale * R*: certified above it, the statistical lower end within a resolution step of it
+    assert lo - 2.0 ** -8 <= 1.5 * R_STAR <= hi <= 1.5 * R_STAR + 0.01
+    assert "simulations" in out.stdout and "certified: push_x = " in out.stdout
 
 
 def test_grid_plot_and_json(tmp_path):

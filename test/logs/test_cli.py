@@ -34,7 +34,7 @@ def test_inspect_summarises_the_run(log_path, capsys):
     assert "log mode: failures   decimation: 2" in out
     assert "trials: 6 (4 recovered, 2 failed)   trajectories: 2 (31 steps)" in out  # 16 + 15 kept of 31 and 30
     assert "outcomes: recovered 4, base_height 1, timeout 1" in out
-    assert "estimate: R* in [0.5, 0.5]" in out
+    assert "closest failure at |u| = 0.5, statistical lower end 0.5 (the run did not finish)" in out
     lines = [line.split() for line in out.splitlines() if line.startswith("      ")]
     assert [int(cols[0]) for cols in lines if cols[0].isdigit() and len(cols) > 6] == list(range(6))
 

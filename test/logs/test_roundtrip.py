@@ -45,6 +45,7 @@ def test_rosbags_reads_every_trial_and_value(run):
         "/run_info": "robustness_interfaces/msg/RunInfo", "/disturbance": "robustness_interfaces/msg/Disturbance",
         "/joint_states": "sensor_msgs/msg/JointState", "/base_pose": "geometry_msgs/msg/PoseStamped",
         "/trial": "robustness_interfaces/msg/TrialOutcome", "/iteration": "robustness_interfaces/msg/IterationRecord",
+        "/summary": "robustness_interfaces/msg/MinRadSummary",
     }
     outcomes = [m for topic, _, m in msgs if topic == "/trial"]
     assert [m.trial_id for m in outcomes] == [t.trial_id for t in trials]
@@ -116,7 +117,7 @@ def test_mcap_profile_channels_qos_and_compression(run):
         reader = make_reader(fh)
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
-        assert len(summary.channels) == 6
+        assert len(summary.channels) == 7  # every topic of the log, registered up front
         for channel in summary.channels.values():
             assert channel.message_encoding == "cdr"
             schema = summary.schemas[channel.schema_id]
@@ -172,3 +173,29 @@ def test_own_reader_matches_what_was_written(run):
         assert math.isclose(t, DECIMATION / 240, abs_tol=1e-9) and names == JOINTS and pos.shape == (12,)
         assert eff.shape == (12,)  # trial 2 has efforts
         assert list(log.joint_states(1))[0][4].shape == (0,)  # trial 1 has none
+
+
+def test_the_run_result_is_the_last_record_and_rosbags_reads_it(tmp_path):
+    """A finished run ends its log with /summary: both ends, the critical disturbance and
+    p(r), as the run returned them, readable by an independent reader."""
+    from rosbags.highlevel import AnyReader
+
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.logs.reader import open_log
+    from robustness_ros.core.minrad.run import MinRadRun
+
+    with SerialPool() as pool:
+        result = MinRadRun.from_request("analytic_ball", log_mode="trials", log_directory=str(tmp_path),
+                                        seed=5).execute(pool)
+    with AnyReader([Path(result.log_path)]) as reader:
+        (conn,) = [c for c in reader.connections if c.topic == "/summary"]
+        ((_, _, raw),) = list(reader.messages(connections=[conn]))
+        m = reader.deserialize(raw, conn.msgtype)
+    assert m.certified and m.radius_upper == result.radius_upper and m.radius_lower == result.radius
+    assert list(m.closest_failure) == list(result.closest_failure) and m.lower_samples == result.lower_samples
+    assert list(m.profile_samples) == [r.samples for r in result.profile]
+    assert list(m.profile_failures) == [r.failures for r in result.profile]
+    with open_log(result.log_path) as log:
+        assert log.result["radius_upper"] == result.radius_upper
+        assert log.result["critical_direction"] == [float(v) for v in result.critical_direction]
+        assert {t.phase for t in log.trials} >= {"origin", "search", "verify"}

@@ -58,12 +58,13 @@ def client(ros_context, server):
 
 def test_goal_matches_core_and_reports_every_iteration(client):
     feedback = []
-    goal = MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="trials")
+    goal = MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=11, log_mode="trials",
+                       strategy="bisection")
     _, result_future = send(client, goal, feedback=lambda m: feedback.append(m.feedback))
     response = wait_future(result_future, 120.0)
     result = response.result
     assert result.success, result.message
-    expected = core_minrad(samples=6, iterations=5, seed=11)
+    expected = core_minrad(samples=6, iterations=5, seed=11, strategy="bisection")
     assert result.radius_lower == pytest.approx(expected.radius, abs=0)
     assert result.radius_upper == pytest.approx(expected.radius_upper, abs=0)
     assert list(result.history) == [h.radius for h in expected.history]
@@ -71,6 +72,26 @@ def test_goal_matches_core_and_reports_every_iteration(client):
     assert result.resolution == pytest.approx(2.0 ** -5 * expected.history[0].radius)
     assert {f.iteration for f in feedback} == set(range(5)), "feedback missing for some iteration"
     assert result.log_path.endswith(".mcap")
+
+
+def test_default_goal_reports_both_ends_as_the_core_does(client):
+    """The default (critical) strategy: the certified upper end with its disturbance, the
+    statistical lower end, p(r), all equal to the core's answer for the same request."""
+    feedback = []
+    goal = MinRad.Goal(experiment=EXPERIMENT, samples=6, iterations=5, seed=3, log_mode="off")
+    _, result_future = send(client, goal, feedback=lambda m: feedback.append(m.feedback))
+    result = wait_future(result_future, 120.0).result
+    assert result.success, result.message
+    expected = core_minrad(samples=6, iterations=5, seed=3)
+    assert result.strategy == expected.strategy == "critical"
+    assert result.certified and expected.certified
+    assert result.radius_upper == expected.radius_upper and result.radius_lower == expected.radius
+    assert list(result.closest_failure) == list(expected.closest_failure)
+    assert list(result.critical_direction) == pytest.approx(list(expected.critical_direction), abs=0)
+    assert result.lower_samples == expected.lower_samples and result.simulations == expected.simulations
+    assert list(result.profile_samples) == [r.samples for r in expected.profile]
+    assert list(result.history_phase) == [h.phase for h in expected.history]
+    assert {"search", "verify"} <= {f.phase for f in feedback}
 
 
 @pytest.mark.parametrize("goal, field", [

@@ -32,8 +32,9 @@ def test_send_minrad_prints_feedback_and_the_core_result(tmp_path):
         shaped = MinRadRun.from_request("ellipsoid", {"shape": 0.6}, samples=6, iterations=4, seed=2,
                                         log_mode="off").execute(pool)
     assert text.returncode == 0, text.stderr
-    assert "[feedback] iteration 1/4" in text.stdout
-    assert f"R* in [{expected.radius:.4f}, {expected.radius_upper:.4f}]" in text.stdout
+    assert "[feedback] search iteration" in text.stdout and "[feedback] verify iteration" in text.stdout
+    assert f"R* <= {expected.radius_upper:.6g}, certified: " in text.stdout
+    assert f"uniform samples at |u| = {expected.radius:.6g}: the failing fraction" in text.stdout
     result = json.loads(as_json.stdout)
     assert result["success"] and result["radius_lower"] == shaped.radius and result["radius_upper"] == shaped.radius_upper
     assert rejected.returncode == 1 and "goal.samples" in rejected.stdout

@@ -1,9 +1,11 @@
 """Plots for verification, drawn with matplotlib's Agg backend (no display needed).
 
-``plot_grid`` draws the brute-force recover/fail map in physical units with the minRad
-bracket over it: the circle ``|u| = R`` in normalised D is an ellipse (piecewise, for
-asymmetric bounds) in physical units. ``plot_bisection_history`` draws the radius tested
-in each bisection iteration and whether it held, with the final bracket.
+``plot_grid`` draws the brute-force recover/fail map in physical units with minRad's two
+ends over it: the circle ``|u| = R`` in normalised D is an ellipse (piecewise, for
+asymmetric bounds) in physical units. ``plot_profile`` draws p(r), the failing fraction of
+every uniformly sampled sphere with its interval, and the two ends.
+``plot_bisection_history`` draws the radius tested in each bisection iteration and whether
+it held.
 """
 
 from __future__ import annotations
@@ -41,13 +43,12 @@ def plot_grid(grid: GridMap, path: str | Path, result=None, title: str = "") -> 
     ax.scatter(x[failed], y[failed], s=12, c="tab:red", marker="x", label="fails")
     if result is not None:
         lo = radius_curve(grid.space, result.radius)
-        ax.plot(lo[:, 0], lo[:, 1], "k-", lw=1.6, label=f"minRad R = {result.radius:.4g}")
-        if result.radius_upper > result.radius:
-            hi = radius_curve(grid.space, result.radius_upper)
-            ax.plot(hi[:, 0], hi[:, 1], "k--", lw=1.0, label=f"upper {result.radius_upper:.4g}")
+        ax.plot(lo[:, 0], lo[:, 1], "k--", lw=1.0, label=f"R_lo = {result.radius:.4g} (statistical)")
         if result.closest_failure is not None:
+            hi = radius_curve(grid.space, result.radius_upper)
+            ax.plot(hi[:, 0], hi[:, 1], "k-", lw=1.6, label=f"R_hi = {result.radius_upper:.4g} (certified)")
             cf = result.closest_failure
-            ax.plot([cf[0]], [cf[1]], "*", ms=12, c="tab:orange", label="closest failure")
+            ax.plot([cf[0]], [cf[1]], "*", ms=12, c="tab:orange", label="critical disturbance")
     d0, d1 = grid.space.dimensions
     ax.set_xlabel(f"{d0.name} [{d0.unit}]" if d0.unit else d0.name)
     ax.set_ylabel(f"{d1.name} [{d1.unit}]" if d1.unit else d1.name)
@@ -68,7 +69,8 @@ def plot_bisection_history(radii, recovered, radius_lower: float, radius_upper: 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     its = np.arange(1, len(radii) + 1)
-    ax.axhspan(radius_lower, radius_upper, color="0.85", label=f"R* in [{radius_lower:.4g}, {radius_upper:.4g}]")
+    ax.axhspan(radius_lower, radius_upper, color="0.85",
+               label=f"R_lo {radius_lower:.4g} (statistical), R_hi {radius_upper:.4g} (certified)")
     ax.plot(its, radii, "-", c="0.5", lw=1.0)
     ok = np.asarray(recovered, dtype=bool)
     ax.scatter(its[ok], np.asarray(radii)[ok], c="tab:green", marker="o", zorder=3, label="all samples recovered")
@@ -80,6 +82,39 @@ def plot_bisection_history(radii, recovered, radius_lower: float, radius_upper: 
     ax.grid(alpha=0.3)
     ax.set_title(title or "minRad bisection")
     ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_profile(radius, samples, failures, low, high, radius_lower: float, radius_upper: float | None,
+                 path: str | Path, title: str = "") -> Path:
+    """Save p(r): per uniformly sampled sphere its failing fraction ``failures / samples``
+    with the interval ``[low, high]``, the statistical lower end and (when certified) the
+    upper end as vertical lines."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    r = np.asarray(radius, dtype=float)
+    n = np.maximum(np.asarray(samples, dtype=float), 1)
+    p = np.asarray(failures, dtype=float) / n
+    lo, hi = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    ax.errorbar(r, p, yerr=[p - lo, hi - p], fmt="o", ms=4, c="tab:blue", ecolor="0.6", capsize=2,
+                label="failing fraction of a sphere (95 % interval)")
+    for x, y, k, m in zip(r, p, failures, samples, strict=True):
+        ax.annotate(f"{k}/{m}", (x, y), textcoords="offset points", xytext=(3, 4), fontsize=6, color="0.3")
+    ax.axvline(radius_lower, c="tab:green", ls="--", lw=1.2, label=f"R_lo = {radius_lower:.4g} (statistical)")
+    if radius_upper is not None:
+        ax.axvline(radius_upper, c="tab:red", ls="-", lw=1.2, label=f"R_hi = {radius_upper:.4g} (certified)")
+    ax.set_xlabel("radius |u| (normalised)")
+    ax.set_ylabel("failing fraction p(r)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlim(left=0)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "failing-fraction profile p(r)")
+    ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

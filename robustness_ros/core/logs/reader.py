@@ -31,6 +31,13 @@ from .topics import RECORD_TOPICS
 MAGIC = b"\x89MCAP0\r\n"
 
 
+def _plain(value):
+    """A decoded message field as plain Python (lists of floats, ints, strings)."""
+    if isinstance(value, (str, bool, int, float)):
+        return value
+    return [_plain(v) for v in value]
+
+
 class LogReadError(ValueError):
     """A log file cannot be read; the message names the file and the problem."""
 
@@ -60,6 +67,7 @@ class TrialInfo:
     wall_duration: float
     start_ns: int  # the trial's time origin on the log timeline (header.stamp)
     end_ns: int    # log time of the outcome, the trial's last instant
+    phase: str = ""  # the step of the run that simulated it (empty in logs written before phases)
 
     @property
     def outcome(self) -> str:
@@ -76,6 +84,7 @@ class IterationInfo:
     samples_total: int
     failures: int
     all_recovered: bool
+    phase: str = ""
 
 
 
@@ -170,6 +179,7 @@ class LogFile:
         self.run_info = RunInfo()
         self.trials: list[TrialInfo] = []
         self.iterations: list[IterationInfo] = []
+        self.result: dict | None = None  # the run's /summary (None: the run did not finish, or an older log)
         topics = [t for t in RECORD_TOPICS if t in self.topics and t != "/disturbance"]
         for _, channel, message, m in self._reader.iter_decoded_messages(topics=topics):
             if channel.topic == "/run_info":
@@ -185,12 +195,15 @@ class LogFile:
                     normalized=np.asarray(m.normalized, dtype=float), physical=np.asarray(m.physical, dtype=float),
                     recovered=bool(m.recovered), reason=m.reason, sim_duration=float(m.sim_duration),
                     wall_duration=float(m.wall_duration), start_ns=stamp.sec * 1_000_000_000 + stamp.nanosec,
-                    end_ns=message.log_time))
+                    end_ns=message.log_time, phase=str(getattr(m, "phase", ""))))
             elif channel.topic == "/iteration":
                 self.iterations.append(IterationInfo(
                     iteration=int(m.iteration), radius=float(m.radius), radius_lower=float(m.radius_lower),
                     radius_upper=float(m.radius_upper), samples_done=int(m.samples_done),
-                    samples_total=int(m.samples_total), failures=int(m.failures), all_recovered=bool(m.all_recovered)))
+                    samples_total=int(m.samples_total), failures=int(m.failures), all_recovered=bool(m.all_recovered),
+                    phase=str(getattr(m, "phase", ""))))
+            elif channel.topic == "/summary":
+                self.result = {k: _plain(getattr(m, k)) for k in m.__slots__ if k != "header"}
         self.trials.sort(key=lambda t: t.end_ns)
         self._ends = [t.end_ns for t in self.trials]
         self._by_id = {t.trial_id: i for i, t in enumerate(self.trials)}

@@ -8,6 +8,7 @@ Every per-trial message has ``header.frame_id = f"trial_{id}"``:
 ``/base_pose``     geometry_msgs/PoseStamped, every recorded step when the trajectory has one
 ``/trial``         robustness_interfaces/TrialOutcome, at each trial's end
 ``/iteration``     robustness_interfaces/IterationRecord, after each bisection iteration
+``/summary``       robustness_interfaces/MinRadSummary, once, the run's result (both ends, p(r))
 
 One table, used by the writer (to register channels), the reader (to pick the record
 topics) and the schema tests. The QoS metadata is what rosbag2 (Jazzy, metadata version 9)
@@ -27,8 +28,9 @@ TOPICS = {
     "/base_pose": "geometry_msgs/PoseStamped",
     "/trial": "robustness_interfaces/TrialOutcome",
     "/iteration": "robustness_interfaces/IterationRecord",
+    "/summary": "robustness_interfaces/MinRadSummary",
 }
-RECORD_TOPICS = ("/run_info", "/disturbance", "/trial", "/iteration")
+RECORD_TOPICS = ("/run_info", "/disturbance", "/trial", "/iteration", "/summary")
 TRAJECTORY_TOPICS = ("/joint_states", "/base_pose")
 
 

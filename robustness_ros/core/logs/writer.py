@@ -254,7 +254,8 @@ class RunLog:
                     "header": header(start, frame), "trial_id": trial_id, "iteration": int(record.iteration),
                     "radius": float(record.radius), "names": self.names, "normalized": normalized,
                     "physical": physical, "recovered": bool(result.recovered), "reason": str(result.reason),
-                    "sim_duration": float(result.sim_duration), "wall_duration": float(result.wall_duration)}))
+                    "sim_duration": float(result.sim_duration), "wall_duration": float(result.wall_duration),
+                    "phase": str(record.phase)}))
                 self._cursor = end + (self.trial_gap_ns if steps is not None else 1_000_000)
                 self.stats.trials += 1
                 self._maybe_flush()
@@ -275,10 +276,27 @@ class RunLog:
                     "header": header(stamp, f"iteration_{it}"), "iteration": it, "radius": float(record.radius),
                     "radius_lower": float(record.radius_lower), "radius_upper": float(record.radius_upper),
                     "samples_done": int(record.samples_done), "samples_total": int(record.samples_total),
-                    "failures": int(record.failures), "all_recovered": bool(record.all_recovered)}))
+                    "failures": int(record.failures), "all_recovered": bool(record.all_recovered),
+                    "phase": str(record.phase)}))
                 self._cursor += 1_000_000
                 self.stats.iterations += 1
                 self._writer.flush()  # an iteration is a natural checkpoint
+            except OSError as exc:
+                self._failed(exc)
+
+    def summary(self, fields: Mapping[str, Any]) -> None:
+        """Log the run's result once, at its end: ``fields`` of ``robustness_interfaces/MinRadSummary``
+        (all but the header)."""
+        if not self.enabled:
+            return
+        with self._lock:
+            if not self.enabled:
+                return
+            try:
+                stamp = self._cursor
+                self._add("/summary", stamp, encode(TOPICS["/summary"], {"header": header(stamp, "run"), **fields}))
+                self._cursor += 1_000_000
+                self._writer.flush()
             except OSError as exc:
                 self._failed(exc)
 

@@ -71,6 +71,26 @@ class MinRadResult:
             return None
         return u / np.linalg.norm(u)
 
+    def summary_fields(self, experiment: str) -> dict:
+        """The fields of a ``robustness_interfaces/MinRadSummary`` message (the log's ``/summary``)."""
+        def vector(v):
+            return [] if v is None else [float(x) for x in v]
+
+        return {
+            "experiment": experiment, "strategy": self.strategy, "seed": int(self.seed), "cancelled": self.cancelled,
+            "certified": self.certified, "radius_upper": float(self.radius_upper),
+            "dimension_names": list(self.dimension_names), "closest_failure": vector(self.closest_failure),
+            "closest_failure_normalized": vector(self.closest_failure_normalized),
+            "critical_direction": vector(self.critical_direction), "radius_lower": float(self.radius),
+            "lower_samples": int(self.lower_samples),
+            "failure_fraction_bound": 1.0 if self.failure_fraction_bound is None else float(self.failure_fraction_bound),
+            "confidence": float(self.confidence), "resolution": float(self.resolution), "refinement": self.refinement,
+            "simulations": int(self.simulations),
+            "profile_radius": [r.radius for r in self.profile], "profile_samples": [r.samples for r in self.profile],
+            "profile_failures": [r.failures for r in self.profile], "profile_low": [r.p_low for r in self.profile],
+            "profile_high": [r.p_high for r in self.profile], "warnings": list(self.warnings),
+        }
+
     def to_dict(self) -> dict:
         """JSON-ready (lists instead of arrays)."""
         out = asdict(self)

@@ -74,6 +74,7 @@ class MinRadRun:
             result = run_experiment_minrad(exp, pool, parameters=self.parameters, settings=s,
                                            record=log.record_trajectories, on_trial=trial, on_iteration=iteration,
                                            should_stop=should_stop)
+            log.summary(result.summary_fields(exp.name))
         result.log_path = self.log_path
         return result
 
