@@ -1,7 +1,6 @@
 """Brute-force verification: a grid over a 2-D disturbance space, every node simulated.
 
-The recover/fail map is the ground truth minRad is checked against (DESIGN.md 1,
-verification): the closest failing node bounds R* from above, up to the grid spacing.
+The recover/fail map is the ground truth minRad is checked against: the closest failing node bounds R* from above, up to the grid spacing.
 Nodes are spaced evenly in normalised coordinates (``[-1, 1]`` per two-sided dimension,
 ``[0, 1]`` per one-sided one), so the map is drawn in physical units without distortion of
 what minRad sees.

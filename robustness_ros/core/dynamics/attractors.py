@@ -2,7 +2,7 @@
 
 A system settles onto a *fixed point* (standing still) or a *limit cycle* (a periodic
 motion under periodic forcing with period ``T = m * dt``). States are compared by RMSE over
-the tracked coordinates only (:func:`rmse`), never by equality (DESIGN.md 1).
+the tracked coordinates only (:func:`rmse`), never by equality.
 
 Angles are compared on plain differences unless the attractor says a coordinate is
 ``angular`` (then differences are wrapped to ``[-pi, pi)``): for a pendulum, ending at

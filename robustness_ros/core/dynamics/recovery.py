@@ -1,6 +1,6 @@
 """Recovery evaluation of a batch of trials integrated together.
 
-Each trial ends as soon as its outcome is decided (DESIGN.md 1): it *recovers* once it has
+Each trial ends as soon as its outcome is decided: it *recovers* once it has
 converged to the attractor (phase-aligned for a limit cycle) and stayed within ``eps`` for
 the verification window; it *fails* early when a task predicate fires (non-finite state,
 divergence, a fall ...) or when it stays far from the attractor for too long; it fails with

@@ -1,7 +1,7 @@
 """Disturbance and parameter spaces: named, bounded dimensions and their normalisation.
 
 A disturbance space D has dimensions with physical bounds ``lower <= 0 <= upper``; the
-algorithms work in normalised coordinates ``u`` with ``|u_i| <= 1`` (see DESIGN.md 1):
+algorithms work in normalised coordinates ``u`` with ``|u_i| <= 1``:
 ``s_i = u_i * upper_i`` for ``u_i >= 0`` and ``s_i = |u_i| * lower_i`` for ``u_i < 0``.
 A one-sided dimension (``lower == 0``) folds negative ``u_i`` onto the positive side.
 A parameter space P is a box normalised to ``[0, 1]`` per dimension.
