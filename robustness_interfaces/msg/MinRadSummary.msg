@@ -27,3 +27,4 @@ uint32[] profile_failures
 float64[] profile_low
 float64[] profile_high
 string[] warnings
+string[] attractor_warnings   # the settled state is not the expected attractor (also in warnings)

@@ -7,3 +7,4 @@ float64[] parameter_values
 int64 seed
 string package_version
 string command             # what started the run (goal, CLI command line)
+string[] warnings          # what the attractor check found wrong before the first radius (empty: nothing)

@@ -122,14 +122,19 @@ def optimize_summary(result: OptimizationResult) -> str:
     lines = [f"experiment      {result.experiment} ({result.method}, seed {result.settings.seed})"]
     if result.best is not None:
         b = result.best
-        lines.append(f"best            {_fmt_params(b.parameters)}: R* in [{b.radius:.5g}, "
-                     f"{b.radius_upper:.5g}] (candidate {b.index}, generation {b.generation})")
+        lines.append(f"best            {_fmt_params(b.parameters)}: R* <= {b.radius_upper:.5g} (certified), no "
+                     f"failure in the samples at {b.radius:.5g} (candidate {b.index}, generation {b.generation})")
     if result.mean is not None:
         lines.append(f"CMA-ES mean     {_fmt_params(result.mean.parameters)} (sigma {result.mean.sigma:.3g})")
     lines.append(f"evaluations     {result.evaluations} in {result.generations} generations, "
                  f"{result.simulations} simulations, {result.elapsed:.1f} s")
     lines.append("history         " + " ".join(f"{h.best_radius:.4g}" for h in result.history))
     lines.append(f"stopped         {', '.join(result.stop_reasons) or '-'}")
+    invalid = [c for c in result.candidates if c.invalid]
+    if invalid:
+        lines.append(f"invalid         {len(invalid)} candidate(s) settled on another attractor and scored 0: "
+                     + ", ".join(f"{c.index} ({_fmt_params(c.parameters)})" for c in invalid[:5])
+                     + (" ..." if len(invalid) > 5 else ""))
     lines += [f"warning         {w}" for w in result.warnings]
     lines.append(f"report          {result.report_path}")
     lines += [f"plot            {p}" for p in result.plots.values()]

@@ -199,7 +199,7 @@ def candidate_result(result: MinRad.Result, cancelled: bool = False) -> Candidat
     optimisation stopped it)."""
     return CandidateResult(float(result.radius_lower), float(result.radius_upper), float(result.resolution),
                            int(result.simulations), bool(result.cancelled) or cancelled, result.log_path,
-                           list(result.warnings))
+                           list(result.warnings), invalid="; ".join(result.attractor_warnings))
 
 
 # --- simulator and replay -------------------------------------------------------------

@@ -211,7 +211,7 @@ def test_report_and_checkpoint_keep_their_keys(pool, tmp_path):
     assert set(report["settings"]) == settings and set(saved["settings"]) == settings | {"experiment_raw"}
     assert (report["settings"]["samples"], report["settings"]["iterations"]) == (4, 3)
     candidate = {"index", "generation", "x", "parameters", "seed", "radius", "radius_upper", "resolution",
-                 "simulations", "cancelled", "log_path", "warnings", "error", "score"}
+                 "simulations", "cancelled", "log_path", "warnings", "error", "invalid", "score"}
     assert all(set(c) == candidate for c in report["candidates"] + saved["candidates"])
     assert report["best"] == max(report["candidates"], key=lambda c: (c["score"], -c["index"]))
     generation = {"generation", "evaluations", "seed", "sigma", "mean_x", "mean_parameters",

@@ -143,5 +143,17 @@ class TrialRunner:
         """The results of a prepared task in order, and whether its system runs vectorised batches."""
         system = self._prepared[1] if self.is_prepared(task) else self.system(task.key, task.factory, task.parameters)
         if len(task.disturbances) == 1:
-            return [run_one(system, task.disturbances[0], task.record)], is_batch(system)
-        return run_many(system, task.disturbances, task.record), is_batch(system)
+            results = [run_one(system, task.disturbances[0], task.record)]
+        else:
+            results = run_many(system, task.disturbances, task.record)
+        return with_system_warnings(results, system), is_batch(system)
+
+
+def with_system_warnings(results: list[TrialResult], system) -> list[TrialResult]:
+    """Attach what the system found wrong with its settled state (e.g. not the expected
+    attractor) to every result, so the caller, not only the worker, knows it."""
+    warnings = list(getattr(system, "warnings", None) or [])
+    if warnings:
+        for r in results:
+            r.info["system_warnings"] = warnings
+    return results

@@ -51,6 +51,7 @@ class RunInfo:
     package_version: str = ""
     command: str = ""
     start_ns: int = 0
+    warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -187,7 +188,7 @@ class LogFile:
                     experiment=m.experiment, experiment_yaml=m.experiment_yaml,
                     parameters=dict(zip(m.parameter_names, (float(v) for v in m.parameter_values), strict=False)),
                     seed=int(m.seed), package_version=m.package_version, command=m.command,
-                    start_ns=message.log_time)
+                    start_ns=message.log_time, warnings=list(getattr(m, "warnings", [])))
             elif channel.topic == "/trial":
                 stamp = m.header.stamp
                 self.trials.append(TrialInfo(

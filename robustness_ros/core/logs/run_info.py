@@ -3,7 +3,8 @@
 A plain dict (:func:`make_run_info`) so callers can add to it; the writer turns it into
 the ``/run_info`` message (:func:`run_info_message`), the first message of every log.
 Keys: ``experiment``, ``experiment_yaml`` (the resolved experiment), ``parameters`` (design
-parameters, physical units), ``seed``, ``package_version``, ``command`` and
+parameters, physical units), ``seed``, ``package_version``, ``command``, ``warnings``
+(what the system found wrong with its settled state before the run started) and
 ``disturbance_names`` (the names of the disturbance dimensions, written with every trial
 and disturbance; not part of the ``/run_info`` message, whose experiment YAML has them).
 """
@@ -60,4 +61,5 @@ def run_info_message(info: Mapping[str, Any], log_time: int) -> dict:
         "seed": int(info.get("seed", 0)),
         "package_version": str(info.get("package_version") or __version__),
         "command": str(info.get("command", "")),
+        "warnings": [str(w) for w in info.get("warnings") or []],
     }

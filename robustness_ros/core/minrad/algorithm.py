@@ -25,6 +25,7 @@ from ..evaluation.contract import Evaluation, as_should_stop
 from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult
+from .attractor_check import AttractorCheck, system_warnings
 from .confidence import clopper_pearson_upper
 from .profile import SphereSample, profile_of
 from .result import MinRadResult
@@ -45,17 +46,20 @@ def minimal_radius(
     on_trial: Callable[[TrialRecord], None] | None = None,
     on_iteration: Callable[[IterationRecord], None] | None = None,
     should_stop: Callable[[], bool] | threading.Event | None = None,
+    check: AttractorCheck | None = None,
 ) -> MinRadResult:
     """Run minRad with ``settings``. ``evaluate(physical (n, d), on_result=, should_stop=) -> Evaluation``
     simulates a batch with minRad's stop-on-first-failure rule (e.g. a partial
     :meth:`EvaluationPool.evaluate`; it is also called with ``stop_on_failure=False`` for
     the adaptive strategy's probes). ``should_stop`` is a callable or a ``threading.Event``.
-    The ``critical`` strategy has its own run (:func:`~.critical.critical_radius`)."""
+    The ``critical`` strategy has its own run (:func:`~.critical.critical_radius`). With an
+    attractor ``check`` (:mod:`.attractor_check`) its origin trial is the run's and its
+    trials are counted; without one the origin is simulated here."""
     if settings.strategy == "critical":
         from .critical import critical_radius
 
         return critical_radius(evaluate, space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                               should_stop=should_stop)
+                               should_stop=should_stop, check=check)
     should_stop = as_should_stop(should_stop)
     max_radius, iterations, confidence = settings.max_radius, settings.iterations, settings.confidence
     d = space.dim
@@ -65,6 +69,7 @@ def minimal_radius(
     history: list[IterationRecord] = []
     warnings: list[str] = []
     counts = {"counted": 0, "total": 0, "trial_id": 0}
+    seen: list = []  # every result, for the warnings the system attached
     cancelled = False
 
     def run(normalized: np.ndarray, iteration: int, radius: float, stop_on_failure: bool = True,
@@ -77,6 +82,7 @@ def minimal_radius(
                                      physical[i].copy(), result, phase))
 
         ev = evaluate(physical, on_result=on_result, should_stop=should_stop, stop_on_failure=stop_on_failure)
+        seen.extend(ev.results)
         counts["trial_id"] += len(ev.results)
         counts["counted"] += len(ev.results)
         counts["total"] += ev.executed
@@ -84,6 +90,8 @@ def minimal_radius(
 
     def result(r_lo, r_hi, closest, bound_n, origin_ok=True) -> MinRadResult:
         bound = clopper_pearson_upper(0, bound_n, confidence) if bound_n else None
+        attractor = system_warnings(seen)
+        warnings[:0] = [w for w in attractor if w not in warnings]
         return MinRadResult(
             radius=float(r_lo), radius_upper=float(r_hi), resolution=max_radius * 2.0 ** -iterations,
             history=history, simulations=counts["counted"], simulations_total=counts["total"],
@@ -93,9 +101,14 @@ def minimal_radius(
             failure_fraction_bound=bound, confidence=confidence, warnings=warnings, cancelled=cancelled,
             strategy=settings.strategy, seed=settings.seed, samples=settings.samples, iterations=iterations,
             max_radius=max_radius, dimension_names=space.names, origin_recovered=origin_ok, lower_samples=bound_n,
-            profile=profile_of(spheres, confidence))
+            profile=profile_of(spheres, confidence), attractor_warnings=attractor)
 
-    origin = run(np.zeros((1, d)), ORIGIN_ITERATION, 0.0, phase="origin")
+    if check is not None:
+        seen.extend([check.origin, *check.probes])
+        counts.update(counted=check.simulations, total=check.executed, trial_id=len(check.records))
+        origin = Evaluation(results=[check.origin], executed=0, cancelled=check.cancelled)
+    else:
+        origin = run(np.zeros((1, d)), ORIGIN_ITERATION, 0.0, phase="origin")
     if origin.cancelled or not origin.results:
         cancelled = True
         return result(0.0, max_radius, None, 0)

@@ -14,10 +14,12 @@ import threading
 from collections.abc import Callable, Mapping
 
 from ..evaluation import CallableSystemFactory, EvaluationPool, ExperimentSystemFactory, make_pool
+from ..evaluation.contract import as_should_stop
 from ..model.experiment import Experiment
 from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from .algorithm import minimal_radius
+from .attractor_check import AttractorCheck, AttractorError, check_attractor
 from .result import MinRadResult
 from .settings import MinRadSettings, design_parameters
 
@@ -82,5 +84,24 @@ def run_experiment_minrad(
     values = design_parameters(experiment, parameters)
     factory = factory or ExperimentSystemFactory.from_experiment(experiment)
     evaluate = functools.partial(pool.evaluate, factory, parameters=values, record=record)
+    check = attractor_check(experiment, evaluate, settings, on_trial=on_trial, should_stop=should_stop)
+    refuse_unstable(experiment, check)
     return minimal_radius(evaluate, experiment.space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                          should_stop=should_stop)
+                          should_stop=should_stop, check=check)
+
+
+def attractor_check(experiment: Experiment, evaluate, settings: MinRadSettings, *, on_trial: OnTrial | None = None,
+                    should_stop: ShouldStop | None = None) -> AttractorCheck:
+    """The experiment's attractor check (:mod:`.attractor_check`): the origin, and the tiny
+    sphere unless ``attractor.stability_check`` is false."""
+    att = experiment.attractor
+    return check_attractor(evaluate, experiment.space, radius=att.stability_radius,
+                           samples=att.stability_samples if att.stability_check else 0, seed=settings.seed,
+                           on_trial=on_trial, should_stop=as_should_stop(should_stop))
+
+
+def refuse_unstable(experiment: Experiment, check: AttractorCheck) -> None:
+    """Raise :class:`AttractorError` when the check found the settled state is not an attractor."""
+    problem = check.problem()
+    if problem and experiment.attractor.stability_check:
+        raise AttractorError(f"{experiment.name}: {problem}")

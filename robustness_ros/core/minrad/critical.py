@@ -35,6 +35,7 @@ import numpy as np
 from ..evaluation.contract import as_should_stop
 from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
+from .attractor_check import AttractorCheck, system_warnings
 from .profile import profile_of
 from .rays import Ray, run_rays, unit
 from .refine import BoundaryPoint, refine
@@ -57,9 +58,11 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 def critical_radius(evaluate: Callable, space: DisturbanceSpace, settings: MinRadSettings, *,
                     on_trial: Callable[[TrialRecord], None] | None = None,
                     on_iteration: Callable[[IterationRecord], None] | None = None,
-                    should_stop: Callable[[], bool] | threading.Event | None = None) -> MinRadResult:
+                    should_stop: Callable[[], bool] | threading.Event | None = None,
+                    check: AttractorCheck | None = None) -> MinRadResult:
     """Run the critical strategy (see the module docstring) with ``settings``.
-    ``evaluate(physical (n, d), on_result=, should_stop=, stop_on_failure=) -> Evaluation``."""
+    ``evaluate(physical (n, d), on_result=, should_stop=, stop_on_failure=) -> Evaluation``.
+    With an attractor ``check`` its origin trial is the run's (counted, not simulated again)."""
     s = settings
     d, r_max, h = space.dim, s.max_radius, s.resolution
     session = Session(evaluate, space, total=2 * s.samples * s.iterations, max_radius=r_max,
@@ -95,8 +98,13 @@ def critical_radius(evaluate: Callable, space: DisturbanceSpace, settings: MinRa
         if session.best_r < best_before or r <= best_before:  # it found, or started from, the closest failure
             state["status"] = status
 
+    if check is not None:
+        session.start_after(check.simulations, check.executed, len(check.records), [check.origin, *check.probes])
     try:
-        if not session.run(np.zeros((1, d)), True, "origin")[0]:
+        if check is not None and check.cancelled:
+            raise Cancelled
+        origin_ok = check.origin.recovered if check is not None else session.run(np.zeros((1, d)), True, "origin")[0]
+        if not origin_ok:
             state.update(origin=False, status="converged")
             raise _Done
         failures = _search(session, rng, s, search_budget)
@@ -176,6 +184,8 @@ def _result(session: Session, s: MinRadSettings, state: dict, warnings: list[str
     if state["spheres"] > 1:
         warnings.append(f"{state['spheres']} verification spheres were tested (failures below the refined one): "
                         f"the lower end's statement holds at >= {1 - state['spheres'] * (1 - s.confidence):.0%} overall")
+    attractor = system_warnings(session.results)
+    warnings[:0] = attractor
     best = session.best
     r_hi = session.best_r if best is not None else s.max_radius
     if not state["origin"]:
@@ -190,4 +200,4 @@ def _result(session: Session, s: MinRadSettings, state: dict, warnings: list[str
         strategy=s.strategy, seed=s.seed, samples=s.samples, iterations=s.iterations, max_radius=s.max_radius,
         dimension_names=space.names, origin_recovered=state["origin"], lower_samples=n_lo,
         profile=profile_of(session.spheres, s.confidence), phase_simulations=dict(session.phase_simulations),
-        refinement=state["status"] or ("none" if best is None else ""))
+        refinement=state["status"] or ("none" if best is None else ""), attractor_warnings=attractor)

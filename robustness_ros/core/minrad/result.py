@@ -57,6 +57,7 @@ class MinRadResult:
     profile: list[ProfileRow] = field(default_factory=list)
     phase_simulations: dict[str, int] = field(default_factory=dict)
     refinement: str = ""
+    attractor_warnings: list[str] = field(default_factory=list)  # what the system found wrong with its attractor
 
     @property
     def certified(self) -> bool:
@@ -89,6 +90,7 @@ class MinRadResult:
             "profile_radius": [r.radius for r in self.profile], "profile_samples": [r.samples for r in self.profile],
             "profile_failures": [r.failures for r in self.profile], "profile_low": [r.p_low for r in self.profile],
             "profile_high": [r.p_high for r in self.profile], "warnings": list(self.warnings),
+            "attractor_warnings": list(self.attractor_warnings),
         }
 
     def to_dict(self) -> dict:

@@ -9,14 +9,17 @@ file.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 
+from ..evaluation import ExperimentSystemFactory
 from ..evaluation.contract import EvaluationPool
 from ..logs.run_info import make_run_info
 from ..logs.writer import RunLog
 from ..model.experiment import Experiment
 from ..model.records import IterationRecord, TrialRecord
-from .api import run_experiment_minrad
+from .algorithm import minimal_radius
+from .api import attractor_check, refuse_unstable
 from .result import MinRadResult
 from .settings import MinRadSettings, RequestError, design_parameters, request_experiment
 
@@ -55,7 +58,12 @@ class MinRadRun:
                 should_stop: Callable[[], bool] | None = None) -> MinRadResult:
         """Run minRad through ``pool``; the log is closed whatever happens."""
         exp, s = self.experiment, self.settings
-        info = make_run_info(exp, parameters=self.parameters, seed=s.seed, command=self.command or None)
+        factory = ExperimentSystemFactory.from_experiment(exp)
+        record = s.log_mode in ("failures", "all")
+        evaluate = functools.partial(pool.evaluate, factory, parameters=self.parameters, record=record)
+        check = attractor_check(exp, evaluate, s, should_stop=should_stop)  # before the log: its warnings go in
+        info = make_run_info(exp, parameters=self.parameters, seed=s.seed, command=self.command or None,
+                             warnings=check.warnings + ([check.problem()] if check.problem() else []))
         log = RunLog.create(self.log_directory, info, s.log_mode, exp.log.decimation, exp.log.max_steps,
                             dt=exp.system.dt)
         self.log_path = str(log.path) if log.path else None
@@ -71,9 +79,11 @@ class MinRadRun:
                 on_iteration(record)
 
         with log:
-            result = run_experiment_minrad(exp, pool, parameters=self.parameters, settings=s,
-                                           record=log.record_trajectories, on_trial=trial, on_iteration=iteration,
-                                           should_stop=should_stop)
+            for rec in check.records:
+                trial(rec)
+            refuse_unstable(exp, check)  # the log keeps the trials that showed it
+            result = minimal_radius(evaluate, exp.space, s, on_trial=trial, on_iteration=iteration,
+                                    should_stop=should_stop, check=check)
             log.summary(result.summary_fields(exp.name))
         result.log_path = self.log_path
         return result

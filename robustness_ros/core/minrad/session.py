@@ -63,9 +63,16 @@ class Session:
         self.best: np.ndarray | None = None  # the closest failing point, normalised (folded)
         self.best_r = math.inf
         self._trial_id = 0
+        self.results: list[TrialResult] = []  # every decided result (for the warnings systems attach)
         self.last_flags: list[bool] = []  # the decided part of the last batch, also when it was cancelled
 
     # ---- geometry of the folded space ------------------------------------------------
+
+    def start_after(self, simulations: int, executed: int, trials: int, results) -> None:
+        """Count trials simulated before this session (an attractor check) as the run's."""
+        self.simulations, self.executed, self._trial_id = simulations, executed, trials
+        self.phase_simulations["attractor"] = simulations
+        self.results.extend(results)
 
     def fold(self, points: np.ndarray) -> np.ndarray:
         """The canonical representative of points or directions: ``|u_i|`` on one-sided dimensions."""
@@ -110,6 +117,7 @@ class Session:
         ev = self.evaluate(physical, on_result=on_result, should_stop=self.should_stop,
                            stop_on_failure=stop_on_failure)
         flags = [bool(r.recovered) for r in ev.results]
+        self.results.extend(ev.results)
         n = len(flags)
         self._trial_id += n
         self.simulations += n

@@ -86,6 +86,9 @@ class AttractorConfig:
     coordinates: tuple[str, ...] = ()  # tracked subset, empty = all
     expected: tuple[float, ...] | None = None  # expected attractor state (checked)
     expected_tolerance: float = 0.1
+    stability_check: bool = True      # refuse a run whose settled state is not an attractor
+    stability_radius: float = 1e-3    # normalised radius of the check's disturbances
+    stability_samples: int = 8        # how many (directions), each must recover
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,9 @@ def _parse_attractor(doc, dt: float) -> AttractorConfig:
         coordinates=tuple(coords),
         expected=expected,
         expected_tolerance=read_field(doc, "expected_tolerance", "attractor", float, 0.1, positive=True),
+        stability_check=read_field(doc, "stability_check", "attractor", bool, True),
+        stability_radius=read_field(doc, "stability_radius", "attractor", float, 1e-3, positive=True),
+        stability_samples=read_field(doc, "stability_samples", "attractor", int, 8, positive=True),
     )
 
 

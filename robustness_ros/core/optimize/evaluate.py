@@ -63,6 +63,7 @@ class CandidateResult:
     log_path: str = ""
     warnings: list[str] = field(default_factory=list)
     error: str = ""  # the design could not be evaluated (e.g. no attractor): scored R* = 0
+    invalid: str = ""  # its attractor is not the expected one: measured, but scored R* = 0
 
     @classmethod
     def failed(cls, message: str, log_path: str = "") -> CandidateResult:
@@ -72,7 +73,8 @@ class CandidateResult:
     @classmethod
     def from_minrad(cls, result: MinRadResult, log_path: str = "") -> CandidateResult:
         return cls(float(result.radius), float(result.radius_upper), float(result.resolution),
-                   int(result.simulations), bool(result.cancelled), log_path, list(result.warnings))
+                   int(result.simulations), bool(result.cancelled), log_path, list(result.warnings),
+                   invalid="; ".join(result.attractor_warnings))
 
 
 Evaluate = Callable[[Sequence[Candidate], ShouldStop], list[CandidateResult]]
@@ -81,6 +83,8 @@ Evaluate = Callable[[Sequence[Candidate], ShouldStop], list[CandidateResult]]
 def score(result: CandidateResult, samples: int, iterations: int, tie_break: bool = False) -> float:
     """What the optimiser maximises: the radius plus (with ``tie_break``) less than one
     resolution step growing with the simulations that recovered (module docstring)."""
+    if result.invalid or result.error:  # another attractor's radius says nothing about this design's
+        return 0.0
     if not tie_break:
         return float(result.radius)
     cap = 1 + samples * iterations

@@ -33,6 +33,7 @@ class CandidateRecord:
     log_path: str = ""
     warnings: list[str] = field(default_factory=list)
     error: str = ""                # the design could not be evaluated: scored R* = 0
+    invalid: str = ""              # its attractor is not the expected one: scored R* = 0
     score: float = 0.0
 
     @classmethod

@@ -154,7 +154,9 @@ class BulletSystem:
 
     def settle(self) -> Attractor:
         """Run the undisturbed system from its initial pose until the tracked coordinates
-        reach a fixed point, then save that world as the start of every trial."""
+        reach a fixed point, then save that world as the start of every trial. ``warnings``
+        says (for this design only) if it is not the expected attractor."""
+        self.warnings = []
         if self._state_id is not None:
             self.world.discard(self._state_id)
             self._state_id = None

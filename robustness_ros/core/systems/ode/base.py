@@ -211,7 +211,9 @@ class OdeSystem:
 
     def settle(self) -> None:
         """Find the undisturbed attractor; sets ``attractor``, ``start_state`` (full state at
-        phase 0) and ``start_time``; appends to ``warnings`` if it is not the expected one."""
+        phase 0) and ``start_time``; ``warnings`` says (for this design only) if it is not the
+        expected one."""
+        self.warnings = []
         if self.attractor_kind() == "fixed_point":
             self._settle_fixed_point()
         else:
