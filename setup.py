@@ -17,6 +17,10 @@ NODES = {
     "optimizer_node": "robustness_ros.nodes.optimizer_node:main",
 }
 
+# Run-time dependencies without a rosdep key (none in ros/rosdistro for Jazzy): pip installs them.
+# Everything else is declared in package.xml and installed by rosdep.
+PIP_ONLY = ["cma", "mcap", "mcap-ros2-support"]
+
 setup(
     name=PACKAGE,
     version=VERSION,
@@ -28,7 +32,7 @@ setup(
         (f"share/{PACKAGE}/config/ros", sorted(glob("config/ros/*.yaml"))),
         (f"share/{PACKAGE}/urdf", sorted(glob("urdf/*.urdf"))),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", *PIP_ONLY],
     zip_safe=True,
     maintainer="robustness_ros maintainers",
     maintainer_email="maintainers@robustness-ros.dev",

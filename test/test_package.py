@@ -98,22 +98,35 @@ def test_core_imports_no_ros():
                     f"{path.relative_to(ROOT)} imports {name}"
 
 
-# top-level import name -> the package.xml key that provides it (rosdep names for pip packages)
+# top-level import name -> the package.xml (rosdep) key that provides it
 IMPORT_KEYS = {
     "numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm",
     "pybullet": "python3-pybullet-pip", "pybullet_data": "python3-pybullet-pip",
-    "pybullet_utils": "python3-pybullet-pip", "cma": "python3-cma-pip", "mcap": "python3-mcap-pip",
-    "mcap_ros2": "python3-mcap-ros2-support-pip", "zstandard": "python3-mcap-pip",  # mcap's zstd dependency
+    "pybullet_utils": "python3-pybullet-pip",
 }
+# imports with no rosdep key -> the pip requirement of setup.py (PIP_ONLY, install_requires) that provides them
+PIP_IMPORTS = {"cma": "cma", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
+               "zstandard": "mcap"}  # zstandard: mcap's zstd dependency
 OPTIONAL_IMPORTS = {"ray"}  # the Ray backend: an optional extra, imported only when selected
 
 
-def test_package_xml_declares_every_third_party_import():
-    """What the code imports at run time is what package.xml declares (and requirements.in pins)."""
+def setup_py_list(name):
+    """The list literal assigned to NAME at the top of setup.py (read without running it)."""
+    for node in ast.parse(_setup_py()).body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == name for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f"setup.py assigns no {name}")
+
+
+def test_every_third_party_import_is_declared():
+    """What the code imports at run time is a package.xml key or a pip-only requirement of setup.py
+    (and requirements.in pins it)."""
     from catkin_pkg.package import parse_package
 
     pkg = parse_package(str(ROOT / "package.xml"))
     declared = {d.name for d in pkg.exec_depends}
+    pip_only = setup_py_list("PIP_ONLY")
+    assert "install_requires=[\"setuptools\", *PIP_ONLY]" in _setup_py()
     stdlib = set(sys.stdlib_module_names)
     missing = {}
     for path in (ROOT / "robustness_ros").rglob("*.py"):
@@ -127,10 +140,12 @@ def test_package_xml_declares_every_third_party_import():
             for name in names:
                 if name in stdlib or name == "robustness_ros" or name in OPTIONAL_IMPORTS:
                     continue
-                key = IMPORT_KEYS.get(name, name)
-                if key not in declared:
-                    missing.setdefault(key, str(path.relative_to(ROOT)))
-    assert not missing, f"imports not declared in package.xml: {missing}"
+                if name in PIP_IMPORTS:
+                    if PIP_IMPORTS[name] not in pip_only:
+                        missing.setdefault(f"setup.py PIP_ONLY: {PIP_IMPORTS[name]}", str(path.relative_to(ROOT)))
+                elif IMPORT_KEYS.get(name, name) not in declared:
+                    missing.setdefault(f"package.xml: {IMPORT_KEYS.get(name, name)}", str(path.relative_to(ROOT)))
+    assert not missing, f"imports not declared: {missing}"
     requirements = (ROOT / "requirements.in").read_text()
-    for pip_name in ("pybullet", "cma", "mcap", "mcap-ros2-support", "numpy", "pyyaml", "matplotlib", "tqdm"):
+    for pip_name in ("pybullet", "numpy", "pyyaml", "matplotlib", "tqdm", *pip_only):
         assert re.search(rf"^{re.escape(pip_name)}\b", requirements, re.M), f"{pip_name} missing from requirements.in"
