@@ -33,12 +33,14 @@ setup(
         (f"share/{PACKAGE}/urdf", sorted(glob("urdf/*.urdf"))),
     ],
     install_requires=["setuptools", *PIP_ONLY],
+    # colcon test picks pytest when "pytest" is a test extra (setuptools >= 72 drops tests_require,
+    # and colcon then falls back to unittest, which finds no test here)
+    extras_require={"test": ["pytest", "pytest-timeout", "hypothesis", "rosbags"], "ray": ["ray"]},
     zip_safe=True,
     maintainer="robustness_ros maintainers",
     maintainer_email="maintainers@robustness-ros.dev",
     description="Robustness (minimal radius of the recoverable disturbance set) of simulated robots, and design optimisation for it.",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [f"{name} = {target}" for name, target in NODES.items()]
         + ["robustness = robustness_ros.cli:main"],
