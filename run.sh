@@ -84,7 +84,7 @@ setup() {
   # the ROS way, so the ament index and share/robustness_ros find this package.
   mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/robustness_ros"
   ln -sfn "$ROOT/resource/robustness_ros" "$VENV/share/ament_index/resource_index/packages/robustness_ros"
-  for item in package.xml config urdf; do ln -sfn "$ROOT/$item" "$VENV/share/robustness_ros/$item"; done
+  for item in package.xml config urdf launch; do ln -sfn "$ROOT/$item" "$VENV/share/robustness_ros/$item"; done
   flock -u 9
   log "environment ready in $((SECONDS - t0)) s ($VENV)"
 }

@@ -31,6 +31,7 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/ros", sorted(glob("config/ros/*.yaml"))),
         (f"share/{PACKAGE}/urdf", sorted(glob("urdf/*.urdf"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),  # ros2 launch robustness_ros NAME
     ],
     install_requires=["setuptools", *PIP_ONLY],
     # colcon test picks pytest when "pytest" is a test extra (setuptools >= 72 drops tests_require,

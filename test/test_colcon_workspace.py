@@ -105,6 +105,8 @@ def test_plain_colcon_build_and_test_with_the_link(tmp_path):
     assert (share / "robustness_ros" / "package.xml").is_file()
     assert (share / "robustness_ros" / "config" / "laikago_push.yaml").is_file()
     assert (share / "robustness_ros" / "urdf" / "pendulum.urdf").is_file()
+    for launch_file in ("minrad.launch.py", "replay.launch.py"):
+        assert (share / "robustness_ros" / "launch" / launch_file).is_file(), launch_file
     for node in ("minrad_server", "simulator_node", "replay_node", "optimizer_node", "robustness"):
         assert os.access(install / "robustness_ros" / "lib" / "robustness_ros" / node, os.X_OK), node
 

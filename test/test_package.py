@@ -27,7 +27,7 @@ def test_package_xml_is_valid_format3_ament_python():
     version_py = (ROOT / "robustness_ros" / "core" / "version.py").read_text()  # setup.py reads the version there
     assert re.search(rf'__version__ = "{re.escape(pkg.version)}"', version_py), "version.py and package.xml differ"
     exec_deps = {d.name for d in pkg.exec_depends}
-    assert {"rclpy", "sensor_msgs", "geometry_msgs", "robustness_interfaces"} <= exec_deps
+    assert {"rclpy", "sensor_msgs", "geometry_msgs", "robustness_interfaces", "launch", "launch_ros"} <= exec_deps
     import robustness_ros
 
     assert robustness_ros.__version__ == pkg.version
@@ -50,7 +50,7 @@ def test_setup_py_installs_marker_config_urdf_and_package_xml():
     tree = ast.parse(_setup_py())
     text = _setup_py()
     assert '"share/ament_index/resource_index/packages"' in text and (ROOT / "resource" / "robustness_ros").is_file()
-    for share in ("config", "urdf"):
+    for share in ("config", "urdf", "launch"):
         assert f'share/{{PACKAGE}}/{share}' in text
     assert (ROOT / "setup.cfg").read_text().count("$base/lib/robustness_ros") == 2
     # every console script points at an importable module with a main()
@@ -67,7 +67,7 @@ def test_ruff_lint_is_clean():
     ruff = Path(sys.executable).with_name("ruff")
     if not ruff.exists():
         pytest.skip("ruff is not installed in this environment")
-    proc = subprocess.run([str(ruff), "check", "robustness_ros", "test", "bench"], cwd=ROOT,
+    proc = subprocess.run([str(ruff), "check", "robustness_ros", "test", "bench", "launch"], cwd=ROOT,
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
 

@@ -1,0 +1,185 @@
+"""The launch files, checked without `launch` (not in the Python package index, so not installable here).
+
+Each launch/*.launch.py is imported with stand-ins for launch and launch_ros that keep the
+signatures of the Jazzy classes used and record what the file builds. Checked: it defines
+generate_launch_description(); every Node is an executable of setup.py's entry points; every
+parameter it sets is one that node declares (read from the node's declare(...) calls), of the
+declared type; every LaunchConfiguration refers to a declared argument, and every argument is used.
+What is not checked: that `ros2 launch` runs them (no launch here).
+"""
+
+import ast
+import importlib.util
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.py"))
+EXPECTED_NODES = {"minrad.launch.py": {"minrad_server", "simulator_node"}, "replay.launch.py": {"replay_node"}}
+
+
+class Recorded:
+    """Base of the stand-ins: keeps the arguments a constructor was called with."""
+
+    def __init__(self, **kwargs):
+        self.kwargs = kwargs
+
+
+class LaunchDescription(Recorded):
+    def __init__(self, initial_entities=None, *, deprecated_reason=None):
+        super().__init__(entities=list(initial_entities or []))
+
+
+class DeclareLaunchArgument(Recorded):
+    def __init__(self, name, *, default_value=None, description=None, choices=None, **kwargs):
+        super().__init__(name=name, default_value=default_value, description=description, choices=choices)
+
+
+class LaunchConfiguration(Recorded):
+    def __init__(self, variable_name, *, default=None):
+        super().__init__(variable_name=variable_name, default=default)
+
+
+class ParameterValue(Recorded):
+    def __init__(self, value, *, value_type=None):
+        super().__init__(value=value, value_type=value_type)
+
+
+# the keyword arguments launch_ros.actions.Node takes, its own and ExecuteProcess's / Action's
+NODE_KWARGS = {"executable", "package", "name", "namespace", "exec_name", "parameters", "remappings", "ros_arguments",
+               "arguments", "output", "emulate_tty", "respawn", "respawn_delay", "sigterm_timeout", "sigkill_timeout",
+               "cwd", "env", "additional_env", "prefix", "condition", "on_exit"}
+
+
+class Node(Recorded):
+    def __init__(self, **kwargs):
+        unknown = set(kwargs) - NODE_KWARGS
+        if unknown:
+            raise TypeError(f"Node() got unexpected keyword arguments {sorted(unknown)}")
+        if "executable" not in kwargs:
+            raise TypeError("Node() missing required keyword argument 'executable'")
+        super().__init__(**kwargs)
+
+
+def stub_modules():
+    modules = {}
+    for name, members in {
+        "launch": {"LaunchDescription": LaunchDescription},
+        "launch.actions": {"DeclareLaunchArgument": DeclareLaunchArgument},
+        "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration},
+        "launch_ros": {},
+        "launch_ros.actions": {"Node": Node},
+        "launch_ros.parameter_descriptions": {"ParameterValue": ParameterValue},
+    }.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(members)
+        modules[name] = module
+    return modules
+
+
+def load_description(path, monkeypatch):
+    for name, module in stub_modules().items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location(f"launch_file_{path.name.split('.')[0]}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    assert isinstance(description, LaunchDescription), type(description)
+    return description.kwargs["entities"]
+
+
+def node_targets():
+    """setup.py's NODES: executable -> module path."""
+    for node in ast.parse((ROOT / "setup.py").read_text()).body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "NODES":
+            return {name: target.split(":")[0] for name, target in ast.literal_eval(node.value).items()}
+    raise AssertionError("setup.py has no NODES")
+
+
+def declared_parameters(module):
+    """name -> type of the default (None when not a literal) for every parameter a node module
+    declares, with declare(self, NAME, DEFAULT, ...) or declare_parameter(NAME, DEFAULT), its own
+    or in the sibling modules it imports from."""
+    path = ROOT / (module.replace(".", "/") + ".py")
+    tree = ast.parse(path.read_text())
+    declared = {}
+    siblings = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 1 and n.module]
+    for sibling in siblings:
+        if (path.parent / f"{sibling}.py").is_file():
+            declared.update(declared_parameters(f"{module.rsplit('.', 1)[0]}.{sibling}"))
+    for call in ast.walk(tree):
+        if not isinstance(call, ast.Call):
+            continue
+        func = call.func.id if isinstance(call.func, ast.Name) else getattr(call.func, "attr", "")
+        args = call.args[1:] if func == "declare" else call.args if func == "declare_parameter" else None
+        if args and isinstance(args[0], ast.Constant) and isinstance(args[0].value, str):
+            declared[args[0].value] = literal_type(args[1]) if len(args) > 1 else None
+    return declared
+
+
+def literal_type(node):
+    """The type of a literal default (-1 too), None for a name or an expression."""
+    try:
+        return type(ast.literal_eval(node))
+    except ValueError:
+        return None
+
+
+def configurations(value):
+    """Names of the LaunchConfigurations inside a parameter value."""
+    if isinstance(value, LaunchConfiguration):
+        return [value.kwargs["variable_name"]]
+    if isinstance(value, ParameterValue):
+        return configurations(value.kwargs["value"])
+    if isinstance(value, list | tuple):
+        return [name for item in value for name in configurations(item)]
+    return []
+
+
+def test_there_are_launch_files_and_setup_py_installs_them():
+    assert {p.name for p in LAUNCH_FILES} == set(EXPECTED_NODES)
+    assert 'sorted(glob("launch/*.launch.py"))' in (ROOT / "setup.py").read_text()
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_launch_file(path, monkeypatch):
+    tree = ast.parse(path.read_text())  # valid Python
+    assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description" for n in tree.body)
+    entities = load_description(path, monkeypatch)
+    arguments = {e.kwargs["name"]: e.kwargs for e in entities if isinstance(e, DeclareLaunchArgument)}
+    nodes = [e for e in entities if isinstance(e, Node)]
+    assert {n.kwargs["executable"] for n in nodes} == EXPECTED_NODES[path.name]
+
+    targets = node_targets()
+    used = set()
+    for node in nodes:
+        executable = node.kwargs["executable"]
+        assert node.kwargs.get("package") == "robustness_ros", executable
+        assert executable in targets, f"{executable} is not an entry point of setup.py"
+        declared = declared_parameters(targets[executable])
+        assert declared, f"no parameters found in {targets[executable]}"
+        for group in node.kwargs.get("parameters") or []:
+            assert isinstance(group, dict), f"{executable}: parameter files are not checked here: {group!r}"
+            for name, value in group.items():
+                assert name in declared, f"{path.name}: {executable} declares no parameter {name!r}"
+                kind = value.kwargs["value_type"] if isinstance(value, ParameterValue) else type(value)
+                if declared[name] is not None and not isinstance(value, LaunchConfiguration):
+                    assert kind is declared[name], f"{executable}.{name}: {kind} given, {declared[name]} declared"
+                used.update(configurations(value))
+    assert used <= set(arguments), f"undeclared launch arguments: {sorted(used - set(arguments))}"
+    assert set(arguments) <= used, f"launch arguments no node uses: {sorted(set(arguments) - used)}"
+    for name, argument in arguments.items():
+        assert argument["description"], f"argument {name} has no description"
+
+
+def test_parameter_reader_sees_the_nodes_declarations():
+    """The reader the launch test relies on finds what the nodes declare (and their types)."""
+    targets = node_targets()
+    simulator = declared_parameters(targets["simulator_node"])
+    assert simulator["experiment"] is str and simulator["rate"] is float
+    replay = declared_parameters(targets["replay_node"])
+    assert {"log": str, "trial": int, "rate": float, "loop": bool, "gap": float}.items() <= replay.items()
+    assert declared_parameters(targets["minrad_server"])["workers"] is int
