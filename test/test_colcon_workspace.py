@@ -8,6 +8,7 @@ Then a plain `colcon build` builds both packages and `colcon test` runs pytest (
 
 import ast
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -126,3 +127,20 @@ def test_setup_py_declares_pytest_as_a_test_extra():
     keywords = {k.arg: k.value for k in call.keywords}
     assert "tests_require" not in keywords
     assert "pytest" in ast.literal_eval(keywords["extras_require"])["test"]
+
+
+def test_readme_lays_out_the_tested_workspace():
+    """The README's workspace commands are the ones tested here (link, plain build, pip-only requirements)."""
+    from test.test_package import setup_py_list
+
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## Use in a ROS 2 workspace"):]
+    section = section[:section.index("\n## ", 1)]
+    commands = [line.split("#")[0].strip() for block in section.split("```bash")[1:]
+                for line in block.split("```")[0].splitlines()]
+    assert f"ln -s {LINK[1]} {LINK[0]}" in commands
+    assert "colcon build" in commands
+    assert "rosdep install --from-paths src --ignore-src -y" in commands
+    assert f"pip install {' '.join(setup_py_list('PIP_ONLY'))}" in commands
+    for launch_file in re.findall(r"ros2 launch robustness_ros (\S+)", section):
+        assert (ROOT / "launch" / launch_file).is_file(), launch_file
