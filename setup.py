@@ -17,6 +17,10 @@ NODES = {
     "optimizer_node": "robustness_ros.nodes.optimizer_node:main",
 }
 
+# Run-time dependencies without a rosdep key (none in ros/rosdistro for Jazzy): pip installs them.
+# Everything else is declared in package.xml and installed by rosdep.
+PIP_ONLY = ["cma", "mcap", "mcap-ros2-support"]
+
 setup(
     name=PACKAGE,
     version=VERSION,
@@ -27,14 +31,17 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/ros", sorted(glob("config/ros/*.yaml"))),
         (f"share/{PACKAGE}/urdf", sorted(glob("urdf/*.urdf"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),  # ros2 launch robustness_ros NAME
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", *PIP_ONLY],
+    # colcon test picks pytest when "pytest" is a test extra (setuptools >= 72 drops tests_require,
+    # and colcon then falls back to unittest, which finds no test here)
+    extras_require={"test": ["pytest", "pytest-timeout", "hypothesis", "rosbags"], "ray": ["ray"]},
     zip_safe=True,
     maintainer="robustness_ros maintainers",
     maintainer_email="maintainers@robustness-ros.dev",
     description="Robustness (minimal radius of the recoverable disturbance set) of simulated robots, and design optimisation for it.",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [f"{name} = {target}" for name, target in NODES.items()]
         + ["robustness = robustness_ros.cli:main"],
