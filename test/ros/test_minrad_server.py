@@ -94,6 +94,23 @@ def test_default_goal_reports_both_ends_as_the_core_does(client):
     assert {"search", "verify"} <= {f.phase for f in feedback}
 
 
+def test_a_wrong_attractor_reaches_the_action_result(client, tmp_path):
+    import yaml
+
+    from robustness_ros.core.model.experiment import load_experiment
+
+    doc = load_experiment(EXPERIMENT).raw
+    doc["attractor"]["expected"] = [0.5, 0.0]  # the pendulum hangs at 0: not what this file expects
+    path = tmp_path / "wrong_attractor.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    goal = MinRad.Goal(experiment=str(path), samples=4, iterations=2, seed=1, log_mode="off")
+    _, result_future = send(client, goal)
+    result = wait_future(result_future, 120.0).result
+    assert result.success, result.message
+    (warning,) = result.attractor_warnings
+    assert "not the expected one" in warning and warning in list(result.warnings)
+
+
 @pytest.mark.parametrize("goal, field", [
     (MinRad.Goal(experiment="no_such_experiment"), "goal.experiment"),
     (MinRad.Goal(experiment=EXPERIMENT, samples=0), "goal.samples"),
