@@ -94,6 +94,28 @@ def test_default_goal_reports_both_ends_as_the_core_does(client):
     assert {"search", "verify"} <= {f.phase for f in feedback}
 
 
+def test_a_bad_system_option_is_refused_before_a_log_exists(client, tmp_path):
+    """The whole experiment, the system's own options included, is checked when the goal
+    arrives: nothing is simulated and no log file is created for it."""
+    import yaml
+
+    from robustness_ros.core.model.experiment import load_experiment
+
+    doc = load_experiment("laikago_push").raw
+    doc["system"]["settings"]["max_force"] = -5.0  # a laikago option (not a generic field)
+    path = tmp_path / "bad_option.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    logs = tmp_path / "logs"
+    before = set(logs.glob("*.mcap")) if logs.exists() else set()
+    goal = MinRad.Goal(experiment=str(path), samples=4, iterations=2, log_mode="all")
+    _, result_future = send(client, goal)
+    result = wait_future(result_future, 60.0).result
+    assert not result.success and result.simulations == 0
+    assert "goal rejected: goal.experiment:" in result.message and "system.settings.max_force" in result.message
+    assert not result.log_path
+    assert (set(logs.glob("*.mcap")) if logs.exists() else set()) == before
+
+
 def test_a_wrong_attractor_reaches_the_action_result(client, tmp_path):
     import yaml
 
