@@ -317,11 +317,11 @@ def test_no_worker_process_outlives_a_closed_pool():
 
 @pytest.mark.parametrize("pool", ALL, indirect=True)
 def test_a_system_that_cannot_be_built_raises_in_the_caller(pool):
-    bad = ball()
-    bad.raw = {**bad.raw, "system": {**bad.raw["system"], "settings": {"semi_axes": [1.0]}}}
-    bad.key = ("experiment", "bad")
+    # valid on paper (options are checked when it is loaded), but it never settles within 0.05 s:
+    # only building it in the worker can tell
+    bad = ExperimentSystemFactory.from_experiment(load_experiment("pendulum", {"attractor.settle_time": 0.05}))
     for _ in range(2):  # and again: the worker did not keep a half-built system
-        with pytest.raises(ExperimentError, match="system.settings.semi_axes"):
+        with pytest.raises(ExperimentError, match="attractor.settle_time: no fixed point"):
             pool.evaluate(bad, PHYSICAL[:2])
     assert flags(pool.evaluate(ball(), PHYSICAL[:2], stop_on_failure=False)) == truth(PHYSICAL[:2])
 

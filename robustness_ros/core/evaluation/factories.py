@@ -17,31 +17,29 @@ from .trials import as_trial_result
 
 
 class ExperimentSystemFactory:
-    """Builds the system of an experiment from its resolved document, so a worker process
-    rebuilds exactly the experiment the caller holds, overrides and all."""
+    """Builds the system of a validated experiment: the experiment object travels to the
+    worker whole (overrides and all), so it is validated once, in the caller, never again."""
 
-    def __init__(self, raw: Mapping, source: str = ""):
+    def __init__(self, experiment):
         import yaml
 
-        self.raw = dict(raw)
-        self.source = source
-        self.key = ("experiment", yaml.safe_dump(self.raw, sort_keys=True))
+        self.experiment = experiment
+        self.key = ("experiment", yaml.safe_dump(experiment.raw, sort_keys=True))
 
     @classmethod
     def from_experiment(cls, experiment) -> ExperimentSystemFactory:
-        return cls(experiment.raw, experiment.source)
+        return cls(experiment)
 
     @classmethod
     def from_name(cls, name_or_path: str, overrides: Mapping | None = None) -> ExperimentSystemFactory:
         from ..model.experiment import load_experiment
 
-        return cls.from_experiment(load_experiment(name_or_path, overrides))
+        return cls(load_experiment(name_or_path, overrides))
 
     def __call__(self):
-        from ..model.experiment import parse_experiment
         from ..model.registry import build_system
 
-        return build_system(parse_experiment(self.raw, source=self.source))
+        return build_system(self.experiment)
 
 
 class CallableSystem:
