@@ -26,6 +26,15 @@ def _pyplot():
     return plt
 
 
+def _save(plt, fig, path: str | Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def radius_curve(space, radius: float, n: int = 361) -> np.ndarray:
     """Physical points of the normalised circle ``|u| = radius`` (2-D spaces), shape (n, 2)."""
     t = np.linspace(0.0, 2 * np.pi, n)
@@ -54,12 +63,7 @@ def plot_grid(grid: GridMap, path: str | Path, result=None, title: str = "") -> 
     ax.set_ylabel(f"{d1.name} [{d1.unit}]" if d1.unit else d1.name)
     ax.set_title(title or "recover/fail map")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_bisection_history(radii, recovered, radius_lower: float, radius_upper: float, path: str | Path,
@@ -82,12 +86,7 @@ def plot_bisection_history(radii, recovered, radius_lower: float, radius_upper: 
     ax.grid(alpha=0.3)
     ax.set_title(title or "minRad bisection")
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_profile(radius, samples, failures, low, high, radius_lower: float, radius_upper: float | None,
@@ -115,9 +114,4 @@ def plot_profile(radius, samples, failures, low, high, radius_lower: float, radi
     ax.grid(alpha=0.3)
     ax.set_title(title or "failing-fraction profile p(r)")
     ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)

@@ -264,41 +264,36 @@ class RunLog:
 
     def iteration(self, record: IterationRecord) -> None:
         """Log one finished bisection iteration (the bracket after it)."""
-        if not self.enabled:
-            return
-        with self._lock:
-            if not self.enabled:
-                return
-            try:
-                stamp = self._cursor
-                it = int(record.iteration)
-                self._add("/iteration", stamp, encode(TOPICS["/iteration"], {
-                    "header": header(stamp, f"iteration_{it}"), "iteration": it, "radius": float(record.radius),
-                    "radius_lower": float(record.radius_lower), "radius_upper": float(record.radius_upper),
-                    "samples_done": int(record.samples_done), "samples_total": int(record.samples_total),
-                    "failures": int(record.failures), "all_recovered": bool(record.all_recovered),
-                    "phase": str(record.phase)}))
-                self._cursor += 1_000_000
-                self.stats.iterations += 1
-                self._writer.flush()  # an iteration is a natural checkpoint
-            except OSError as exc:
-                self._failed(exc)
+        it = int(record.iteration)
+        if self._record("/iteration", f"iteration_{it}", {
+                "iteration": it, "radius": float(record.radius), "radius_lower": float(record.radius_lower),
+                "radius_upper": float(record.radius_upper), "samples_done": int(record.samples_done),
+                "samples_total": int(record.samples_total), "failures": int(record.failures),
+                "all_recovered": bool(record.all_recovered), "phase": str(record.phase)}):
+            self.stats.iterations += 1
 
     def summary(self, fields: Mapping[str, Any]) -> None:
         """Log the run's result once, at its end: ``fields`` of ``robustness_interfaces/MinRadSummary``
         (all but the header)."""
+        self._record("/summary", "run", fields)
+
+    def _record(self, topic: str, frame: str, fields: Mapping[str, Any]) -> bool:
+        """Write one record message now and flush (a record is a natural checkpoint); False
+        when the log is off, closed or failed."""
         if not self.enabled:
-            return
+            return False
         with self._lock:
             if not self.enabled:
-                return
+                return False
             try:
                 stamp = self._cursor
-                self._add("/summary", stamp, encode(TOPICS["/summary"], {"header": header(stamp, "run"), **fields}))
+                self._add(topic, stamp, encode(TOPICS[topic], {"header": header(stamp, frame), **fields}))
                 self._cursor += 1_000_000
                 self._writer.flush()
+                return True
             except OSError as exc:
                 self._failed(exc)
+                return False
 
     def flush(self) -> None:
         """Close the chunk in progress and write it through to the OS."""
