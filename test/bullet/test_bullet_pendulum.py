@@ -45,7 +45,7 @@ def ode():
 def test_settles_hanging_down(bullet):
     assert bullet.attractor.coordinates == ["theta", "theta_dot"]
     assert np.abs(bullet.attractor.states[0]).max() < bullet.eps
-    assert bullet.settle_warning is None
+    assert bullet.warnings == []
     assert bullet.run_trial(np.zeros(2)).recovered
 
 

@@ -41,7 +41,7 @@ def test_settles_onto_a_standing_fixed_point(push):
     push.world.restore(push._state_id)
     for _ in range(240):
         push.world.step()
-    assert np.abs(push.tracked() - att.states[0]).max() < 1e-4
+    assert np.abs(push.tracked_state() - att.states[0]).max() < 1e-4
 
 
 def test_undisturbed_trial_recovers_after_one_window(push):

@@ -1,17 +1,20 @@
-"""Attractor detection and comparison against systems whose attractor is known exactly."""
+"""Attractor detection and comparison against systems whose attractor is known exactly, and
+the settling loop's fixed-point detection and polish (Python loop and compiled ODE kernel)."""
 
 import numpy as np
 import pytest
 
 from robustness_ros.core.dynamics.attractors import (
     Attractor,
-    ConvergenceMonitor,
-    FixedPointDetector,
     check_expected,
     find_limit_cycle,
     rmse,
     wrap_angle,
 )
+from robustness_ros.core.dynamics.fixed_point import POLISH, FixedPointDetector, polished
+from robustness_ros.core.dynamics.loop import settle_fixed_point
+from robustness_ros.core.model.experiment import load_experiment
+from robustness_ros.core.systems import build_system
 
 
 def test_rmse_over_last_axis_broadcasts():
@@ -112,31 +115,6 @@ def test_check_expected_flags_the_wrong_attractor():
     assert "coordinates" in check_expected(cycle, [1.0, 2.0], 0.1)
 
 
-def test_convergence_monitor_needs_a_full_window_inside():
-    att = Attractor("fixed_point", ["x"], np.zeros((1, 1)))
-    mon = ConvergenceMonitor(att, eps=0.1, window_steps=3, batch=3)
-    # trial 0 inside from step 0; trial 1 leaves once; trial 2 never inside
-    seq = [[0.0, 0.0, 1.0], [0.0, 0.5, 1.0], [0.0, 0.0, np.nan], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]
-    out = [mon.update(step, np.array(x)[:, None]).tolist() for step, x in enumerate(seq)]
-    assert out[1] == [False, False, False]
-    assert out[2] == [True, False, False]
-    assert out[4] == [True, True, False]
-    assert mon.converged_step.tolist() == [2, 4, -1]
-
-
-def test_convergence_monitor_on_a_subset_of_rows_and_limit_cycle_phase():
-    states = np.array([[0.0], [1.0]])
-    att = Attractor("limit_cycle", ["x"], states)
-    mon = ConvergenceMonitor(att, eps=0.1, window_steps=2, batch=2)
-    mon.update(0, np.array([[0.0]]), index=np.array([1]))
-    mon.update(1, np.array([[1.0]]), index=np.array([1]))
-    assert mon.converged.tolist() == [False, True]
-    # out of phase: trial 0 sits at the other phase's state
-    mon.update(2, np.array([[1.0]]), index=np.array([0]))
-    mon.update(3, np.array([[0.0]]), index=np.array([0]))
-    assert mon.converged.tolist() == [False, True]
-
-
 def test_phase_free_distance_on_a_long_cycle_is_the_nearest_state():
     m = 500
     phase = 2 * np.pi * np.arange(m) / m
@@ -144,3 +122,46 @@ def test_phase_free_distance_on_a_long_cycle_is_the_nearest_state():
     x = np.random.default_rng(0).normal(size=(200, 2)) * 2
     brute = rmse(x[:, None, :], att.states).min(axis=1)
     np.testing.assert_array_equal(att.distance(0, x), brute)
+
+
+def test_attractor_distance_takes_a_phase_per_state():
+    states = np.arange(10.0).reshape(5, 2)
+    att = Attractor("limit_cycle", ["a", "b"], states)
+    x = np.array([[0.0, 1.0], [2.0, 3.0]])
+    np.testing.assert_allclose(att.distance(np.array([0, 1]), x), [0.0, 0.0])
+    np.testing.assert_allclose(att.distance(np.array([1, 0]), x), [2.0, 2.0])
+
+
+def test_polish_needs_rate_and_change_below_a_fraction_of_eps():
+    eps = 0.01
+    small = np.full(2, 0.5 * POLISH * eps)
+    assert polished(small, small, eps)
+    assert not polished(small, small * 4, eps) and not polished(small * 4, small, eps)
+
+
+def test_python_settling_loop_and_compiled_kernel_settle_the_same_pendulum():
+    """Fixed-point detection and polish exist once: the Python loop (as the pybullet systems
+    run it), stepping a numpy RK4 of the pendulum's right-hand side, finds the same step and
+    the same state as the compiled ODE settling."""
+    s = build_system(load_experiment("pendulum"))
+    cfg = s.experiment.attractor
+    y = s.initial_state().astype(float)
+    state = {"y": y}
+    f = s.derivative
+
+    def rate():
+        return f(0.0, state["y"][None])[0]
+
+    def advance(k):
+        y, h = state["y"], s.dt
+        k1 = f(0.0, y[None])[0]
+        k2 = f(0.0, (y + 0.5 * h * k1)[None])[0]
+        k3 = f(0.0, (y + 0.5 * h * k2)[None])[0]
+        k4 = f(0.0, (y + h * k3)[None])[0]
+        state["y"] = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    found = settle_fixed_point(rate, advance, s.dt, cfg.eps, s.window_steps, s._settle_steps())
+    assert found * s.dt == pytest.approx(s.attractor.found_at)
+    np.testing.assert_array_equal(state["y"], s.start_state)
+    r = rate()
+    assert np.sqrt(np.mean(r * r)) < POLISH * cfg.eps

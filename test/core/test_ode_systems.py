@@ -1,6 +1,7 @@
-"""The vectorised ODE reference systems against ground truth computed independently:
-closed forms (ellipsoid, mass-spring from rest, linear forced response, Van der Pol period)
-and a brute-force grid integrated separately in this file (pendulum)."""
+"""The compiled ODE reference systems against ground truth computed independently:
+closed forms (ellipsoid, mass-spring from rest, linear forced response, Van der Pol period),
+a brute-force grid integrated separately in this file (pendulum), and trajectories against
+a numpy RK4 of the same right-hand side."""
 
 import numpy as np
 import pytest
@@ -8,7 +9,8 @@ import pytest
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment
 from robustness_ros.core.model.system import BatchSystem
 from robustness_ros.core.systems import build_system
-from robustness_ros.core.systems.ode.integrate import integrate, rk4_step
+from robustness_ros.core.systems.ode.compiled import kernels_for
+from test.ode_toys import decay_rhs, no_predicates
 
 ODE_EXPERIMENTS = ["mass_spring", "pendulum", "forced_pendulum", "van_der_pol", "ellipsoid", "cloth"]
 _BUILT = {}
@@ -24,6 +26,23 @@ def system(name, **overrides):
 
 def outcome(r):
     return (r.recovered, r.reason, r.sim_duration)
+
+
+def rk4_step(f, t, y, dt):
+    """One classical RK4 step in numpy (independent of the compiled kernel), ``y`` ``(n, s)``."""
+    k1 = f(t, y)
+    k2 = f(t + 0.5 * dt, y + (0.5 * dt) * k1)
+    k3 = f(t + 0.5 * dt, y + (0.5 * dt) * k2)
+    k4 = f(t + dt, y + dt * k3)
+    return y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def integrate(f, t0, y0, dt, steps):
+    """States after 0..steps numpy RK4 steps: ``(steps + 1, n, s)``."""
+    out = [np.array(y0, dtype=float)]
+    for k in range(steps):
+        out.append(rk4_step(f, t0 + k * dt, out[-1], dt))
+    return np.array(out)
 
 
 # ---------------------------------------------------------------- every system
@@ -53,23 +72,34 @@ def test_batch_agrees_with_one_at_a_time_and_is_deterministic(name):
     assert {r.recovered for r in batch} == {True, False}       # the sample straddles the boundary
 
 
-@pytest.mark.parametrize("name", ["pendulum", "forced_pendulum", "cloth"])
-def test_recorded_trajectory_is_the_integration(name):
-    s = system(name)
+@pytest.mark.parametrize("decimation", [1, 7])
+@pytest.mark.parametrize("name", ["pendulum", "forced_pendulum", "cloth", "ellipsoid"])
+def test_recorded_trajectory_is_the_integration(name, decimation):
+    s = system(name, **{"log.decimation": decimation})
     d = s.space.to_physical(np.full(s.space.dim, 0.4))
     r = s.run_trial(d, record=True)
+    assert (r.recovered, r.reason, r.sim_duration) == outcome(s.run_trial(d))
     traj = r.trajectory
-    assert len(traj) == round(r.sim_duration / s.dt) + 1
-    assert traj.t[-1] == pytest.approx(r.sim_duration)
+    steps = round(r.sim_duration / s.dt)
+    expected_steps = list(range(0, steps + 1, decimation)) + ([steps] if steps % decimation else [])
+    np.testing.assert_allclose(traj.t, np.array(expected_steps) * s.dt)      # every e-th step and the deciding one
     y0 = s.start_state.copy()[None, :]
-    for j, dim in enumerate(s.space.dimensions):
-        s.apply_kind(dim.kind, y0, d[None, j], j)
-    states = integrate(s.rhs, s.start_time, y0, s.dt, len(traj) - 1)[:, 0]
+    s.apply_disturbance(y0, d[None, :])
+    states = integrate(s.derivative, s.start_time, y0, s.dt, steps)[expected_steps, 0]
     pos = [s.state_names.index(n) for n in s.position_names]
-    vel = [s.state_names.index(n) for n in s.velocity_names]
     np.testing.assert_allclose(traj.position, states[:, pos], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(traj.velocity, states[:, vel], rtol=0, atol=1e-12)
+    if s.velocity_names is not None:
+        vel = states[:, [s.state_names.index(n) for n in s.velocity_names]]
+    else:
+        vel = s.derivative(0.0, states)[:, pos]
+    np.testing.assert_allclose(traj.velocity, vel, rtol=0, atol=1e-12)
     assert traj.names == s.position_names
+
+
+def test_recording_stops_at_the_log_step_cap():
+    s = system("pendulum", **{"log.decimation": 1, "log.max_steps": 10})
+    r = s.run_trial(s.space.to_physical(np.full(s.space.dim, 0.4)), record=True)
+    assert len(r.trajectory) == 10 and r.trajectory.t[-1] == pytest.approx(9 * s.dt)
 
 
 # ---------------------------------------------------------------- pendulum
@@ -256,9 +286,12 @@ def test_cloth_settled_upright_is_flagged():
 
 
 def test_rk4_is_fourth_order():
-    f = lambda t, y: -y  # noqa: E731
-    errors = [abs(rk4_step(f, 0.0, np.ones((1, 1)), h)[0, 0] - np.exp(-h)) for h in (0.1, 0.05)]
+    kernels = kernels_for(decay_rhs, no_predicates, "decay")
+    p = np.array([1.0])
+    errors = [abs(kernels.integrate(np.ones(1), p, 0.0, h, 1)[1, 0] - np.exp(-h)) for h in (0.1, 0.05)]
     assert errors[0] / errors[1] == pytest.approx(32, rel=0.1)    # local error O(h^5)
+    numpy_step = rk4_step(lambda t, y: -y, 0.0, np.ones((1, 1)), 0.1)[0, 0]
+    assert kernels.integrate(np.ones(1), p, 0.0, 0.1, 1)[1, 0] == numpy_step     # same operations, same bits
 
 
 # ---------------------------------------------------------------- validation

@@ -2,7 +2,8 @@
 
 A system settles onto a *fixed point* (standing still) or a *limit cycle* (a periodic
 motion under periodic forcing with period ``T = m * dt``). States are compared by RMSE over
-the tracked coordinates only (:func:`rmse`), never by equality.
+the tracked coordinates only, never by equality: :mod:`.distance` is the compiled comparison
+every trial uses, :func:`rmse` its vectorised form for whole arrays (the same formula).
 
 Angles are compared on plain differences unless the attractor says a coordinate is
 ``angular`` (then differences are wrapped to ``[-pi, pi)``): for a pendulum, ending at
@@ -14,6 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
+
+from .distance import angular_mask, distances, wrap
 
 ATTRACTOR_KINDS = ("fixed_point", "limit_cycle")
 
@@ -31,11 +35,6 @@ def rmse(a, b, angular=None) -> np.ndarray:
     if angular is not None and np.any(angular):
         diff = np.where(np.asarray(angular, dtype=bool), wrap_angle(diff), diff)
     return np.sqrt(np.mean(diff * diff, axis=-1))
-
-
-def _rms(x) -> float:
-    x = np.asarray(x, dtype=float)
-    return float(np.sqrt(np.mean(x * x))) if x.size else 0.0
 
 
 @dataclass
@@ -85,63 +84,43 @@ class Attractor:
         idx = np.asarray(step, dtype=np.int64) % self.states.shape[0]
         return self.states[idx]
 
+    def target(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The arrays the compiled trial loops compare against: states ``(m, k)`` float64,
+        the angular mask int64 ``(k,)`` and ``phase_free``."""
+        return (np.ascontiguousarray(self.states, dtype=np.float64), angular_mask(self.angular, self.dim),
+                bool(self.phase_free and self.states.shape[0] > 1))
+
     def distance(self, step, x) -> np.ndarray:
-        """RMSE between states ``x`` ``(..., k)`` and the attractor at ``step``
-        (phase-aligned; the nearest cycle state when ``phase_free``)."""
+        """RMSE between states ``x`` ``(..., k)`` and the attractor at integer ``step`` (a
+        scalar or one per state): phase-aligned, or the nearest cycle state when
+        ``phase_free`` (:func:`~.distance.distance`)."""
         x = np.asarray(x, dtype=float)
-        if self.phase_free and self.states.shape[0] > 1:
-            return self._set_distance(x)
-        return rmse(x, self.reference(step), self.angular)
-
-    def _set_distance(self, x: np.ndarray) -> np.ndarray:
-        """Distance to the nearest cycle state: nearest of every ``c``-th state first
-        (``c ~ sqrt(m)``), then the exact nearest among the ``2c + 1`` states around it. Exact
-        wherever the cycle does not come back within ``c`` states' spacing of itself."""
-        m = self.states.shape[0]
-        c = max(1, int(np.sqrt(m)))
-        if m <= 64:
-            return rmse(x[..., None, :], self.states, self.angular).min(axis=-1)
-        coarse = rmse(x[..., None, :], self.states[::c], self.angular).argmin(axis=-1) * c
-        around = (coarse[..., None] + np.arange(-c, c + 1)) % m
-        return rmse(x[..., None, :], self.states[around], self.angular).min(axis=-1)
+        rows = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
+        phases = np.broadcast_to(np.asarray(step, dtype=np.int64) % self.states.shape[0], x.shape[:-1]).reshape(-1)
+        ref, angular, phase_free = self.target()
+        out = distances(rows, ref, np.ascontiguousarray(phases), angular, phase_free)
+        return out.reshape(x.shape[:-1]) if x.ndim > 1 else out[0]
 
 
-class FixedPointDetector:
-    """Online fixed-point detection while an undisturbed system settles: fed one step at a
-    time, it reports True once ``rms(qd)`` and ``rms(qdd)`` stayed below ``eps`` for
-    ``window_steps`` consecutive steps. Then ``.state`` is ``q`` at detection and ``.step``
-    the index (0-based count of :meth:`update` calls) of the detecting step."""
-
-    def __init__(self, eps: float, window_steps: int):
-        if not eps > 0:
-            raise ValueError(f"eps must be > 0, got {eps}")
-        if window_steps < 1:
-            raise ValueError(f"window_steps must be >= 1, got {window_steps}")
-        self.eps = float(eps)
-        self.window_steps = int(window_steps)
-        self.steps = 0
-        self.quiet = 0
-        self.state: np.ndarray | None = None
-        self.step: int | None = None
-
-    @property
-    def found(self) -> bool:
-        return self.state is not None
-
-    def update(self, q, qd, qdd) -> bool:
-        if self.found:
-            return True
-        step = self.steps
-        self.steps += 1
-        if _rms(qd) < self.eps and _rms(qdd) < self.eps:
-            self.quiet += 1
+@njit(cache=True)
+def _first_repeat(states, m, eps, angular):
+    """First n with rmse(states[n + j], states[n + j + m]) < eps for every j in [0, m), or -1."""
+    count, k = states.shape
+    run = 0
+    for i in range(count - m):
+        acc = 0.0
+        for j in range(k):
+            d = states[i, j] - states[i + m, j]
+            if angular[j]:
+                d = wrap(d)
+            acc += d * d
+        if np.sqrt(acc / k) < eps:
+            run += 1
+            if run >= m:
+                return i - m + 1
         else:
-            self.quiet = 0
-        if self.quiet >= self.window_steps:
-            self.state = np.array(q, dtype=float, copy=True)
-            self.step = step
-            return True
-        return False
+            run = 0
+    return -1
 
 
 def find_limit_cycle(states: np.ndarray, period_steps: int, eps: float, angular=None) -> int | None:
@@ -154,11 +133,8 @@ def find_limit_cycle(states: np.ndarray, period_steps: int, eps: float, angular=
         raise ValueError(f"period_steps must be >= 1, got {period_steps}")
     if states.ndim != 2 or states.shape[0] < 2 * m:
         return None
-    close = rmse(states[:-m], states[m:], angular) < eps      # close[i]: states[i] ~ states[i + m]
-    runs = np.concatenate(([0], np.cumsum(close)))
-    window = runs[m:] - runs[:-m]                             # window[n] = sum(close[n : n + m])
-    hits = np.flatnonzero(window == m)
-    return int(hits[0]) if hits.size else None
+    n = _first_repeat(np.ascontiguousarray(states), m, float(eps), angular_mask(angular, states.shape[1]))
+    return None if n < 0 else int(n)
 
 
 def check_expected(attractor: Attractor, expected, tolerance: float) -> str | None:
@@ -188,42 +164,3 @@ def check_expected(attractor: Attractor, expected, tolerance: float) -> str | No
     exp = " ".join(np.array2string(expected, precision=4, threshold=20).split())
     return (f"attractor found is not the expected one: {attractor.kind} {what} {fmt} over "
             f"{attractor.coordinates} differs from expected {exp} by RMSE {error:.4g} > tolerance {tolerance:.4g}")
-
-
-class ConvergenceMonitor:
-    """Online convergence of a batch of trials to an attractor: a trial converges once its
-    distance stayed below ``eps`` for ``window_steps`` consecutive steps. ``.converged``
-    (bool, batch) and ``.converged_step`` (int, batch, the step that completed the window,
-    -1 when not yet)."""
-
-    def __init__(self, attractor: Attractor, eps: float, window_steps: int, batch: int = 1):
-        if not eps > 0:
-            raise ValueError(f"eps must be > 0, got {eps}")
-        if window_steps < 1:
-            raise ValueError(f"window_steps must be >= 1, got {window_steps}")
-        self.attractor = attractor
-        self.eps = float(eps)
-        self.window_steps = int(window_steps)
-        self.batch = int(batch)
-        self.inside = np.zeros(self.batch, dtype=np.int64)     # consecutive steps within eps
-        self.converged = np.zeros(self.batch, dtype=bool)
-        self.converged_step = np.full(self.batch, -1, dtype=np.int64)
-        self.last_distance = np.full(self.batch, np.inf)
-
-    def update(self, step: int, x: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
-        """Feed states ``x`` ``(batch, k)`` at integer ``step`` since phase 0 and return
-        ``.converged``. With ``index`` (int array), ``x`` holds only those trials' rows (the
-        still-running ones of a batch); the others keep their counts."""
-        x = np.atleast_2d(np.asarray(x, dtype=float))
-        rows = np.arange(self.batch) if index is None else np.asarray(index, dtype=np.int64)
-        if x.shape[0] != rows.shape[0]:
-            raise ValueError(f"expected {rows.shape[0]} states, got {x.shape[0]}")
-        d = self.attractor.distance(step, x)
-        d = np.where(np.isfinite(d), d, np.inf)
-        self.last_distance[rows] = d
-        inside = np.where(d < self.eps, self.inside[rows] + 1, 0)
-        self.inside[rows] = inside
-        newly = (~self.converged[rows]) & (inside >= self.window_steps)
-        self.converged_step[rows[newly]] = step
-        self.converged[rows[newly]] = True
-        return self.converged

@@ -1,12 +1,14 @@
 """The trial machinery shared by the pybullet systems: settle onto the attractor once,
 save that world, and run every trial from a restore of it until its outcome is decided.
 
-A subclass says what its world is and how to read and disturb it (the hooks at the end);
-this class implements the System protocol on top: ``set_parameters`` re-settles when a
-parameter changed, ``run_trial`` restores, applies the disturbance, and steps until a
-failure predicate fires, the tracked coordinates stay within ``attractor.eps`` of the
-settled state for ``attractor.window`` s after the forcing ended (recovered), or
-``system.t_max`` runs out (``"timeout"``).
+A subclass says what its world is, how to step it, read it (tracked coordinates, failure
+predicates) and disturb it (the hooks at the end); this class implements the System protocol
+on top: ``set_parameters`` re-settles when a parameter changed, ``run_trial`` restores,
+applies the disturbance and runs the shared trial loop
+(:func:`robustness_ros.core.dynamics.loop.run_until_decided`): the recovery rule every system
+uses, with the window counted from the first state after the forcing ended. Settling is the
+shared fixed-point detection and polish (:func:`~robustness_ros.core.dynamics.loop.
+settle_fixed_point`) on the generalized velocities.
 """
 
 from __future__ import annotations
@@ -16,18 +18,14 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ...dynamics.attractors import Attractor, ConvergenceMonitor, FixedPointDetector, check_expected
+from ...dynamics.attractors import Attractor, check_expected
+from ...dynamics.loop import run_until_decided, settle_fixed_point
+from ...dynamics.recovery import RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
 from ...model.options import Option, read_options
 from ...model.system import Trajectory, TrialResult
 from .disturbances import Disturbance, check_kinds
 from .world import BulletWorld
-
-POLISH = 1e-4   # a settled fixed point is stepped on until rms(velocity, acceleration) < POLISH * eps
-
-
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(x * x)))
 
 
 class SettleError(RuntimeError):
@@ -37,8 +35,9 @@ class SettleError(RuntimeError):
 class BulletSystem:
     """Base class of the pybullet systems (implements :class:`~robustness_ros.core.system.System`)."""
 
-    system_type = ""
-    supported_kinds: tuple[str, ...] = ()
+    type_name = ""
+    kinds: dict[str, str] = {}         # disturbance kind -> what it does (from disturbances.KINDS)
+    reasons: tuple[str, ...] = ()      # predicates() == j -> reasons[j - 1]
     default_coordinates: tuple[str, ...] = ()
     tunable: tuple[str, ...] = ()      # parameter names P may expose (each is also a setting)
     gravity = 9.81                     # m/s^2, down -z
@@ -52,14 +51,14 @@ class BulletSystem:
         returns the read ``(settings, failure)`` options."""
         settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
         failure = read_options(experiment.failure, cls.failure_spec, "failure")
-        check_kinds(experiment.space, cls.supported_kinds, cls.system_type)
+        check_kinds(experiment.space, cls.kinds, cls.type_name)
         for i, p in enumerate(experiment.parameters.parameters):
             if p.name not in cls.tunable:
                 raise ExperimentError(f"parameters[{i}].name: {p.name!r} is not a parameter of system type "
-                                      f"{cls.system_type!r}; tunable: {list(cls.tunable)}")
+                                      f"{cls.type_name!r}; tunable: {list(cls.tunable)}")
         att = experiment.attractor
         if att.type != "fixed_point":
-            raise ExperimentError(f"attractor.type: system type {cls.system_type!r} settles onto a fixed point, "
+            raise ExperimentError(f"attractor.type: system type {cls.type_name!r} settles onto a fixed point, "
                                   f"got {att.type!r}")
         return settings, failure
 
@@ -80,11 +79,11 @@ class BulletSystem:
         self.eps = att.eps
         self.window_steps = max(1, round(att.window / self.dt))
         self.max_steps = max(1, round(self.t_max / self.dt))
+        self.rule = RecoveryRule(self.eps, self.window_steps, self.max_steps)
         self.decimation = experiment.log.decimation
         self.max_record = experiment.log.max_steps
         self.parameters: dict[str, float] = {}
         self.attractor: Attractor | None = None
-        self.settle_warning: str | None = None
         self.warnings: list[str] = []      # attractor checks that failed (as the ODE systems report them)
         self._state_id: int | None = None
         self.world = BulletWorld(self.dt, gravity=self.gravity)
@@ -107,7 +106,7 @@ class BulletSystem:
         values = {k: float(v) for k, v in values.items()}
         for name in values:
             if name not in self.tunable:
-                raise ValueError(f"unknown parameter {name!r} for {self.system_type}; tunable: {list(self.tunable)}")
+                raise ValueError(f"unknown parameter {name!r} for {self.type_name}; tunable: {list(self.tunable)}")
         if self._state_id is not None and values == self.parameters:
             return
         self.parameters = values
@@ -119,96 +118,52 @@ class BulletSystem:
         vector = self.space.vector(disturbance)
         self.world.restore(self._state_id)
         plan = Disturbance.from_vector(self.space, vector, self.settings, self.dt)
-        self.start_disturbance(plan)
-        monitor = ConvergenceMonitor(self.attractor, self.eps, self.window_steps)
-        rows: list | None = [] if record else None
-        if record:
-            rows.append(self.record_row(0.0))
-        forcing = plan.forcing_steps
-        far_outside = self._far_outside()
-        reason = "timeout"
-        recovered = False
-        step = 0
-        while step < self.max_steps:
-            self.before_step(plan, step)
-            self.world.step()
-            step += 1
-            x = self.tracked()
-            failed = self.failed(x)
-            if record and (step % self.decimation == 0) and len(rows) < self.max_record:
+        self.apply_disturbance(plan)
+        rows: list = []
+
+        def keep(step: int) -> None:
+            if len(rows) < self.max_record:
                 rows.append(self.record_row(step * self.dt))
-            if failed:
-                reason = failed
-                break
-            if step > forcing and (monitor.inside[0] or not far_outside(x)) and monitor.update(step, x[None, :])[0]:
-                recovered, reason = True, ""
-                break
-        if record and step % self.decimation and len(rows) < self.max_record:
-            rows.append(self.record_row(step * self.dt))      # the deciding state is always in the log
-        info = {"distance": float(monitor.last_distance[0])}
-        return TrialResult(recovered=recovered, reason=reason, sim_duration=step * self.dt,
-                           wall_duration=time.perf_counter() - wall0,
-                           trajectory=self.trajectory(rows) if record else None, info=info)
+
+        trial = _Trial(self, plan)
+        decision = run_until_decided(trial, self.rule, self.attractor, converge_from=plan.forcing_steps,
+                                     record=keep if record else None, record_every=self.decimation)
+        recovered = decision.code == RECOVERED
+        return TrialResult(recovered=recovered, reason=reason(decision.code, self.reasons),
+                           sim_duration=decision.steps * self.dt, wall_duration=time.perf_counter() - wall0,
+                           trajectory=self.trajectory(rows) if record else None,
+                           info={"distance": decision.distance, "converged_step": decision.steps if recovered else -1})
 
     # ---- settling -------------------------------------------------------------------
 
     def settle(self) -> Attractor:
-        """Run the undisturbed system from its initial pose until the tracked coordinates
-        reach a fixed point, then save that world as the start of every trial. ``warnings``
-        says (for this design only) if it is not the expected attractor."""
+        """Run the undisturbed system from its initial pose until the generalized velocities
+        show a fixed point (then polished), and save that world as the start of every trial.
+        ``warnings`` says (for this design only) if it is not the expected attractor."""
         self.warnings = []
         if self._state_id is not None:
             self.world.discard(self._state_id)
             self._state_id = None
         self.reset_initial()
         att = self.experiment.attractor
-        detector = FixedPointDetector(self.eps, self.window_steps)
         steps = max(1, round(att.settle_time / self.dt))
-        v_prev = self.velocities()
-        for _ in range(steps):
+
+        def advance(step: int) -> None:
             self.before_step(None, 0)
             self.world.step()
-            v = self.velocities()
-            if detector.update(self.tracked(), v, (v - v_prev) / self.dt):
-                break
-            v_prev = v
-        else:
-            raise SettleError(f"{self.system_type}: no fixed point within attractor.settle_time = "
+
+        found = settle_fixed_point(self.velocities, advance, self.dt, self.eps, self.window_steps, steps)
+        if found is None:
+            raise SettleError(f"{self.type_name}: no fixed point within attractor.settle_time = "
                               f"{att.settle_time} s (eps {self.eps}, window {att.window} s) with parameters "
-                              f"{self.parameters}; state {dict(zip(self.coordinates, self.tracked(), strict=True))}")
-        # polish: keep settling (within settle_time) so trials start on the equilibrium itself,
-        # not eps away from it (that offset would shift a basin boundary; as the ODE systems do)
-        a = (v - v_prev) / self.dt
-        for _ in range(steps - detector.steps):
-            if max(_rms(v), _rms(a)) < POLISH * self.eps:
-                break
-            self.before_step(None, 0)
-            self.world.step()
-            v_prev, v = v, self.velocities()
-            a = (v - v_prev) / self.dt
+                              f"{self.parameters}; state {dict(zip(self.coordinates, self.tracked_state(), strict=True))}")
         self._state_id = self.world.save()
-        self.attractor = Attractor("fixed_point", self.coordinates, self.tracked()[None, :],
-                                   found_at=(detector.step + 1) * self.dt, info={"parameters": dict(self.parameters)})
-        self.settle_warning = check_expected(self.attractor, att.expected, att.expected_tolerance)
-        if self.settle_warning:
-            self.warnings.append(f"{self.experiment.name}: {self.settle_warning} (parameters {self.parameters})")
+        self.attractor = Attractor("fixed_point", self.coordinates, self.tracked_state()[None, :],
+                                   found_at=found * self.dt, info={"parameters": dict(self.parameters)})
+        warning = check_expected(self.attractor, att.expected, att.expected_tolerance)
+        if warning:
+            self.warnings.append(f"{self.experiment.name}: {warning} (parameters {self.parameters})")
         return self.attractor
-
-    def _far_outside(self):
-        """A plain-Python test that a state is clearly outside ``eps`` of the fixed point.
-
-        The ConvergenceMonitor decides recovery; it costs ~20 us per call (numpy), 5 % of a
-        Laikago step, so a trial only calls it while the state is near the attractor or its
-        inside-count must be reset. The margin keeps borderline states for the monitor."""
-        ref = [float(v) for v in self.attractor.states[0]]
-        limit = len(ref) * (self.eps * (1.0 + 1e-6)) ** 2
-        if self.attractor.angular is not None and np.any(self.attractor.angular):
-            return lambda x: False
-
-        def far_outside(x) -> bool:
-            return sum((a - b) ** 2 for a, b in zip(x.tolist(), ref, strict=True)) > limit
-
-        return far_outside
 
     # ---- helpers for subclasses -----------------------------------------------------
 
@@ -250,19 +205,23 @@ class BulletSystem:
         """Put the world into its undisturbed initial state before settling."""
         raise NotImplementedError
 
-    def tracked(self) -> np.ndarray:
-        """The tracked coordinates now, in :attr:`coordinates` order."""
+    def tracked_state(self) -> np.ndarray:
+        """The tracked coordinates now, in :attr:`coordinates` order (float64)."""
         raise NotImplementedError
 
     def velocities(self) -> np.ndarray:
         """Generalized velocities now (for fixed-point detection)."""
         raise NotImplementedError
 
-    def failed(self, x: np.ndarray) -> str:
-        """A failure word when a predicate fires now, else ``""``."""
+    def finite(self) -> bool:
+        """The state read by the last :meth:`tracked_state` is finite (and not blown up)."""
         raise NotImplementedError
 
-    def start_disturbance(self, plan: Disturbance) -> None:
+    def predicates(self) -> int:
+        """0, or ``j`` when the ``j``-th of :attr:`reasons` fires now (after :meth:`tracked_state`)."""
+        raise NotImplementedError
+
+    def apply_disturbance(self, plan: Disturbance) -> None:
         """Apply the initial-state part of a disturbance right after the restore."""
 
     def before_step(self, plan: Disturbance | None, step: int) -> None:
@@ -273,3 +232,22 @@ class BulletSystem:
     def record_row(self, t: float) -> tuple:
         """(t, joint positions, joint velocities, base pose or [], joint efforts) now."""
         raise NotImplementedError
+
+
+class _Trial:
+    """One trial of a :class:`BulletSystem` as the shared loop steps it (:class:`~robustness_ros.
+    core.dynamics.loop.Stepped`)."""
+
+    def __init__(self, system: BulletSystem, plan: Disturbance):
+        self.system = system
+        self.plan = plan
+
+    def observe(self) -> tuple[np.ndarray, bool, int]:
+        s = self.system
+        x = s.tracked_state()
+        finite = s.finite()
+        return x, finite, s.predicates() if finite else 0
+
+    def advance(self, step: int) -> None:
+        self.system.before_step(self.plan, step)
+        self.system.world.step()

@@ -33,13 +33,13 @@ KINDS: dict[str, str] = {
 }
 
 
-def check_kinds(space: DisturbanceSpace, supported: Iterable[str], system_type: str) -> None:
+def check_kinds(space: DisturbanceSpace, supported: Iterable[str], type_name: str) -> None:
     """Reject dimensions whose kind the system cannot apply, naming ``disturbances[i].kind``."""
     supported = list(supported)
     for i, dim in enumerate(space.dimensions):
         if dim.kind not in supported:
             raise ExperimentError(f"disturbances[{i}].kind: {dim.kind!r} is not supported by system type "
-                                  f"{system_type!r}; supported: {supported}")
+                                  f"{type_name!r}; supported: {supported}")
 
 
 @dataclass

@@ -17,7 +17,7 @@ from ...model.experiment import ExperimentError
 from ...model.options import Option
 from .base_system import BulletSystem
 from .controller import CONTROL_MODES, PDController
-from .disturbances import Disturbance
+from .disturbances import KINDS, Disturbance
 from .robot import Dynamics, Robot
 
 BASE_COORDINATES = ("base_x", "base_y", "base_z", "roll", "pitch", "yaw",
@@ -61,9 +61,10 @@ TUNABLE = ("kp", "kd", "max_force", "abduction_angle", "hip_angle", "knee_angle"
 class LaikagoSystem(BulletSystem):
     """Laikago standing under PD control; see the module docstring."""
 
-    system_type = "laikago"
-    supported_kinds = ("push_x", "push_y", "push_z", "drop_height", "drop_velocity", "shake_amplitude",
-                       "shake_frequency", "joint_torque")
+    type_name = "laikago"
+    kinds = {k: KINDS[k] for k in ("push_x", "push_y", "push_z", "drop_height", "drop_velocity", "shake_amplitude",
+                                   "shake_frequency", "joint_torque")}
+    reasons = ("base_height", "roll", "pitch", "non_foot_contact")
     default_coordinates = ("base_z", "roll", "pitch", "base_vx", "base_vy", "base_vz")
     tunable = TUNABLE
     settings_spec = SETTINGS
@@ -145,7 +146,7 @@ class LaikagoSystem(BulletSystem):
     def joint_names(self) -> list[str]:
         return self.robot.joint_names
 
-    def tracked(self) -> np.ndarray:
+    def tracked_state(self) -> np.ndarray:
         c = self.world.client
         pos, orn = c.getBasePositionAndOrientation(self.robot.body)
         self._base = pos + c.getEulerFromQuaternion(orn)
@@ -161,26 +162,27 @@ class LaikagoSystem(BulletSystem):
     def velocities(self) -> np.ndarray:
         return np.concatenate([self.robot.base_twist(), self.robot.joint_state()[1]])
 
-    def failed(self, x: np.ndarray) -> str:
+    def finite(self) -> bool:
+        return not self.non_finite(self._base, self.failure["state_limit"])
+
+    def predicates(self) -> int:
         f = self.failure
         z, roll, pitch = self._base[2:5]
-        if self.non_finite(self._base, f["state_limit"]):
-            return "nan"
         if z < f["min_base_height"]:
-            return "base_height"
+            return 1
         if abs(roll) > f["max_roll"]:
-            return "roll"
+            return 2
         if abs(pitch) > f["max_pitch"]:
-            return "pitch"
+            return 3
         if f["non_foot_contact"]:
             for cp in self.world.client.getContactPoints(bodyA=self.robot.body, bodyB=self.plane):
                 if cp[3] not in self.feet and cp[8] <= 0.0:
-                    return "non_foot_contact"
-        return ""
+                    return 4
+        return 0
 
     # ---- disturbances ---------------------------------------------------------------
 
-    def start_disturbance(self, plan: Disturbance) -> None:
+    def apply_disturbance(self, plan: Disturbance) -> None:
         c, body = self.world.client, self.robot.body
         if plan.drop_height or plan.drop_velocity:
             pos, orn = c.getBasePositionAndOrientation(body)
@@ -189,7 +191,7 @@ class LaikagoSystem(BulletSystem):
             c.resetBaseVelocity(body, [lin[0], lin[1], lin[2] - plan.drop_velocity], ang)
         if plan.torque_steps:
             self.controller.extra_torque = plan.joint_torque * self._torque_mask
-        self.tracked()
+        self.tracked_state()
 
     def before_step(self, plan: Disturbance | None, step: int) -> None:
         if plan is not None and step <= plan.forcing_steps and plan.forcing_steps:

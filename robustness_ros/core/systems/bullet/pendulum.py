@@ -27,7 +27,7 @@ import pybullet
 from ...model.experiment import Experiment
 from ...model.options import Option
 from .base_system import BulletSystem
-from .disturbances import Disturbance
+from .disturbances import KINDS, Disturbance
 from .robot import Dynamics, Robot
 from .world import resolve_urdf
 
@@ -71,8 +71,9 @@ def write_pendulum_urdf(template: str, mass: float, length: float, directory: st
 class BulletPendulum(BulletSystem):
     """The damped pendulum in pybullet; see the module docstring."""
 
-    system_type = "bullet_pendulum"
-    supported_kinds = ("initial_angle", "initial_velocity", "impulse")
+    type_name = "bullet_pendulum"
+    kinds = {k: KINDS[k] for k in ("initial_angle", "initial_velocity", "impulse")}
+    reasons = ("over_the_top",)
     default_coordinates = ("theta", "theta_dot")
     tunable = ("mass", "length", "damping")
     settings_spec = SETTINGS
@@ -125,21 +126,20 @@ class BulletPendulum(BulletSystem):
     def joint_names(self) -> list[str]:
         return self.robot.joint_names
 
-    def tracked(self) -> np.ndarray:
+    def tracked_state(self) -> np.ndarray:
         self._state = self.world.client.getJointState(self.body, 0)[:2]
         return np.array([self._state[i] for i in self._index])
 
     def velocities(self) -> np.ndarray:
         return np.array([self.world.client.getJointState(self.body, 0)[1]])
 
-    def failed(self, x: np.ndarray) -> str:
-        if self.non_finite(self._state, self.failure["state_limit"]):
-            return "nan"
-        if abs(self._state[0]) > self.failure["max_angle"]:
-            return "over_the_top"
-        return ""
+    def finite(self) -> bool:
+        return not self.non_finite(self._state, self.failure["state_limit"])
 
-    def start_disturbance(self, plan: Disturbance) -> None:
+    def predicates(self) -> int:
+        return 1 if abs(self._state[0]) > self.failure["max_angle"] else 0
+
+    def apply_disturbance(self, plan: Disturbance) -> None:
         theta, omega = self.world.client.getJointState(self.body, 0)[:2]
         omega += plan.initial_velocity + plan.impulse / self.inertia
         self.robot.set_joint_positions([theta + plan.initial_angle], [omega])

@@ -1,4 +1,6 @@
-"""Vectorised ODE reference systems (numpy, fixed-step RK4 over a batch of trials).
+"""ODE reference systems, compiled: each is one file with its right-hand side and failure
+predicates (``@njit``); :mod:`.base` runs them through :mod:`.kernel` (RK4, the shared
+recovery rule, settling), bound per system by :mod:`.compiled`.
 
 Each class takes a validated :class:`~robustness_ros.core.model.experiment.Experiment`; the
 types are named in :data:`robustness_ros.core.model.registry.SYSTEM_TYPES`.

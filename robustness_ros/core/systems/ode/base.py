@@ -1,44 +1,50 @@
-"""The base of the vectorised ODE reference systems: System + BatchSystem from an experiment.
+"""The base of the ODE reference systems: System + BatchSystem from an experiment, compiled.
 
-A concrete system declares its settings, failure fields and disturbance kinds, its state
-names and ``rhs(t, y)`` over a batch; this base validates the experiment against those
-declarations, settles the undisturbed system onto its attractor (fixed point by
-:class:`FixedPointDetector`, limit cycle by :func:`find_limit_cycle` with the experiment's
-``attractor.period``), checks it is the expected one, and runs disturbed trials as one
-batch until each is decided (:mod:`robustness_ros.core.recovery`).
+A concrete system is one file: its settings, failure options and disturbance kinds, its state
+names, and two module-level ``@njit`` functions, ``rhs(t, y, p, out)`` (writes ``y'``) and
+``predicates(t, y, p) -> int`` (0, or ``j`` when the ``j``-th of its ``reasons`` fired), with
+``p = self.pack()`` the constants they read. This base validates the experiment against those
+declarations, settles the undisturbed system onto its attractor and runs disturbed trials,
+all through the system's compiled entry points (:mod:`.compiled`): RK4, the shared recovery
+rule (:mod:`robustness_ros.core.dynamics.recovery`) and fixed-point detection
+(:mod:`robustness_ros.core.dynamics.fixed_point`) in one compiled loop per trial.
+
+Attractors: a fixed point; a driven limit cycle of period ``attractor.period`` whose phase 0
+is pinned to the forcing (trials start at ``t = 0 mod T``, so the forcing phase a disturbance
+meets does not move with dt, eps or the design parameters); or, with ``section`` set, an
+autonomous cycle found on the Poincare section ``state[section] = 0`` crossed upward and
+compared phase-free.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ...dynamics.attractors import Attractor, FixedPointDetector, check_expected, find_limit_cycle
-from ...dynamics.recovery import FailurePredicate, RecoveryEvaluator, simulate_until_decided
+from ...dynamics.attractors import Attractor, check_expected, find_limit_cycle
+from ...dynamics.recovery import RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
 from ...model.options import Option, read_options
 from ...model.spaces import SpaceError
 from ...model.system import Trajectory, TrialResult
-from .integrate import rk4_step
+from .compiled import Kernels, kernels_for
 
 OFFSET_PREFIX = "offset:"
-POLISH = 1e-4   # a settled fixed point is polished until rms(y') < POLISH * attractor.eps
-
-
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(x * x)))
 
 
 class OdeSystem:
     """Base class of the ODE reference systems (System + BatchSystem).
 
-    Subclasses set ``type_name``, ``settings_spec``, ``failure_spec`` and ``kinds``
-    (disturbance kind -> what it does), define :meth:`configure` (state names from the
-    settings), :meth:`rhs`, :meth:`initial_state` and, where needed, :meth:`apply_kind`
-    and :meth:`predicates`. ``self.values`` holds the settings with the design parameters
-    applied. Every kind ``offset:<state name>`` adds the disturbance to that state.
+    Subclasses set ``type_name``, ``settings_spec``, ``failure_spec``, ``kinds`` (disturbance
+    kind -> what it does), ``rhs`` and ``predicates`` (``staticmethod`` of module-level
+    ``@njit`` functions) with their ``reasons``, and define :meth:`pack`; where needed
+    :meth:`configure` (state names from the settings), :meth:`initial_state`,
+    :meth:`apply_kind` and :meth:`apply_values`. ``self.values`` holds the settings with the
+    design parameters applied. Every kind ``offset:<state name>`` adds the disturbance to
+    that state.
     """
 
     type_name = "ode"
@@ -50,6 +56,11 @@ class OdeSystem:
     position_names: list[str]
     velocity_names: list[str] | None = None  # None: velocity = rhs of the positions
     angular: Sequence[str] = ()              # coordinates compared modulo 2 pi (none by default)
+    rhs = None                               # staticmethod(@njit rhs(t, y, p, out))
+    predicates = None                        # staticmethod(@njit predicates(t, y, p) -> int)
+    reasons: tuple[str, ...] = ()            # predicates() == j -> reasons[j - 1]
+    section: str | None = None               # autonomous cycle: the Poincare section's state
+    kernel_sources: tuple[str, ...] = ()     # further files rhs / predicates are compiled from
 
     @classmethod
     def check(cls, experiment: Experiment) -> None:
@@ -66,6 +77,8 @@ class OdeSystem:
         self.dt = experiment.system.dt
         self.t_max = experiment.system.t_max
         self.max_steps = int(round(self.t_max / self.dt))
+        self.decimation = experiment.log.decimation
+        self.max_record = experiment.log.max_steps
         self.settings = read_options(experiment.system.settings, self.settings_spec, "system.settings")
         self.failure = read_options(experiment.failure, self.failure_spec, "failure")
         self.values = dict(self.settings)
@@ -76,6 +89,7 @@ class OdeSystem:
         self.warnings: list[str] = []
         self.attractor: Attractor | None = None
         self._settled_for: dict | None = None
+        self._kernels: Kernels | None = None
         if settle:
             self.set_parameters(experiment.parameters.defaults())
 
@@ -84,20 +98,17 @@ class OdeSystem:
     def configure(self) -> None:
         """Set ``state_names``/``position_names`` (and ``velocity_names``) from ``self.settings``."""
 
-    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        """``y'`` for states ``y`` ``(n, s)`` at time ``t`` with the current ``self.values``."""
+    def pack(self) -> np.ndarray:
+        """The constants ``rhs`` and ``predicates`` read (float64), from ``self.values`` and
+        ``self.failure``."""
         raise NotImplementedError
 
     def initial_state(self) -> np.ndarray:
         """Where settling starts, ``(s,)``."""
         return np.zeros(len(self.state_names))
 
-    def predicates(self) -> list[FailurePredicate]:
-        """Task-level failure tests for the current values (non-finite states are always failures)."""
-        return []
-
     def apply_values(self) -> None:
-        """Hook: cache derived constants after ``self.values`` changed."""
+        """Hook: derived values after ``self.values`` changed (before :meth:`pack`)."""
 
     def supports_kind(self, kind: str) -> bool:
         if kind.startswith(OFFSET_PREFIX):
@@ -111,6 +122,11 @@ class OdeSystem:
         if name is None:
             raise NotImplementedError(f"{type(self).__name__} declares kind {kind!r} but does not apply it")
         y[:, self.state_names.index(name)] += values
+
+    def apply_disturbance(self, y: np.ndarray, disturbances: np.ndarray) -> None:
+        """Apply physical disturbances ``(n, d)`` to start states ``y`` ``(n, s)``, kind by kind."""
+        for j, dim in enumerate(self.space.dimensions):
+            self.apply_kind(dim.kind, y, disturbances[:, j], j)
 
     # ------------------------------------------------------------------ validation
 
@@ -141,7 +157,7 @@ class OdeSystem:
                 raise ExperimentError(f"attractor.coordinates: {c!r} is not a state of system type "
                                       f"{self.type_name!r}; states: {self.state_names}")
         self.coordinates = coords
-        self.tracked = np.array([self.state_names.index(c) for c in coords])
+        self.tracked_index = np.array([self.state_names.index(c) for c in coords], dtype=np.int64)
         expected = self.experiment.attractor.expected
         if expected is not None and len(expected) != len(coords):
             raise ExperimentError(f"attractor.expected: {len(expected)} values for {len(coords)} tracked "
@@ -152,6 +168,14 @@ class OdeSystem:
 
     def attractor_kind(self) -> str:
         return "fixed_point"
+
+    @property
+    def kernels(self) -> Kernels:
+        """The compiled entry points of this system's ``rhs`` and ``predicates``."""
+        if self._kernels is None:
+            self._kernels = kernels_for(type(self).rhs, type(self).predicates, type(self).__name__,
+                                        self.kernel_sources)
+        return self._kernels
 
     # ------------------------------------------------------------------ System API
 
@@ -165,6 +189,7 @@ class OdeSystem:
             return
         self.values = {**self.settings, **resolved}
         self.apply_values()
+        self.p = np.ascontiguousarray(self.pack(), dtype=np.float64)
         self.settle()
         self._settled_for = resolved
 
@@ -172,32 +197,39 @@ class OdeSystem:
         return self.run_batch(np.asarray(disturbance, dtype=float)[None, :], record=record)[0]
 
     def run_batch(self, disturbances: np.ndarray, record: bool = False) -> list[TrialResult]:
-        """Simulate ``n`` disturbances ``(n, d)`` together; each trial stops when decided."""
+        """Simulate ``n`` disturbances ``(n, d)``, each until it is decided (compiled)."""
         start = time.perf_counter()
         ds = np.atleast_2d(np.asarray(disturbances, dtype=float))
         if ds.ndim != 2 or ds.shape[1] != self.space.dim:
             raise ValueError(f"disturbances must have shape (n, {self.space.dim}) for {self.space.names}, "
                              f"got {np.shape(disturbances)}")
-        n = ds.shape[0]
+        n, s = ds.shape[0], len(self.state_names)
         if n == 0:
             return []
         y0 = np.repeat(self.start_state[None, :], n, axis=0)
-        for j, dim in enumerate(self.space.dimensions):
-            self.apply_kind(dim.kind, y0, ds[:, j], j)
-        cfg = self.experiment.attractor
-        evaluator = RecoveryEvaluator(self.attractor, cfg.eps, self.window_steps, self.dt, self.max_steps, n,
-                                      self.predicates(), t0=self.start_time)
-        t0, dt = self.start_time, self.dt
-        history = simulate_until_decided(lambda k, y: rk4_step(self.rhs, t0 + k * dt, y, dt), y0, evaluator,
-                                         lambda y: y[:, self.tracked], record=record)
+        self.apply_disturbance(y0, ds)
+        every = self.decimation if record else 0
+        rows = min(self.max_steps // every + 2, self.max_record) if record else 0
+        rec = np.empty((n if record else 0, rows, s))
+        codes, steps, last, nrec = self.kernels.run_trials(
+            np.ascontiguousarray(y0), self.p, float(self.start_time), float(self.dt), self.ref, self.tracked_index,
+            self.angular_mask, self.phase_free, self.rule, int(every), rec)
         wall = (time.perf_counter() - start) / n
         results = []
-        for i, out in enumerate(evaluator.outcomes()):
-            traj = self._trajectory(history[: out.steps + 1, i]) if record else None
-            results.append(TrialResult(recovered=out.recovered, reason=out.reason, sim_duration=out.sim_duration,
-                                       wall_duration=wall, trajectory=traj,
-                                       info={"distance": out.distance, "converged_step": out.converged_step}))
+        for i in range(n):
+            k, code = int(steps[i]), int(codes[i])
+            traj = self._trajectory(rec[i, : nrec[i]], self._recorded_steps(k, every, int(nrec[i]))) if record \
+                else None
+            results.append(TrialResult(recovered=code == RECOVERED, reason=reason(code, self.reasons),
+                                       sim_duration=k * self.dt, wall_duration=wall, trajectory=traj,
+                                       info={"distance": float(last[i]),
+                                             "converged_step": k if code == RECOVERED else -1}))
         return results
+
+    def derivative(self, t: float, y: np.ndarray) -> np.ndarray:
+        """``y'`` of states ``y`` ``(n, s)`` at time ``t`` (the compiled ``rhs``; for checks)."""
+        y = np.ascontiguousarray(np.atleast_2d(y), dtype=np.float64)
+        return self.kernels.rates(self.p, np.full(y.shape[0], float(t)), y)
 
     # ------------------------------------------------------------------ settling
 
@@ -216,9 +248,13 @@ class OdeSystem:
         self.warnings = []
         if self.attractor_kind() == "fixed_point":
             self._settle_fixed_point()
+        elif self.section is not None:
+            self._settle_on_section()
         else:
-            self._settle_limit_cycle()
+            self._settle_driven_cycle()
         cfg = self.experiment.attractor
+        self.ref, self.angular_mask, self.phase_free = self.attractor.target()
+        self.rule = RecoveryRule(cfg.eps, self.window_steps, self.max_steps).params()
         warning = check_expected(self.attractor, cfg.expected, cfg.expected_tolerance)
         if warning:
             self.warnings.append(f"{self.experiment.name}: {warning} (parameters {self._describe_values()})")
@@ -229,69 +265,72 @@ class OdeSystem:
     def _settle_steps(self) -> int:
         return int(round(self.experiment.attractor.settle_time / self.dt))
 
+    def _initial(self) -> np.ndarray:
+        return np.ascontiguousarray(self.initial_state(), dtype=np.float64)
+
     def _settle_fixed_point(self) -> None:
         cfg = self.experiment.attractor
-        det = FixedPointDetector(cfg.eps, self.window_steps)
-        y = self.initial_state()[None, :].astype(float)
-        tr = self.tracked
-        f_prev = None
-        for k in range(self._settle_steps() + 1):
-            f = self.rhs(k * self.dt, y)[0]
-            qdd = np.full(len(tr), np.inf) if f_prev is None else (f[tr] - f_prev[tr]) / self.dt
-            if det.update(y[0, tr], f[tr], qdd):
-                break
-            f_prev = f
-            y = rk4_step(self.rhs, k * self.dt, y, self.dt)
-        else:
+        y, found = self.kernels.settle_fixed_point(self._initial(), self.p, float(self.dt), self._settle_steps(),
+                                                   float(cfg.eps), self.window_steps)
+        if found < 0:
             raise ExperimentError(f"attractor.settle_time: no fixed point found within {cfg.settle_time} s "
                                   f"(eps {cfg.eps}, window {cfg.window} s) for {self._describe_values()}")
-        # polish: keep settling (within settle_time) so trials start on the equilibrium itself,
-        # not eps/stiffness away from it (that offset would shift a basin boundary)
-        for j in range(k, self._settle_steps()):
-            if _rms(self.rhs(j * self.dt, y)[0]) < POLISH * cfg.eps:
-                break
-            y = rk4_step(self.rhs, j * self.dt, y, self.dt)
-        self.attractor = Attractor("fixed_point", list(self.coordinates), y[:, tr],
-                                   found_at=det.step * self.dt, angular=self._angular_mask())
-        self.start_state = y[0].copy()
+        self.attractor = Attractor("fixed_point", list(self.coordinates), y[self.tracked_index][None, :],
+                                   found_at=found * self.dt, angular=self._angular_mask())
+        self.start_state = y.copy()
         self.start_time = 0.0
 
-    def _settle_limit_cycle(self) -> None:
+    def _settle_driven_cycle(self) -> None:
         cfg = self.experiment.attractor
         m = int(round(cfg.period / self.dt))
-        states = self._settle_record(self._settle_steps())
-        tracked = states[:, self.tracked]
+        states = self.kernels.integrate(self._initial(), self.p, 0.0, float(self.dt), self._settle_steps())
+        tracked = states[:, self.tracked_index]
         n = find_limit_cycle(tracked, m, cfg.eps, self._angular_mask())
-        if n is None:
+        # the reference is the last whole period recorded, starting at the forcing's phase 0
+        # (t = 0 mod T): the most settled one, at a phase that does not move with dt or eps
+        ref = m * ((states.shape[0] - 1 - m) // m)
+        if n is None or ref < n:
             raise ExperimentError(f"attractor.settle_time: no limit cycle of period {cfg.period} s found within "
-                                  f"{cfg.settle_time} s (eps {cfg.eps}) for {self._describe_values()}")
-        # found at n; the reference is the last whole period recorded at the same phase (the
-        # most settled one), so a trial converging to the true cycle gets within eps of it
-        ref = n + m * ((states.shape[0] - 1 - m - n) // m)
+                                  f"{cfg.settle_time} s (eps {cfg.eps}; a whole period at the forcing's phase 0 "
+                                  f"must follow its detection) for {self._describe_values()}")
         self.attractor = Attractor("limit_cycle", list(self.coordinates), tracked[ref:ref + m], period_steps=m,
-                                   found_at=n * self.dt, angular=self._angular_mask(), info={"reference_at": ref * self.dt})
+                                   found_at=n * self.dt, angular=self._angular_mask(),
+                                   info={"reference_at": ref * self.dt})
         self.start_state = states[ref].copy()
         self.start_time = ref * self.dt
 
-    def _settle_record(self, steps: int) -> np.ndarray:
-        """Undisturbed states over ``steps`` steps from :meth:`initial_state`: ``(steps + 1, s)``."""
-        y = self.initial_state()[None, :].astype(float)
-        out = np.empty((steps + 1, y.shape[1]))
-        out[0] = y[0]
-        for k in range(steps):
-            y = rk4_step(self.rhs, k * self.dt, y, self.dt)
-            out[k + 1] = y[0]
-        return out
+    def _settle_on_section(self) -> None:
+        cfg = self.experiment.attractor
+        start, period, k, settled = self.kernels.settle_section(
+            self._initial(), self.p, float(self.dt), self._settle_steps(), float(cfg.eps),
+            self.state_names.index(self.section))
+        if not settled:
+            raise ExperimentError(f"attractor.settle_time: the cycle did not settle on the section "
+                                  f"{self.section} = 0 within {cfg.settle_time} s (eps {cfg.eps}) for "
+                                  f"{self._describe_values()}")
+        m = int(math.ceil(period / self.dt))
+        cycle = self.kernels.integrate(start, self.p, 0.0, float(self.dt), m - 1)
+        self.attractor = Attractor("limit_cycle", list(self.coordinates), cycle[:, self.tracked_index],
+                                   period_steps=m, found_at=(k + 1) * self.dt, phase_free=True,
+                                   angular=self._angular_mask(), info={"period": period, "nominal_period": cfg.period})
+        self.start_state = start
+        self.start_time = 0.0
 
     # ------------------------------------------------------------------ trajectories
 
-    def _trajectory(self, states: np.ndarray) -> Trajectory:
-        t = np.arange(states.shape[0]) * self.dt
+    @staticmethod
+    def _recorded_steps(steps: int, every: int, rows: int) -> np.ndarray:
+        """The steps :func:`kernel.run_trials_impl` recorded: 0, every, ... and the deciding one."""
+        kept = np.arange(0, steps + 1, every)
+        if steps % every:
+            kept = np.append(kept, steps)
+        return kept[:rows]
+
+    def _trajectory(self, states: np.ndarray, steps: np.ndarray) -> Trajectory:
+        t = steps * self.dt
         pos_idx = [self.state_names.index(n) for n in self.position_names]
         if self.velocity_names is not None:
             vel = states[:, [self.state_names.index(n) for n in self.velocity_names]]
         else:
-            vel = np.empty((states.shape[0], len(pos_idx)))
-            for k in range(states.shape[0]):
-                vel[k] = self.rhs(self.start_time + t[k], states[k:k + 1])[0, pos_idx]
+            vel = self.kernels.rates(self.p, self.start_time + t, np.ascontiguousarray(states))[:, pos_idx]
         return Trajectory(t=t, names=list(self.position_names), position=states[:, pos_idx].copy(), velocity=vel)

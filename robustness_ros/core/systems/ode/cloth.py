@@ -16,10 +16,85 @@ stays up as an in-plane cantilever and settles onto an upright cycle: the settli
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from ...dynamics.recovery import FailurePredicate
+from ...model.experiment import ExperimentError
 from ...model.options import Option
 from .base import OdeSystem
+
+# p = [cols, free nodes, springs, node mass, stiffness, spring damping, drag, gravity, drive amplitude,
+#      drive angular frequency, flip height, max strain] + bar x (cols) + spring i, j (node indices, as
+#      floats) + rest lengths; nodes are numbered row by row, the first ``cols`` being the bar
+HEAD = 12
+
+
+@njit(inline="always")
+def _position(y, p, node, axis, cols, bar_dx):
+    """Coordinate ``axis`` of ``node``: a bar node moves along x by ``bar_dx``, a free one is in ``y``."""
+    if node < cols:
+        return p[HEAD + node] + bar_dx if axis == 0 else 0.0
+    return y[3 * (node - cols) + axis]
+
+
+@njit
+def cloth_rhs(t, y, p, out):
+    """Positions' rates are the velocities; accelerations from spring tensions (stiffness and
+    damping along each spring), air drag and gravity."""
+    cols, free, springs = int(p[0]), int(p[1]), int(p[2])
+    mass, stiffness, spring_damping, drag, gravity, amplitude, w = p[3], p[4], p[5], p[6], p[7], p[8], p[9]
+    bar_dx, bar_vx = amplitude * np.sin(w * t), amplitude * w * np.cos(w * t)
+    o_i, o_j, o_rest = HEAD + cols, HEAD + cols + springs, HEAD + cols + 2 * springs
+    nf = 3 * free
+    for k in range(nf):
+        out[k] = y[nf + k]
+        out[nf + k] = 0.0
+    for s in range(springs):
+        i, j = int(p[o_i + s]), int(p[o_j + s])
+        bj = 3 * (j - cols)                    # j is always a free node (no bar-bar springs, i < j)
+        d0 = y[bj] - _position(y, p, i, 0, cols, bar_dx)
+        d1 = y[bj + 1] - _position(y, p, i, 1, cols, bar_dx)
+        d2 = y[bj + 2] - _position(y, p, i, 2, cols, bar_dx)
+        if i < cols:
+            r0, r1, r2 = y[nf + bj] - bar_vx, y[nf + bj + 1], y[nf + bj + 2]
+        else:
+            bi = 3 * (i - cols)
+            r0, r1, r2 = y[nf + bj] - y[nf + bi], y[nf + bj + 1] - y[nf + bi + 1], y[nf + bj + 2] - y[nf + bi + 2]
+        length = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        u0, u1, u2 = d0 / length, d1 / length, d2 / length
+        tension = stiffness * (length - p[o_rest + s]) + spring_damping * (r0 * u0 + r1 * u1 + r2 * u2)
+        if i >= cols:
+            b = nf + 3 * (i - cols)
+            out[b] += tension * u0
+            out[b + 1] += tension * u1
+            out[b + 2] += tension * u2
+        out[nf + bj] -= tension * u0
+        out[nf + bj + 1] -= tension * u1
+        out[nf + bj + 2] -= tension * u2
+    c = drag / mass
+    for k in range(nf):
+        out[nf + k] = out[nf + k] / mass - c * y[nf + k]
+    for n in range(free):
+        out[nf + 3 * n + 2] -= gravity
+
+
+@njit
+def cloth_predicates(t, y, p):
+    """1 (flipped): a bottom-row node above the flip height; 2 (torn): a spring strained too far."""
+    cols, free, springs = int(p[0]), int(p[1]), int(p[2])
+    for n in range(free - cols, free):
+        if y[3 * n + 2] > p[10]:
+            return 1
+    bar_dx = p[8] * np.sin(p[9] * t)
+    o_i, o_j, o_rest = HEAD + cols, HEAD + cols + springs, HEAD + cols + 2 * springs
+    for s in range(springs):
+        i, j = int(p[o_i + s]), int(p[o_j + s])
+        acc = 0.0
+        for a in range(3):
+            d = _position(y, p, j, a, cols, bar_dx) - _position(y, p, i, a, cols, bar_dx)
+            acc += d * d
+        if abs(np.sqrt(acc) / p[o_rest + s] - 1.0) > p[11]:
+            return 2
+    return 0
 
 
 class Cloth(OdeSystem):
@@ -41,11 +116,13 @@ class Cloth(OdeSystem):
         "max_strain": Option(0.5, positive=True, doc="a spring stretched by more than this fraction is torn"),
     }
     kinds = {f"push_{a}": f"velocity (m/s) added to every free node along {a}" for a in "xyz"}
+    rhs = staticmethod(cloth_rhs)
+    predicates = staticmethod(cloth_predicates)
+    reasons = ("flipped", "torn")
 
     def configure(self):
         rows, cols = self.settings["rows"], self.settings["cols"]
         if rows < 2:
-            from ...model.experiment import ExperimentError
             raise ExperimentError(f"system.settings.rows: needs >= 2 (a bar and a free row), got {rows}")
         self.rows, self.cols = rows, cols
         self.free = (rows - 1) * cols
@@ -67,50 +144,17 @@ class Cloth(OdeSystem):
         self.spring_i = np.array([p[0] for p in pairs])
         self.spring_j = np.array([p[1] for p in pairs])
         self.rest = np.linalg.norm(grid[self.spring_j] - grid[self.spring_i], axis=1)
-        incidence = np.zeros((len(pairs), rows * cols))        # force on nodes = incidence.T @ spring forces
-        incidence[np.arange(len(pairs)), self.spring_i] = 1.0
-        incidence[np.arange(len(pairs)), self.spring_j] = -1.0
-        self.incidence_free = incidence[:, cols:].T.copy()     # (free, springs)
         self.grid = grid
 
     def attractor_kind(self):
         return "limit_cycle"
 
-    def apply_values(self):
-        self.omega_drive = 2 * np.pi / self.experiment.attractor.period
-        self.bar_x = self.grid[: self.cols, 0]
-
-    def bar(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Positions and velocities of the driven top row at time t: ``(cols, 3)`` each."""
-        a = self.values["drive_amplitude"]
-        pos = np.zeros((self.cols, 3))
-        vel = np.zeros((self.cols, 3))
-        pos[:, 0] = self.bar_x + a * np.sin(self.omega_drive * t)
-        vel[:, 0] = a * self.omega_drive * np.cos(self.omega_drive * t)
-        return pos, vel
-
-    def _nodes(self, t, y):
-        n, f = y.shape[0], self.free
-        bar_p, bar_v = self.bar(t)
-        p = np.concatenate([np.broadcast_to(bar_p, (n, self.cols, 3)), y[:, : 3 * f].reshape(n, f, 3)], axis=1)
-        v = np.concatenate([np.broadcast_to(bar_v, (n, self.cols, 3)), y[:, 3 * f:].reshape(n, f, 3)], axis=1)
-        return p, v
-
-    def rhs(self, t, y):
-        v_vals = self.values
-        p, v = self._nodes(t, y)
-        d = p[:, self.spring_j] - p[:, self.spring_i]                   # (n, S, 3)
-        length = np.sqrt(np.einsum("nsk,nsk->ns", d, d))
-        u = d / length[..., None]
-        rel = np.einsum("nsk,nsk->ns", v[:, self.spring_j] - v[:, self.spring_i], u)
-        tension = v_vals["stiffness"] * (length - self.rest) + v_vals["spring_damping"] * rel
-        n = y.shape[0]
-        spring_force = (tension[..., None] * u).transpose(1, 0, 2).reshape(len(self.rest), 3 * n)
-        force = (self.incidence_free @ spring_force).reshape(self.free, n, 3).transpose(1, 0, 2)  # one BLAS call
-        vel = v[:, self.cols:]
-        acc = force / v_vals["node_mass"] - (v_vals["drag"] / v_vals["node_mass"]) * vel
-        acc[..., 2] -= v_vals["gravity"]
-        return np.concatenate([vel.reshape(y.shape[0], -1), acc.reshape(y.shape[0], -1)], axis=1)
+    def pack(self):
+        v, f = self.values, self.failure
+        head = [self.cols, self.free, len(self.rest), v["node_mass"], v["stiffness"], v["spring_damping"], v["drag"],
+                v["gravity"], v["drive_amplitude"], 2 * np.pi / self.experiment.attractor.period, f["flip_height"],
+                f["max_strain"]]
+        return np.concatenate([head, self.grid[: self.cols, 0], self.spring_i, self.spring_j, self.rest])
 
     def initial_state(self):
         free = self.grid[self.cols:].copy()
@@ -124,16 +168,3 @@ class Cloth(OdeSystem):
             y[:, 3 * self.free + axis::3] += values[:, None]
         else:
             super().apply_kind(kind, y, values, dim_index)
-
-    def spring_strain(self, t, y) -> np.ndarray:
-        """Largest relative stretch over all springs, ``(n,)``."""
-        p, _ = self._nodes(t, y)
-        length = np.linalg.norm(p[:, self.spring_j] - p[:, self.spring_i], axis=2)
-        return np.max(np.abs(length / self.rest - 1.0), axis=1)
-
-    def predicates(self):
-        f, cols = self.free, self.cols
-        bottom_z = np.arange(3 * (f - cols) + 2, 3 * f, 3)
-        height, strain = self.failure["flip_height"], self.failure["max_strain"]
-        return [FailurePredicate("flipped", lambda t, y: np.max(y[:, bottom_z], axis=1) > height),
-                FailurePredicate("torn", lambda t, y: self.spring_strain(t, y) > strain)]

@@ -17,13 +17,36 @@ Design parameter ``shape`` sets ``a_1 = shape`` and ``a_2 = shape_sum - shape``;
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from ...dynamics.recovery import FailurePredicate
 from ...model.experiment import ExperimentError
 from ...model.options import Option
 from .base import OdeSystem
 
 MAX_AXES = 16
+# p = [divergence, 1 / a_1^2, ..., 1 / a_d^2]
+
+
+@njit
+def _level(y, p):
+    s = 0.0
+    for i in range(y.shape[0]):
+        s += y[i] * y[i] * p[1 + i]
+    return s
+
+
+@njit
+def ellipsoid_rhs(t, y, p, out):
+    """x_i' = -x_i (1 - s(x))."""
+    g = 1.0 - _level(y, p)
+    for i in range(y.shape[0]):
+        out[i] = -y[i] * g
+
+
+@njit
+def ellipsoid_predicates(t, y, p):
+    """1 (diverged) once s(x) > divergence."""
+    return 1 if _level(y, p) > p[0] else 0
 
 
 class Ellipsoid(OdeSystem):
@@ -37,6 +60,9 @@ class Ellipsoid(OdeSystem):
     }
     failure_spec = {"divergence": Option(4.0, positive=True, doc="s(x) beyond this counts as diverged (> 1)")}
     kinds = {"initial_offset": "the k-th initial_offset disturbance offsets x_k"}
+    rhs = staticmethod(ellipsoid_rhs)
+    predicates = staticmethod(ellipsoid_predicates)
+    reasons = ("diverged",)
 
     def configure(self):
         d_dist = sum(1 for dim in self.space.dimensions if dim.kind == "initial_offset")
@@ -84,18 +110,14 @@ class Ellipsoid(OdeSystem):
         """s(x) = sum (x_i / a_i)^2: < 1 inside the basin."""
         return (y * y) @ self.inv_a2
 
-    def rhs(self, t, y):
-        return -y * (1.0 - self.level(y))[:, None]
+    def pack(self):
+        return np.concatenate([[self.failure["divergence"]], self.inv_a2])
 
     def apply_kind(self, kind, y, values, dim_index):
         if kind == "initial_offset":
             y[:, self.offset_index[dim_index]] += values
         else:
             super().apply_kind(kind, y, values, dim_index)
-
-    def predicates(self):
-        bound = self.failure["divergence"]
-        return [FailurePredicate("diverged", lambda t, y: self.level(y) > bound)]
 
     def exact_min_radius(self) -> float:
         """Closed-form R* in the experiment's normalised space for the current values."""

@@ -12,10 +12,30 @@ outward force only grows and at ``x' = 0`` the acceleration is outward), which e
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from ...dynamics.recovery import FailurePredicate
 from ...model.options import Option
 from .base import OdeSystem
+
+# p = [k / m, c / m, 1 / a^2, a, divergence]
+
+
+@njit
+def mass_spring_rhs(t, y, p, out):
+    """x' = v, v' = -(c / m) v - (k / m) x (1 - x^2 / a^2)."""
+    x, v = y[0], y[1]
+    out[0] = v
+    out[1] = -p[1] * v - p[0] * x * (1.0 - x * x * p[2])
+
+
+@njit
+def mass_spring_predicates(t, y, p):
+    """1 (escaped): past a barrier and moving outward; 2 (diverged): |x| > divergence."""
+    if abs(y[0]) > p[3] and y[0] * y[1] >= 0:
+        return 1
+    if abs(y[0]) > p[4]:
+        return 2
+    return 0
 
 
 class MassSpring(OdeSystem):
@@ -34,16 +54,14 @@ class MassSpring(OdeSystem):
     position_names = ["x"]
     velocity_names = ["x_dot"]
 
-    def apply_values(self):
-        v = self.values
-        self.k_over_m = v["stiffness"] / v["mass"]
-        self.c_over_m = v["damping"] / v["mass"]
-        self.inv_a2 = 1.0 / v["barrier"] ** 2
+    rhs = staticmethod(mass_spring_rhs)
+    predicates = staticmethod(mass_spring_predicates)
+    reasons = ("escaped", "diverged")
 
-    def rhs(self, t, y):
-        x, v = y[:, 0], y[:, 1]
-        acc = -self.c_over_m * v - self.k_over_m * x * (1.0 - x * x * self.inv_a2)
-        return np.stack([v, acc], axis=1)
+    def pack(self):
+        v = self.values
+        return np.array([v["stiffness"] / v["mass"], v["damping"] / v["mass"], 1.0 / v["barrier"] ** 2, v["barrier"],
+                         self.failure["divergence"]])
 
     def initial_state(self):
         return np.array([self.values["initial_position"], 0.0])
@@ -53,8 +71,3 @@ class MassSpring(OdeSystem):
             y[:, 1] += values / self.values["mass"]
         else:
             super().apply_kind(kind, y, values, dim_index)
-
-    def predicates(self):
-        a, bound = self.values["barrier"], self.failure["divergence"]
-        return [FailurePredicate("escaped", lambda t, y: (np.abs(y[:, 0]) > a) & (y[:, 0] * y[:, 1] >= 0)),
-                FailurePredicate("diverged", lambda t, y: np.abs(y[:, 0]) > bound)]

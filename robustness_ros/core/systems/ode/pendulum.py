@@ -12,8 +12,8 @@ settings names and disturbance kinds, so the two cross-check each other's R*.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from ...dynamics.recovery import FailurePredicate
 from ...model.options import Option
 from .base import OdeSystem
 
@@ -24,6 +24,27 @@ PENDULUM_SETTINGS = {
     "damping": Option(1.0, nonneg=True, doc="joint viscous damping c (N m s/rad)"),
     "initial_angle": Option(0.1, doc="angle the undisturbed settling starts from (rad)"),
 }
+
+# p = [c / I, g / l, I, torque amplitude A, drive angular frequency 2 pi / T, max_angle]
+
+
+@njit
+def pendulum_rhs(t, y, p, out):
+    """theta' = omega, omega' = -(c / I) omega - (g / l) sin(theta) + A cos(w t) / I."""
+    omega = y[1]
+    out[0] = omega
+    acc = -p[0] * omega - p[1] * np.sin(y[0])
+    if p[3] != 0.0:
+        acc = acc + p[3] * np.cos(p[4] * t) / p[2]
+    out[1] = acc
+
+
+@njit
+def pendulum_predicates(t, y, p):
+    """1 (over_the_top) once |theta| > max_angle."""
+    if abs(y[0]) > p[5]:
+        return 1
+    return 0
 
 
 class Pendulum(OdeSystem):
@@ -39,19 +60,23 @@ class Pendulum(OdeSystem):
     position_names = ["theta"]
     velocity_names = ["theta_dot"]
 
+    rhs = staticmethod(pendulum_rhs)
+    predicates = staticmethod(pendulum_predicates)
+    reasons = ("over_the_top",)
+
     def apply_values(self) -> None:
         v = self.values
         self.inertia = v["mass"] * v["length"] ** 2
-        self.c_over_i = v["damping"] / self.inertia
-        self.g_over_l = v["gravity"] / v["length"]
 
-    def torque(self, t: float) -> float:
-        return 0.0
+    def torque(self) -> tuple[float, float]:
+        """Forcing amplitude A (N m) and angular frequency (rad/s): none."""
+        return 0.0, 0.0
 
-    def rhs(self, t, y):
-        theta, omega = y[:, 0], y[:, 1]
-        acc = -self.c_over_i * omega - self.g_over_l * np.sin(theta) + self.torque(t) / self.inertia
-        return np.stack([omega, acc], axis=1)
+    def pack(self):
+        v = self.values
+        amplitude, omega = self.torque()
+        return np.array([v["damping"] / self.inertia, v["gravity"] / v["length"], self.inertia, amplitude, omega,
+                         self.failure["max_angle"]])
 
     def initial_state(self):
         return np.array([self.values["initial_angle"], 0.0])
@@ -61,10 +86,6 @@ class Pendulum(OdeSystem):
             y[:, 1] += values / self.inertia
         else:
             super().apply_kind(kind, y, values, dim_index)
-
-    def predicates(self):
-        limit = self.failure["max_angle"]
-        return [FailurePredicate("over_the_top", lambda t, y: np.abs(y[:, 0]) > limit)]
 
 
 class ForcedPendulum(Pendulum):
@@ -78,9 +99,5 @@ class ForcedPendulum(Pendulum):
     def attractor_kind(self):
         return "limit_cycle"
 
-    def apply_values(self):
-        super().apply_values()
-        self.omega_drive = 2 * np.pi / self.experiment.attractor.period
-
-    def torque(self, t):
-        return self.values["torque_amplitude"] * np.cos(self.omega_drive * t)
+    def torque(self):
+        return self.values["torque_amplitude"], 2 * np.pi / self.experiment.attractor.period

@@ -6,7 +6,9 @@ Every state except the unstable origin returns to the cycle, but a disturbance s
 phase for good, so convergence is measured by the *set* distance to the recorded cycle
 (``Attractor.phase_free``). The cycle is found on the Poincare section ``x = 0, x' > 0``:
 settled once two successive returns agree within ``eps``; its measured period replaces the
-nominal ``attractor.period``, and phase 0 (where trials start) is a return to the section.
+nominal ``attractor.period``, and phase 0 (where trials start) is that return itself, the
+state on the section (interpolated within the step that crosses it, so the start does not
+move along the cycle with dt).
 Trials that land near the origin spiral out slowly and time out: the failing set is a
 small disc around the disturbance that maps the phase-0 state onto the origin.
 """
@@ -14,13 +16,30 @@ small disc around the disturbance that maps the phase-0 state onto the origin.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from ...dynamics.attractors import Attractor, rmse
-from ...dynamics.recovery import FailurePredicate
-from ...model.experiment import ExperimentError
 from ...model.options import Option
 from .base import OdeSystem
-from .integrate import rk4_step
+
+# p = [mu, divergence, max_position]
+
+
+@njit
+def van_der_pol_rhs(t, y, p, out):
+    """x' = v, v' = mu (1 - x^2) v - x."""
+    x, v = y[0], y[1]
+    out[0] = v
+    out[1] = p[0] * (1.0 - x * x) * v - x
+
+
+@njit
+def van_der_pol_predicates(t, y, p):
+    """1 (diverged): |x| or |x'| > divergence; 2 (out_of_workspace): |x| > max_position."""
+    if max(abs(y[0]), abs(y[1])) > p[1]:
+        return 1
+    if abs(y[0]) > p[2]:
+        return 2
+    return 0
 
 
 class VanDerPol(OdeSystem):
@@ -37,54 +56,16 @@ class VanDerPol(OdeSystem):
     state_names = ["x", "x_dot"]
     position_names = ["x"]
     velocity_names = ["x_dot"]
+    rhs = staticmethod(van_der_pol_rhs)
+    predicates = staticmethod(van_der_pol_predicates)
+    reasons = ("diverged", "out_of_workspace")
+    section = "x"
 
     def attractor_kind(self):
         return "limit_cycle"
 
-    def rhs(self, t, y):
-        x, v = y[:, 0], y[:, 1]
-        return np.stack([v, self.values["mu"] * (1.0 - x * x) * v - x], axis=1)
+    def pack(self):
+        return np.array([self.values["mu"], self.failure["divergence"], self.failure["max_position"]])
 
     def initial_state(self):
         return np.array([self.values["initial_position"], 0.0])
-
-    def predicates(self):
-        bound = self.failure["divergence"]
-        limit = self.failure["max_position"]
-        return [FailurePredicate("diverged", lambda t, y: np.max(np.abs(y), axis=1) > bound),
-                FailurePredicate("out_of_workspace", lambda t, y: np.abs(y[:, 0]) > limit)]
-
-    def _settle_limit_cycle(self):
-        cfg = self.experiment.attractor
-        y = self.initial_state()[None, :].astype(float)
-        last_return = None            # (time, interpolated state) of the previous section crossing
-        for k in range(self._settle_steps()):
-            y_next = rk4_step(self.rhs, k * self.dt, y, self.dt)
-            if y[0, 0] < 0.0 <= y_next[0, 0]:
-                frac = -y[0, 0] / (y_next[0, 0] - y[0, 0])
-                t_cross = (k + frac) * self.dt
-                x_cross = y[0] + frac * (y_next[0] - y[0])
-                if last_return is not None and rmse(x_cross, last_return[1]) < cfg.eps:
-                    period = t_cross - last_return[0]
-                    break
-                last_return = (t_cross, x_cross)
-            y = y_next
-        else:
-            raise ExperimentError(f"attractor.settle_time: the Van der Pol cycle did not settle within "
-                                  f"{cfg.settle_time} s (eps {cfg.eps}) for {self._describe_values()}")
-        start = y_next[0].copy()                      # first step past the section: phase 0
-        m = int(np.ceil(period / self.dt))
-        cycle = self._record_from(start, m)
-        self.attractor = Attractor("limit_cycle", list(self.coordinates), cycle[:, self.tracked], period_steps=m,
-                                   found_at=(k + 1) * self.dt, phase_free=True,
-                                   info={"period": period, "nominal_period": cfg.period})
-        self.start_state = start
-        self.start_time = 0.0
-
-    def _record_from(self, y0: np.ndarray, steps: int) -> np.ndarray:
-        y = y0[None, :]
-        out = np.empty((steps, y0.shape[0]))
-        for k in range(steps):
-            out[k] = y[0]
-            y = rk4_step(self.rhs, k * self.dt, y, self.dt)
-        return out
