@@ -1,67 +1,177 @@
-"""Vectorised batch vs one-at-a-time integration of the same ODE trials (goal: >= 50x).
+"""The ODE systems' compiled trial loop against its limit, and against a peer.
 
-For each ODE experiment, the same n disturbances (uniform in normalised D, seeded) are run
-once as one ``run_batch`` and once trial by trial with ``run_trial``; outcomes must agree.
-Prints wall times and the speed-up side by side.
+1. For each ODE experiment: trials/s of the package's ``run_batch`` vs a minimal reference
+   kernel (``ode_reference.py``: the same equations, dt, horizon and recovery rule as one
+   plain numba loop), on the same disturbances (uniform in normalised D, seeded), interleaved,
+   best of ``--repeat``; outcomes and deciding steps must be identical. Goal: package time
+   within 2x of the reference. Also ``run_trial`` one at a time (what minRad's small spheres do).
+2. With ``--pybasin``: the pendulum task in pybasin 0.2 (its own venv under build/, Python
+   3.12 from pyenv or ``--python312``; created on first use, skipped without the flag), every
+   CPU configuration ``pybasin_peer.py`` tries, labels checked identical. Goal: the package's
+   ``run_batch`` >= 5x pybasin's fastest.
 
-    ./run.sh -- python bench/bench_ode.py            # 256 trials per system (about 4 minutes)
-    ./run.sh -- python bench/bench_ode.py --quick    # 256 trials, two systems (under a minute)
+    ./run.sh -- python bench/bench_ode.py [--trials 10000] [--single 300] [--repeat 5] [--systems ...] [--pybasin]
 
-The speed-up grows with the batch size: a batch runs until its slowest trial is decided, so
-it is about n x (mean trial length / longest trial length) for small n.
+Run it alone on the machine and quote the load average it prints: times drift with load,
+the ratios of interleaved runs much less.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
+import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
+import ode_reference as ref
 
+from robustness_ros.core.dynamics.recovery import BASE_REASONS
 from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.systems import build_system
 
-GOAL = 50.0
+ROOT = Path(__file__).resolve().parents[1]
+SYSTEMS = ["pendulum", "forced_pendulum", "van_der_pol", "mass_spring", "ellipsoid", "cloth"]
+PYBASIN = "pybasin==0.2.0"
 
 
-def bench(name: str, n: int, seed: int) -> tuple[float, float, int, float]:
-    system = build_system(load_experiment(name))
-    u = np.random.default_rng(seed).uniform(-1, 1, (n, system.space.dim))
-    d = system.space.to_physical(u)
+def reference_kernel(s, y0: np.ndarray):
+    """A call of the system's reference kernel on start states ``y0``."""
+    eps, window, t0, dt, n = s.experiment.attractor.eps, s.window_steps, s.start_time, s.dt, s.max_steps
+    p, r = s.p, s.ref
+    if s.type_name in ("pendulum", "forced_pendulum"):
+        return lambda: ref.pendulum(y0, p[0], p[1], p[2], p[3], p[4], t0, dt, n, r, eps, window, p[5])
+    if s.type_name == "mass_spring":
+        return lambda: ref.mass_spring(y0, p[0], p[1], p[2], p[3], p[4], dt, n, r[0, 0], r[0, 1], eps, window)
+    if s.type_name == "van_der_pol":
+        return lambda: ref.van_der_pol(y0, p[0], p[1], p[2], dt, n, r, eps, window)
+    if s.type_name == "ellipsoid":
+        return lambda: ref.ellipsoid(y0, p[1:].copy(), p[0], dt, n, r[0].copy(), eps, window)
+    v, f = s.values, s.failure
+    constants = (v["node_mass"], v["stiffness"], v["spring_damping"], v["drag"], v["gravity"], v["drive_amplitude"],
+                 2 * np.pi / s.experiment.attractor.period)
+    args = (y0, t0, dt, n, r, s.tracked_index, eps, window, s.cols, s.spring_i.astype(np.int64),
+            s.spring_j.astype(np.int64), s.rest, s.grid[: s.cols, 0].copy(), constants, f["flip_height"],
+            f["max_strain"])
+    return lambda: ref.cloth(*args)
+
+
+def disturbances(s, n: int, seed: int = 0) -> np.ndarray:
+    return s.space.to_physical(np.random.default_rng(seed).uniform(-1, 1, (n, s.space.dim)))
+
+
+def interleaved(fns, repeat: int) -> list[float]:
+    """Best wall time of each function, run in turn ``repeat`` times (both see the same load)."""
+    best = [float("inf")] * len(fns)
+    for _ in range(repeat):
+        for i, fn in enumerate(fns):
+            t = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t)
+    return best
+
+
+def bench_system(name: str, n: int, n_single: int, repeat: int) -> dict:
     t = time.perf_counter()
-    batch = system.run_batch(d)
-    t_batch = time.perf_counter() - t
-    t = time.perf_counter()
-    single = [system.run_trial(x) for x in d]
-    t_single = time.perf_counter() - t
-    same = [(a.recovered, a.reason, a.sim_duration) for a in batch] == \
-           [(b.recovered, b.reason, b.sim_duration) for b in single]
-    if not same:
-        raise SystemExit(f"{name}: batch and one-at-a-time outcomes differ")
-    sim = sum(r.sim_duration for r in batch)
-    return t_batch, t_single, sum(r.recovered for r in batch), sim
+    s = build_system(load_experiment(name))
+    d = disturbances(s, n)
+    y0 = np.repeat(s.start_state[None, :], n, axis=0)
+    s.apply_disturbance(y0, d)
+    kernel = reference_kernel(s, np.ascontiguousarray(y0))
+    s.run_batch(d[:2])
+    codes, steps = kernel()
+    first = time.perf_counter() - t
+    out = s.run_batch(d)
+    names = list(BASE_REASONS) + list(s.reasons)
+    same = [(r.reason, round(r.sim_duration / s.dt)) for r in out] == \
+        [(names[c], int(k)) for c, k in zip(codes, steps, strict=True)]
+    t_pkg, t_ref = interleaved([lambda: s.run_batch(d), kernel], repeat)
+    (t_single,) = interleaved([lambda: [s.run_trial(x) for x in d[:n_single]]], repeat)
+    total = int(steps.sum())
+    return {"trials": n, "same": same, "steps_per_trial": total / n, "recovered": sum(r.recovered for r in out),
+            "package": n / t_pkg, "reference": n / t_ref, "ratio": t_pkg / t_ref, "single": n_single / t_single,
+            "ns_per_step": t_pkg / total * 1e9, "build_and_first_calls_s": first, "dt": s.dt}
+
+
+def python312(given: str | None) -> str:
+    for candidate in [given, os.environ.get("PYBASIN_PYTHON"), shutil.which("python3.12"),
+                      *sorted(Path.home().glob(".pyenv/versions/3.12*/bin/python3.12"))]:
+        if candidate and Path(candidate).exists():
+            return str(candidate)
+    raise SystemExit("--pybasin needs Python 3.12 (pybasin requires >= 3.12): pass --python312 PATH")
+
+
+def pybasin_venv(python: str) -> Path:
+    venv = ROOT / "build" / "pybasin-venv"
+    exe = venv / "bin" / "python"
+    if not exe.exists() or subprocess.run([str(exe), "-c", "import pybasin"], capture_output=True).returncode:
+        print(f"creating {venv} with {python} and installing {PYBASIN} (torch included: a large download)",
+              flush=True)
+        subprocess.run([python, "-m", "venv", str(venv)], check=True)
+        subprocess.run([str(exe), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", PYBASIN],
+                       check=True)
+    return exe
+
+
+def bench_pybasin(n: int, python: str | None, repeat: int) -> None:
+    s = build_system(load_experiment("pendulum"))
+    d = disturbances(s, n)
+    y0 = np.repeat(s.start_state[None, :], n, axis=0)
+    s.apply_disturbance(y0, d)
+    ours = np.array([r.recovered for r in s.run_batch(d)])
+    (t_ours,) = interleaved([lambda: s.run_batch(d)], repeat)
+    task = ROOT / "build" / "pybasin_task.npz"
+    v = s.values
+    np.savez(task, y0=y0, dt=s.dt, t_max=s.t_max, damping=v["damping"], mass=v["mass"], length=v["length"],
+             gravity=v["gravity"], repeat=repeat)
+    exe = pybasin_venv(python312(python))
+    proc = subprocess.run([str(exe), str(Path(__file__).with_name("pybasin_peer.py")), str(task)],
+                          capture_output=True, text=True)
+    if proc.returncode:
+        raise SystemExit(f"pybasin run failed:\n{proc.stdout}\n{proc.stderr}")
+    rows = json.loads(proc.stdout.strip().splitlines()[-1])
+    print(f"\npendulum, {n} trials: package run_batch {n / t_ours:8.0f} trials/s (dt {s.dt})")
+    best = None
+    for row in rows:
+        same = np.array_equal(np.array(row["recovered"]), ours)
+        print(f"  pybasin {row['config']:42s} {row['trials_per_s']:8.0f} trials/s   labels identical: {same}"
+              + ("" if same else f" ({int((np.array(row['recovered']) != ours).sum())} differ)"))
+        if same and (best is None or row["trials_per_s"] > best["trials_per_s"]):
+            best = row
+    if best:
+        print(f"  -> package / fastest pybasin at identical labels: {n / t_ours / best['trials_per_s']:.1f}x "
+              "(goal >= 5x)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="two systems only (pendulum, ellipsoid)")
-    ap.add_argument("--trials", type=int, default=None, help="trials per system (default 256, quick 256)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--systems", nargs="*", default=None)
+    ap.add_argument("--trials", type=int, default=10000, help="trials per system (cloth: a tenth)")
+    ap.add_argument("--single", type=int, default=300, help="run_trial calls per system (cloth: a tenth)")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--systems", nargs="*", default=SYSTEMS)
+    ap.add_argument("--pybasin", action="store_true", help="also the peer comparison with pybasin (own venv)")
+    ap.add_argument("--python312", help="the Python 3.12 for pybasin's venv")
     args = ap.parse_args()
-    n = args.trials or 256
-    names = args.systems or (["pendulum", "ellipsoid"] if args.quick else
-                             ["pendulum", "forced_pendulum", "mass_spring", "van_der_pol", "ellipsoid", "cloth"])
-    print(f"{n} trials per system, seed {args.seed}; same disturbances both ways, outcomes checked equal")
-    print(f"{'system':16s} {'recovered':>9s} {'sim s':>9s} {'batch s':>9s} {'one-by-one s':>13s} {'speed-up':>9s}")
-    ratios = []
-    for name in names:
-        t_batch, t_single, recovered, sim = bench(name, n, args.seed)
-        ratio = t_single / t_batch
-        ratios.append(ratio)
-        print(f"{name:16s} {recovered:9d} {sim:9.0f} {t_batch:9.3f} {t_single:13.3f} {ratio:8.1f}x", flush=True)
-    worst = min(ratios)
-    print(f"worst speed-up {worst:.1f}x (goal >= {GOAL:.0f}x): {'met' if worst >= GOAL else 'NOT met'}")
+    print(f"load average {os.getloadavg()[0]:.2f}; {args.trials} trials per system (cloth {args.trials // 10}), "
+          f"best of {args.repeat}, package and reference interleaved")
+    print(f"{'system':16s} {'dt':>6s} {'steps':>6s} {'package/s':>10s} {'reference/s':>11s} {'pkg/ref time':>12s} "
+          f"{'ns/step':>8s} {'run_trial/s':>11s} {'same':>5s}")
+    worst = 0.0
+    for name in args.systems:
+        scale = 10 if name == "cloth" else 1
+        r = bench_system(name, max(1, args.trials // scale), max(1, args.single // scale), args.repeat)
+        worst = max(worst, r["ratio"])
+        print(f"{name:16s} {r['dt']:6g} {r['steps_per_trial']:6.0f} {r['package']:10.0f} {r['reference']:11.0f} "
+              f"{r['ratio']:12.2f} {r['ns_per_step']:8.1f} {r['single']:11.0f} {str(r['same']):>5s}", flush=True)
+        if not r["same"]:
+            raise SystemExit(f"{name}: the package and the reference kernel decided differently")
+    print(f"worst package / reference time {worst:.2f} (goal <= 2): {'met' if worst <= 2 else 'NOT met'}; "
+          f"load average now {os.getloadavg()[0]:.2f}")
+    if args.pybasin:
+        bench_pybasin(args.trials, args.python312, args.repeat)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ from robustness_ros.core.dynamics.recovery import (
     UNDECIDED,
     RecoveryRule,
     decide,
-    new_counters,
     reason,
 )
 from robustness_ros.core.model.experiment import load_experiment
@@ -146,9 +145,12 @@ def test_window_needs_consecutive_steps_and_a_non_finite_distance_is_outside():
     tracked = np.arange(1)
 
     def codes(xs):
-        c = new_counters()
-        return [decide(c, k, np.array([x]), tracked, True, 0, ref, 0, angular, False, params, 0)
-                for k, x in enumerate(xs)]
+        out, inside, outside, last = [], 0, 0, np.inf
+        for k, x in enumerate(xs):
+            code, inside, outside, last = decide(k, np.array([x]), tracked, True, 0, ref, 0, angular, False, params,
+                                                 0, inside, outside, last)
+            out.append(code)
+        return out
 
     assert codes([0.0, 0.0, 0.0]) == [UNDECIDED, UNDECIDED, RECOVERED]
     assert codes([0.0, 0.5, 0.0, 0.0, 0.0]) == [UNDECIDED] * 4 + [RECOVERED]

@@ -18,13 +18,13 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wrap(d):
     """An angle difference wrapped to ``[-pi, pi)``."""
     return (d + np.pi) % (2.0 * np.pi) - np.pi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rms(x):
     """Root mean square of a 1-D array (0 for an empty one)."""
     n = x.shape[0]
@@ -36,7 +36,7 @@ def rms(x):
     return np.sqrt(acc / n)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rmse_to_row(y, tracked, ref, r, angular):
     """RMSE between ``y[tracked]`` and ``ref[r]``."""
     k = tracked.shape[0]
@@ -50,16 +50,12 @@ def rmse_to_row(y, tracked, ref, r, angular):
 
 
 @njit(cache=True)
-def distance(y, tracked, ref, phase, angular, phase_free):
-    """Distance of state ``y`` to the attractor ``ref`` (``(m, k)`` states by phase).
-
-    Phase-aligned: row ``phase``. Phase-free (``m > 1``): the nearest row, exactly for
-    ``m <= 64``, else the nearest of every ``c``-th row (``c = int(sqrt(m))``, first minimum
-    wins) and then the exact nearest of the ``2c + 1`` rows around it; exact wherever the
-    cycle does not come back within ``c`` rows' spacing of itself."""
+def set_distance(y, tracked, ref, angular):
+    """Distance of ``y[tracked]`` to the nearest row of ``ref``: exactly for ``m <= 64``, else
+    the nearest of every ``c``-th row (``c = int(sqrt(m))``, first minimum wins) and then the
+    exact nearest of the ``2c + 1`` rows around it; exact wherever the cycle does not come back
+    within ``c`` rows' spacing of itself."""
     m = ref.shape[0]
-    if not phase_free or m == 1:
-        return rmse_to_row(y, tracked, ref, phase, angular)
     best = np.inf
     if m <= 64:
         for r in range(m):
@@ -80,6 +76,15 @@ def distance(y, tracked, ref, phase, angular, phase_free):
         if d < best:
             best = d
     return best
+
+
+@njit(cache=True, inline="always")
+def distance(y, tracked, ref, phase, angular, phase_free):
+    """Distance of state ``y`` to the attractor ``ref`` (``(m, k)`` states by phase):
+    phase-aligned (row ``phase``), or for a phase-free cycle (``m > 1``) :func:`set_distance`."""
+    if not phase_free or ref.shape[0] == 1:
+        return rmse_to_row(y, tracked, ref, phase, angular)
+    return set_distance(y, tracked, ref, angular)
 
 
 @njit(cache=True)

@@ -20,7 +20,7 @@ from .distance import rms
 POLISH = 1e-4
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def quiet_steps(count, rate, change, eps):
     """The count of consecutive quiet steps after this one (0 when it is not quiet)."""
     if rms(rate) < eps and rms(change) < eps:
@@ -28,7 +28,7 @@ def quiet_steps(count, rate, change, eps):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def polished(rate, change, eps):
     """Settled far enough past detection: rate and change both below ``POLISH * eps``."""
     limit = POLISH * eps

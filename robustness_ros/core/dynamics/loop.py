@@ -16,7 +16,7 @@ import numpy as np
 
 from .attractors import Attractor
 from .fixed_point import polished, quiet_steps
-from .recovery import LAST_DISTANCE, UNDECIDED, RecoveryRule, decide, new_counters
+from .recovery import UNDECIDED, RecoveryRule, decide
 
 
 class Stepped(Protocol):
@@ -47,13 +47,13 @@ def run_until_decided(sim: Stepped, rule: RecoveryRule, attractor: Attractor, co
     ref, angular, phase_free = attractor.target()
     tracked = np.arange(attractor.dim)
     params = rule.params()
-    counters = new_counters()
+    inside, outside, last = 0, 0, np.inf
     m = ref.shape[0]
     k = phase = 0
     while True:
         x, finite, failure = sim.observe()
-        code = decide(counters, k, x, tracked, finite, failure, ref, phase, angular, phase_free, params,
-                      converge_from)
+        code, inside, outside, last = decide(k, x, tracked, finite, failure, ref, phase, angular, phase_free, params,
+                                             converge_from, inside, outside, last)
         if record is not None and k % record_every == 0:
             record(k)
         if code != UNDECIDED:
@@ -63,7 +63,7 @@ def run_until_decided(sim: Stepped, rule: RecoveryRule, attractor: Attractor, co
         phase = phase + 1 if phase + 1 < m else 0
     if record is not None and k % record_every:
         record(k)                      # the deciding state is always recorded
-    return Decision(int(code), k, float(counters[LAST_DISTANCE]))
+    return Decision(int(code), k, float(last))
 
 
 def settle_fixed_point(rate: Callable[[], np.ndarray], advance: Callable[[int], None], dt: float, eps: float,

@@ -29,7 +29,6 @@ from .distance import distance
 
 UNDECIDED, RECOVERED, NAN, TIMEOUT, FAR, FAILED = -1, 0, 1, 2, 3, 4
 BASE_REASONS = ("", "nan", "timeout", "far_from_attractor")
-INSIDE, OUTSIDE, LAST_DISTANCE = 0, 1, 2     # slots of a trial's counters (float64[3])
 
 
 @dataclass(frozen=True)
@@ -59,38 +58,35 @@ class RecoveryRule:
         return np.array([self.eps, self.window_steps, self.max_steps, far_distance, far_steps], dtype=np.float64)
 
 
-def new_counters() -> np.ndarray:
-    """A trial's counters before its first step (nothing inside, last distance infinite)."""
-    return np.array([0.0, 0.0, np.inf])
-
-
 def reason(code: int, reasons) -> str:
     """The reason word of an outcome code (``""`` for recovered); ``reasons`` are the system's."""
     return BASE_REASONS[code] if code < FAILED else reasons[code - FAILED]
 
 
-@njit(cache=True)
-def decide(counters, k, y, tracked, finite, failure, ref, phase, angular, phase_free, rule, converge_from):
-    """The outcome code at step ``k`` (:data:`UNDECIDED` to go on): ``y`` the state (its
-    ``tracked`` entries are compared with ``ref`` row ``phase``), ``finite`` whether it is
-    finite, ``failure`` the predicates' code, ``rule`` :meth:`RecoveryRule.params`.
-    ``counters`` carries the window counts and the last distance from step to step."""
+@njit(cache=True, inline="always")
+def decide(k, y, tracked, finite, failure, ref, phase, angular, phase_free, rule, converge_from, inside, outside,
+           last):
+    """The rule at step ``k``: ``y`` the state (its ``tracked`` entries are compared with
+    ``ref`` row ``phase``), ``finite`` whether it is finite, ``failure`` the predicates' code,
+    ``rule`` :meth:`RecoveryRule.params`. ``inside``/``outside`` count consecutive steps within
+    ``eps`` / beyond the far distance and ``last`` is the last distance (0, 0 and inf before
+    step 0). Returns ``(code, inside, outside, last)``, code :data:`UNDECIDED` to go on."""
     if not finite:
-        return NAN
+        return NAN, inside, outside, last
     if failure > 0:
-        return FAILED + failure - 1
+        return FAILED + failure - 1, inside, outside, last
     if k >= converge_from:
         d = distance(y, tracked, ref, phase, angular, phase_free)
         if not np.isfinite(d):
             d = np.inf
-        counters[LAST_DISTANCE] = d
-        counters[INSIDE] = counters[INSIDE] + 1.0 if d < rule[0] else 0.0
-        if counters[INSIDE] >= rule[1]:
-            return RECOVERED
+        last = d
+        inside = inside + 1 if d < rule[0] else 0
+        if inside >= rule[1]:
+            return RECOVERED, inside, outside, last
         if rule[4] > 0:
-            counters[OUTSIDE] = counters[OUTSIDE] + 1.0 if d > rule[3] else 0.0
-            if counters[OUTSIDE] >= rule[4]:
-                return FAR
+            outside = outside + 1 if d > rule[3] else 0
+            if outside >= rule[4]:
+                return FAR, inside, outside, last
     if k >= rule[2]:
-        return TIMEOUT
-    return UNDECIDED
+        return TIMEOUT, inside, outside, last
+    return UNDECIDED, inside, outside, last

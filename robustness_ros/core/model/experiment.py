@@ -66,12 +66,16 @@ def available_experiments() -> dict[str, Path]:
 @dataclass(frozen=True)
 class SystemConfig:
     """``system``: which system type, fixed time step ``dt`` and trial horizon ``t_max``
-    (simulated seconds after the disturbance), plus type-specific ``settings``."""
+    (simulated seconds after the disturbance), plus type-specific ``settings``. ``refine``
+    (an integer >= 1, default 1) divides the file's ``dt``: ``dt`` here is the step used, so a
+    user tightens a measured time step without breaking the multiples of it the experiment
+    relies on (period, window, horizon)."""
 
     type: str
     dt: float
     t_max: float
     settings: dict = field(default_factory=dict)
+    refine: int = 1
 
 
 @dataclass(frozen=True)
@@ -152,12 +156,14 @@ class Experiment:
 
 def _parse_system(doc) -> SystemConfig:
     doc = read_field({"system": doc}, "system", "", dict)
-    reject_unknown(doc, {"type", "dt", "t_max", "settings"}, "system")
+    reject_unknown(doc, {"type", "dt", "t_max", "settings", "refine"}, "system")
+    refine = read_field(doc, "refine", "system", int, 1, positive=True)
     return SystemConfig(
         type=read_field(doc, "type", "system", str),
-        dt=read_field(doc, "dt", "system", float, positive=True),
+        dt=read_field(doc, "dt", "system", float, positive=True) / refine,
         t_max=read_field(doc, "t_max", "system", float, positive=True),
         settings=dict(read_field(doc, "settings", "system", dict, {})),
+        refine=refine,
     )
 
 

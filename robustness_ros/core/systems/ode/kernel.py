@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from ...dynamics.fixed_point import polished, quiet_steps
-from ...dynamics.recovery import LAST_DISTANCE, UNDECIDED, decide
+from ...dynamics.recovery import UNDECIDED, decide
 from .views import keep_alive, row, view
 
 
@@ -40,7 +40,7 @@ def rk4(rhs, t, y, dt, p, k1, k2, k3, k4, tmp, out):
         out[i] = y[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit
+@njit(inline="always")
 def all_finite(y):
     for i in range(y.shape[0]):
         if not np.isfinite(y[i]):
@@ -62,15 +62,15 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
     cap = rec.shape[1]
     w = np.empty((8, s))
     y, yn, k1, k2, k3, k4, tmp = row(w, 0), row(w, 1), row(w, 2), row(w, 3), row(w, 4), row(w, 5), row(w, 6)
-    counters = np.empty(3)
-    p, ref, tracked, angular, rule, cnt = view(p), view(ref), view(tracked), view(angular), view(rule), view(counters)
+    p, ref, tracked, angular = view(p), view(ref), view(tracked), view(angular)
+    rule = (rule[0], rule[1], rule[2], rule[3], rule[4])    # in registers: no reloads after stores
     m = ref.shape[0]
     for i in range(n):
         for j in range(s):
             y[j] = y0[i, j]
-        cnt[0] = 0.0
-        cnt[1] = 0.0
-        cnt[2] = np.inf
+        inside = 0
+        outside = 0
+        dist = np.inf
         k = 0
         phase = 0
         r = 0
@@ -78,7 +78,8 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
             t = t0 + k * dt
             finite = all_finite(y)
             failure = predicates(t, y, p) if finite else 0
-            code = decide(cnt, k, y, tracked, finite, failure, ref, phase, angular, phase_free, rule, 0)
+            code, inside, outside, dist = decide(k, y, tracked, finite, failure, ref, phase, angular, phase_free, rule,
+                                                 0, inside, outside, dist)
             if every > 0 and k % every == 0 and r < cap:
                 rec[i, r, :] = y
                 r += 1
@@ -95,10 +96,9 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
             r += 1
         codes[i] = code
         steps[i] = k
-        last[i] = cnt[LAST_DISTANCE]
+        last[i] = dist
         rows[i] = r
     keep_alive(w)
-    keep_alive(counters)
     return codes, steps, last, rows
 
 
