@@ -5,13 +5,16 @@ fine reference, at the default design and at every corner of the parameter space
 
 For each experiment, a res x res grid over normalised D (the nodes of ``robustness grid``) is
 run at the reference dt and at every admissible candidate dt, each settling on its own.
-A candidate is admissible when t_max, attractor.window and attractor.settle_time (and, for
-a driven cycle, attractor.period) are whole multiples of it, the window holds at least
+A candidate is admissible when t_max, attractor.window, attractor.settle_time and (for a
+limit cycle) attractor.period are whole multiples of it, the window holds at least
 MIN_WINDOW_STEPS steps and a driven period at least MIN_PERIOD_STEPS, so "stays within eps for
 the window" and the phase-aligned cycle are sampled, not guessed. A label is "recovered" or the
-failure reason. Chosen: the largest admissible dt that, like every smaller candidate, gives
-exactly the reference labels at every parameter point. docs/ode_systems.md has the table;
-test/core/test_time_steps.py keeps the check on a coarse grid.
+failure reason. A node whose outcome is late in both runs (a timeout, or recovered within the
+last attractor.window before t_max) is left out of the comparison: whether it makes the
+horizon is decided by a hair in any run, not by the time step (slow cycles, mu = 0.2). Chosen:
+the largest admissible dt that, like every smaller candidate, gives the reference labels at
+every parameter point. docs/ode_systems.md has the table; test/core/test_time_steps.py keeps
+the check on a coarse grid.
 """
 
 from __future__ import annotations
@@ -42,10 +45,10 @@ def whole(x: float, dt: float) -> bool:
 def admissible(experiment, dt: float) -> bool:
     att = experiment.attractor
     times = [experiment.system.t_max, att.window, att.settle_time]
-    driven = att.type == "limit_cycle" and experiment.system.type != "van_der_pol"
-    if driven:
-        times.append(att.period)
-        if att.period / dt < MIN_PERIOD_STEPS - 1e-9:
+    if att.type == "limit_cycle":
+        times.append(att.period)           # the experiment checks it, nominal or not
+        driven = experiment.system.type != "van_der_pol"
+        if driven and att.period / dt < MIN_PERIOD_STEPS - 1e-9:
             return False
     return all(whole(t, dt) for t in times) and att.window / dt >= MIN_WINDOW_STEPS - 1e-9
 
@@ -59,13 +62,24 @@ def parameter_points(experiment) -> list[dict]:
     return points
 
 
-def labels(name: str, dt: float, point: dict, nodes: np.ndarray, base: dict) -> np.ndarray | str:
+def labels(name: str, dt: float, point: dict, nodes: np.ndarray, base: dict) -> tuple[np.ndarray, np.ndarray] | str:
+    """Labels and which nodes were late (timed out, or recovered in the horizon's last window)."""
     try:
         system = build_system(load_experiment(name, {**base, "system.dt": dt}))
         system.set_parameters(point)
     except ExperimentError as exc:
         return f"settling failed: {exc}"
-    return np.array([r.reason or "recovered" for r in system.run_batch(nodes)])
+    results = system.run_batch(nodes)
+    late_from = system.t_max - system.experiment.attractor.window - 1e-9
+    late = np.array([r.reason == "timeout" or (r.recovered and r.sim_duration >= late_from) for r in results])
+    return np.array([r.reason or "recovered" for r in results]), late
+
+
+def differences(got, ref) -> int | str:
+    if isinstance(got, str):
+        return got
+    (labels_got, late_got), (labels_ref, late_ref) = got, ref
+    return int(((labels_got != labels_ref) & ~(late_got & late_ref)).sum())
 
 
 def study(name: str, res: int, ref_dt: float, base: dict) -> dict:
@@ -89,8 +103,7 @@ def study(name: str, res: int, ref_dt: float, base: dict) -> dict:
         t0 = time.perf_counter()
         diffs = []
         for p, ref in zip(points, reference, strict=True):
-            got = labels(name, dt, p, nodes, base)
-            diffs.append(got if isinstance(got, str) else int((got != ref).sum()))
+            diffs.append(differences(labels(name, dt, p, nodes, base), ref))
         rows.append({"dt": dt, "differences": diffs})
         print(f"  dt {dt:<7g} labels differing per parameter point {diffs} ({time.perf_counter() - t0:.0f} s)",
               flush=True)

@@ -6,7 +6,9 @@ description: >
   maximal at shape = 2/3 with R* = 2/3. The ground truth for end-to-end tests.
 system:
   type: ellipsoid
-  dt: 0.01
+  dt: 0.05   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
+             # the corners of P (the coarsest allowed: 10 steps per attractor.window; bench/dt_study.py, docs/ode_systems.md);
+             # tighten it with system.refine: n (dt / n)
   t_max: 20.0
   settings:
     dim: 2
@@ -36,4 +38,4 @@ optimize:
   resolution: 9
 log:
   mode: trials
-  decimation: 5
+  decimation: 1

@@ -5,7 +5,9 @@ description: >
   phase 0; robust = back on the cycle (phase-aligned); over the top fails.
 system:
   type: forced_pendulum
-  dt: 0.01
+  dt: 0.05   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
+             # the corners of P (the coarsest allowed: 20 steps per forcing period; bench/dt_study.py, docs/ode_systems.md);
+             # tighten it with system.refine: n (dt / n)
   t_max: 40.0     # s: slow enough for the least damped design (damping 0.5)
   settings:
     mass: 1.0
@@ -15,7 +17,7 @@ system:
     torque_amplitude: 2.0   # N m
 attractor:
   type: limit_cycle
-  period: 1.0               # s, forcing period T (100 steps)
+  period: 1.0               # s, forcing period T (20 steps of dt)
   coordinates: [theta, theta_dot]
   eps: 0.01
   window: 1.0
@@ -41,4 +43,4 @@ optimize:
   resolution: 5
 log:
   mode: trials
-  decimation: 5
+  decimation: 1

@@ -5,7 +5,9 @@ description: >
   crossing a barrier while moving outward escapes. From rest it recovers iff |x0| < a.
 system:
   type: mass_spring
-  dt: 0.01
+  dt: 0.1   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
+             # the corners of P (the coarsest allowed: 10 steps per attractor.window; bench/dt_study.py, docs/ode_systems.md);
+             # tighten it with system.refine: n (dt / n)
   t_max: 25.0
   settings:
     mass: 1.0       # kg
@@ -39,4 +41,4 @@ optimize:
   resolution: 5
 log:
   mode: trials
-  decimation: 5
+  decimation: 1

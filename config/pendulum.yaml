@@ -6,7 +6,9 @@ description: >
   The pybullet twin bullet_pendulum uses the same physics, settings names and disturbances.
 system:
   type: pendulum
-  dt: 0.01
+  dt: 0.04   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
+             # the corners of P (0.05 s and 0.1 change labels at the damping 3, length 0.5 corner of P; bench/dt_study.py, docs/ode_systems.md);
+             # tighten it with system.refine: n (dt / n)
   t_max: 40.0     # s: slow enough for the least damped design (damping 0.5)
   settings:
     mass: 1.0        # kg, point mass m
@@ -41,4 +43,4 @@ optimize:
   resolution: 5
 log:
   mode: trials
-  decimation: 5
+  decimation: 1

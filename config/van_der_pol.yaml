@@ -6,7 +6,9 @@ description: >
   or not returning within t_max (states pushed next to the unstable origin).
 system:
   type: van_der_pol
-  dt: 0.01
+  dt: 0.01   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
+             # the corners of P (0.02 changes labels at mu = 0.2; bench/dt_study.py, docs/ode_systems.md);
+             # tighten it with system.refine: n (dt / n)
   t_max: 20.0
   settings:
     mu: 1.0

@@ -166,13 +166,17 @@ def test_pendulum_impulse_kind_is_an_angular_velocity_jump():
 def test_forced_pendulum_cycle_matches_the_linear_forced_response():
     s = system("forced_pendulum")
     att = s.attractor
-    assert att.kind == "limit_cycle" and att.period_steps == 100
+    m = round(1.0 / s.dt)
+    assert att.kind == "limit_cycle" and att.period_steps == m
     w = 2 * np.pi / 1.0
     amplitude = 2.0 / np.hypot(9.81 - w**2, 1.0 * w)          # A / |k - I w^2 + i c w|, I = m l^2 = 1
     theta = att.states[:, 0]
-    assert (theta.max() - theta.min()) / 2 == pytest.approx(amplitude, rel=5e-3)
-    # phase-aligned: the reference at step k is the cycle state k steps after the trial start time
-    t = s.start_time + np.arange(100) * s.dt
+    # the amplitude of a sinusoid sampled evenly over one period is sqrt(2) x its RMS (exactly)
+    assert np.sqrt(2 * np.mean((theta - theta.mean()) ** 2)) == pytest.approx(amplitude, rel=5e-3)
+    # phase-aligned: the reference at step k is the cycle state k steps after the trial start time,
+    # and that start is the forcing's phase 0 (t = 0 mod T)
+    assert s.start_time % 1.0 == pytest.approx(0.0, abs=1e-9)
+    t = s.start_time + np.arange(m) * s.dt
     phase = np.arctan2(1.0 * w, 9.81 - w**2)
     np.testing.assert_allclose(theta, amplitude * np.cos(w * t - phase), atol=2e-3)
 
