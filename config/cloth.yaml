@@ -7,7 +7,9 @@ description: >
   settled upright (try system.settings.start=up).
 system:
   type: cloth
-  dt: 0.004
+  dt: 0.0025   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
+               # the corners of P (0.004 misses a strain peak that tears the drag 0.08, stiffness 30
+               # cloth; bench/dt_study.py, docs/ode_systems.md); tighten it with system.refine: n
   t_max: 10.0
   settings:
     rows: 4
@@ -50,4 +52,4 @@ optimize:
   resolution: 4
 log:
   mode: trials
-  decimation: 10
+  decimation: 16

@@ -18,7 +18,7 @@ CASES = {
     "van_der_pol": (15, 10, {"mu": 0.2}),
     "mass_spring": (21, 20, {"stiffness": 1.0, "damping": 2.0}),
     "ellipsoid": (21, 20, None),
-    "cloth": (7, 4, None),
+    "cloth": (7, 2, {"drag": 0.08, "stiffness": 30.0}),
 }
 
 

@@ -131,16 +131,24 @@ class Kernels:
         return call
 
 
-def kernels_for(rhs, predicates, owner: str, extra_sources=()) -> Kernels:
-    """The compiled entry points bound to ``rhs`` and ``predicates`` (module-level @njit
-    functions); ``extra_sources`` are further files their compiled code depends on."""
+def source_key(rhs, predicates, owner: str, extra_sources=()) -> str:
+    """The hash naming the generated module: the functions' names and every source file the
+    compiled entry points are built from (the kernel's, the functions' own, ``extra_sources``)."""
     rhs_module, rhs_name, rhs_file = _function_path(rhs, "rhs", owner)
     pred_module, pred_name, pred_file = _function_path(predicates, "predicates", owner)
     sources = dict.fromkeys([*KERNEL_SOURCES, rhs_file, pred_file, *(Path(f).resolve() for f in extra_sources)])
     digest = hashlib.sha256(f"{rhs_module}.{rhs_name} {pred_module}.{pred_name}".encode())
     for path in sources:
         digest.update(path.read_bytes())
-    key = digest.hexdigest()[:16]
+    return digest.hexdigest()[:16]
+
+
+def kernels_for(rhs, predicates, owner: str, extra_sources=()) -> Kernels:
+    """The compiled entry points bound to ``rhs`` and ``predicates`` (module-level @njit
+    functions); ``extra_sources`` are further files their compiled code depends on."""
+    rhs_module, rhs_name, _ = _function_path(rhs, "rhs", owner)
+    pred_module, pred_name, _ = _function_path(predicates, "predicates", owner)
+    key = source_key(rhs, predicates, owner, extra_sources)
     if key in _loaded:
         return _loaded[key]
     directory = kernel_dir()
