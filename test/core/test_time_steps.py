@@ -51,3 +51,22 @@ def test_refine_divides_the_step_and_keeps_every_multiple():
     base = load_experiment("forced_pendulum")
     assert exp.system.dt == pytest.approx(base.system.dt / 4) and exp.system.refine == 4
     assert build_system(exp).attractor.period_steps == 4 * build_system(base).attractor.period_steps
+
+
+@pytest.mark.parametrize("name, old_dt", [("pendulum", 0.01), ("mass_spring", 0.01), ("ellipsoid", 0.01),
+                                          ("forced_pendulum", 0.01)])
+def test_minrad_at_the_defaults_is_the_same_at_the_old_dt(name, old_dt):
+    """The measured step changes no radius: minRad (the experiment's defaults, seed 0) gives the
+    same bracket and closest failure at the configured dt as at the old dt 0.01 (through
+    system.refine; the forced pendulum with its phase 0 pinned to the forcing)."""
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.minrad.api import run_experiment_minrad
+
+    new = load_experiment(name)
+    refine = round(new.system.dt / old_dt)
+    old = load_experiment(name, {"system.refine": refine})
+    assert old.system.dt == pytest.approx(old_dt)
+    with SerialPool() as pool:
+        a, b = (run_experiment_minrad(e, pool) for e in (new, old))
+    assert (a.radius, a.radius_upper) == (b.radius, b.radius_upper)
+    np.testing.assert_allclose(a.closest_failure, b.closest_failure)

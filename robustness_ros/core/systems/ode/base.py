@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ...dynamics.attractors import Attractor, check_expected, find_limit_cycle
-from ...dynamics.recovery import RECOVERED, RecoveryRule, reason
+from ...dynamics.recovery import FAILED, RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
 from ...model.options import Option, read_options
 from ...model.spaces import SpaceError
@@ -215,15 +215,18 @@ class OdeSystem:
             np.ascontiguousarray(y0), self.p, float(self.start_time), float(self.dt), self.ref, self.tracked_index,
             self.angular_mask, self.phase_free, self.rule, int(every), rec)
         wall = (time.perf_counter() - start) / n
+        words = [reason(c, self.reasons) for c in range(FAILED + len(self.reasons))]
+        dt = self.dt
+        if not record:          # the common case, kept lean: a trial costs little more than this line
+            return [TrialResult(c == RECOVERED, words[c], k * dt, wall, None,
+                                {"distance": d, "converged_step": k if c == RECOVERED else -1})
+                    for c, k, d in zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)]
         results = []
-        for i in range(n):
-            k, code = int(steps[i]), int(codes[i])
-            traj = self._trajectory(rec[i, : nrec[i]], self._recorded_steps(k, every, int(nrec[i]))) if record \
-                else None
-            results.append(TrialResult(recovered=code == RECOVERED, reason=reason(code, self.reasons),
-                                       sim_duration=k * self.dt, wall_duration=wall, trajectory=traj,
-                                       info={"distance": float(last[i]),
-                                             "converged_step": k if code == RECOVERED else -1}))
+        for i, (code, k, distance) in enumerate(zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)):
+            ok = code == RECOVERED
+            traj = self._trajectory(rec[i, : nrec[i]], self._recorded_steps(k, every, int(nrec[i])))
+            results.append(TrialResult(ok, words[code], k * dt, wall, traj,
+                                       {"distance": distance, "converged_step": k if ok else -1}))
         return results
 
     def derivative(self, t: float, y: np.ndarray) -> np.ndarray:

@@ -25,6 +25,21 @@ def rk4(rhs, t, y, dt, p, k1, k2, k3, k4, tmp, out):
     """One classical RK4 step from ``(t, y)`` into ``out``."""
     s = y.shape[0]
     h = 0.5 * dt
+    c = dt / 6.0
+    if s == 2:          # the common 2-D state, unrolled (same operations, same order)
+        rhs(t, y, p, k1)
+        tmp[0] = y[0] + h * k1[0]
+        tmp[1] = y[1] + h * k1[1]
+        rhs(t + h, tmp, p, k2)
+        tmp[0] = y[0] + h * k2[0]
+        tmp[1] = y[1] + h * k2[1]
+        rhs(t + h, tmp, p, k3)
+        tmp[0] = y[0] + dt * k3[0]
+        tmp[1] = y[1] + dt * k3[1]
+        rhs(t + dt, tmp, p, k4)
+        out[0] = y[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        out[1] = y[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        return
     rhs(t, y, p, k1)
     for i in range(s):
         tmp[i] = y[i] + h * k1[i]
@@ -35,7 +50,6 @@ def rk4(rhs, t, y, dt, p, k1, k2, k3, k4, tmp, out):
     for i in range(s):
         tmp[i] = y[i] + dt * k3[i]
     rhs(t + dt, tmp, p, k4)
-    c = dt / 6.0
     for i in range(s):
         out[i] = y[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
