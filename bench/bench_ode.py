@@ -63,14 +63,19 @@ def disturbances(s, n: int, seed: int = 0) -> np.ndarray:
     return s.space.to_physical(np.random.default_rng(seed).uniform(-1, 1, (n, s.space.dim)))
 
 
-def interleaved(fns, repeat: int) -> list[float]:
-    """Best wall time of each function, run in turn ``repeat`` times (both see the same load)."""
+def interleaved(fns, repeat: int, seconds: float = 1.0) -> list[float]:
+    """Best wall time of each function, run in turn at least ``repeat`` times and until each
+    had about ``seconds`` in total (both see the same load; short runs get more rounds)."""
     best = [float("inf")] * len(fns)
-    for _ in range(repeat):
+    spent = [0.0] * len(fns)
+    rounds = 0
+    while rounds < repeat or (min(spent) < seconds and rounds < 50):
         for i, fn in enumerate(fns):
             t = time.perf_counter()
             fn()
-            best[i] = min(best[i], time.perf_counter() - t)
+            dt = time.perf_counter() - t
+            best[i], spent[i] = min(best[i], dt), spent[i] + dt
+        rounds += 1
     return best
 
 

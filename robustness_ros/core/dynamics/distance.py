@@ -40,6 +40,10 @@ def rms(x):
 def rmse_to_row(y, tracked, ref, r, angular):
     """RMSE between ``y[tracked]`` and ``ref[r]``."""
     k = tracked.shape[0]
+    if k == 2 and not angular[0] and not angular[1]:     # the common case, unrolled (same sums)
+        a = y[tracked[0]] - ref[r, 0]
+        b = y[tracked[1]] - ref[r, 1]
+        return np.sqrt((a * a + b * b) / 2)
     acc = 0.0
     for j in range(k):
         d = y[tracked[j]] - ref[r, j]

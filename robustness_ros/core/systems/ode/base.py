@@ -18,9 +18,11 @@ compared phase-free.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Mapping, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -33,6 +35,19 @@ from ...model.system import Trajectory, TrialResult
 from .compiled import Kernels, kernels_for
 
 OFFSET_PREFIX = "offset:"
+
+
+@contextmanager
+def _no_gc():
+    """The cyclic collector paused while a batch's results are built: they hold no cycles, and
+    its passes over thousands of new objects were a fifth of that time."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 class OdeSystem:
@@ -217,10 +232,11 @@ class OdeSystem:
         wall = (time.perf_counter() - start) / n
         words = [reason(c, self.reasons) for c in range(FAILED + len(self.reasons))]
         dt = self.dt
-        if not record:          # the common case, kept lean: a trial costs little more than this line
-            return [TrialResult(c == RECOVERED, words[c], k * dt, wall, None,
-                                {"distance": d, "converged_step": k if c == RECOVERED else -1})
-                    for c, k, d in zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)]
+        if not record:          # the common case, kept lean: a short trial costs about as much as this line
+            with _no_gc():
+                return [TrialResult(c == RECOVERED, words[c], k * dt, wall, None,
+                                    {"distance": d, "converged_step": k if c == RECOVERED else -1})
+                        for c, k, d in zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)]
         results = []
         for i, (code, k, distance) in enumerate(zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)):
             ok = code == RECOVERED
