@@ -131,4 +131,5 @@ def test_the_twin_experiments_differ_only_in_the_simulator():
         doc["system"].pop("type")
         doc["system"].pop("dt")
         doc["minrad"].pop("workers")
+        doc["log"].pop("decimation")         # counts steps of each twin's own dt
     assert bullet == ode
