@@ -2,8 +2,9 @@
 
 1. For each ODE experiment: trials/s of the package's ``run_batch`` vs a minimal reference
    kernel (``ode_reference.py``: the same equations, dt, horizon and recovery rule as one
-   plain numba loop), on the same disturbances (uniform in normalised D, seeded), interleaved,
-   best of ``--repeat``; outcomes and deciding steps must be identical. Goal: package time
+   plain numba loop), on the same disturbances (uniform in normalised D, seeded), the best of
+   at least ``--repeat`` interleaved rounds (short runs get more, about 1 s each); outcomes and
+   deciding steps must be identical. Goal: package time
    within 2x of the reference. Also ``run_trial`` one at a time (what minRad's small spheres do).
 2. With ``--pybasin``: the pendulum task in pybasin 0.2 (its own venv under build/, Python
    3.12 from pyenv or ``--python312``; created on first use, skipped without the flag), every
@@ -161,7 +162,7 @@ def main() -> None:
     ap.add_argument("--python312", help="the Python 3.12 for pybasin's venv")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f}; {args.trials} trials per system (cloth {args.trials // 10}), "
-          f"best of {args.repeat}, package and reference interleaved")
+          f"best of >= {args.repeat} rounds, package and reference interleaved")
     print(f"{'system':16s} {'dt':>6s} {'steps':>6s} {'package/s':>10s} {'reference/s':>11s} {'pkg/ref time':>12s} "
           f"{'ns/step':>8s} {'run_trial/s':>11s} {'same':>5s}")
     worst = 0.0
