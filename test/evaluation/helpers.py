@@ -30,6 +30,11 @@ def locked_inside(lock, s):
         return inside(s)
 
 
+def slow_locked_inside(lock, s):
+    time.sleep(0.05)  # costly: a pool whose caller runs cheap trials must send it to workers
+    return locked_inside(lock, s)
+
+
 def raises(s):
     if s[0] > 0:
         raise RuntimeError("boom at a > 0")
@@ -49,6 +54,11 @@ def dies_when_positive(s):
         os.kill(os.getpid(), signal.SIGKILL)
         time.sleep(1.0)  # the signal is asynchronous: do not return before it lands
     return True
+
+
+def slow_dies_when_positive(s):
+    time.sleep(0.05)  # costly enough that a pool whose caller runs cheap trials sends it to workers
+    return dies_when_positive(s)
 
 
 def hangs(s):
@@ -91,3 +101,26 @@ def gone(pid: int, timeout: float = 10.0) -> bool:
             return True
         time.sleep(0.1)
     return False
+
+
+class BuildPidSystem:
+    """Reports the process that built it and the one that ran the trial (fork inheritance)."""
+
+    space = SPACE
+
+    def __init__(self):
+        self.built_in = os.getpid()
+
+    def set_parameters(self, values):
+        pass
+
+    def run_trial(self, disturbance, record=False):
+        time.sleep(0.02)
+        return TrialResult(True, info={"built_in": self.built_in, "pid": os.getpid()})
+
+
+class BuildPidFactory:
+    key = ("test", "build-pid")
+
+    def __call__(self):
+        return BuildPidSystem()

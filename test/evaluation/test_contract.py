@@ -43,7 +43,7 @@ POINTS = np.random.default_rng(0).uniform(-1, 1, size=(30, 2))
 PHYSICAL = POINTS * np.array([200.0, 100.0])  # analytic_ball: recovers iff (a / 80)^2 + (b / 60)^2 <= scale^2
 RAY_TIMEOUT = 2.0  # s, the Ray pool's trial_timeout (one Ray instance per module: one pool for every test)
 
-ALL = ["serial", "process", pytest.param("ray", marks=pytest.mark.ray)]
+ALL = ["serial", "process", "local", pytest.param("ray", marks=pytest.mark.ray)]
 PARALLEL = ["process", pytest.param("ray", marks=pytest.mark.ray)]  # workers in other processes
 
 
@@ -68,6 +68,13 @@ def serial_pool():
 @pytest.fixture(scope="module")
 def process_pool():
     with ProcessPool(2) as p:
+        yield p
+
+
+@pytest.fixture(scope="module")
+def local_pool():
+    """Processes forked on demand; the caller runs what workers would not pay for (make_pool's)."""
+    with ProcessPool(2, local=True) as p:
         yield p
 
 
@@ -163,7 +170,7 @@ def test_concurrent_callers_get_their_own_results(pool):
         t.join(60)
     assert not errors
     assert out == {s: truth(PHYSICAL, s) for s in (0.8, 1.2, 1.6)}
-    assert len(pool.worker_pids()) == pool.workers  # never more processes than workers
+    assert len(pool.worker_pids()) <= pool.workers  # never more processes than workers
 
 
 @pytest.mark.parametrize("pool", PARALLEL, indirect=True)
@@ -329,12 +336,12 @@ def test_a_system_that_cannot_be_built_raises_in_the_caller(pool):
 @pytest.mark.parametrize("pool", ALL, indirect=True)
 def test_an_unpicklable_factory_is_a_clear_error_where_it_must_travel(pool):
     locked = CallableSystemFactory(SPACE, functools.partial(locked_inside, threading.Lock()))
-    if isinstance(pool, SerialPool):  # nothing leaves the calling thread: it just runs
+    if isinstance(pool, SerialPool) or pool.scheduler.local:  # cheap: nothing leaves the caller, it just runs
         assert flags(pool.evaluate(locked, np.zeros((2, 2)))) == [True, True]
     else:
         with pytest.raises(PoolError, match="picklable"):
             pool.evaluate(locked, np.zeros((2, 2)))
-    if isinstance(pool, ProcessPool):  # plain pickle: a lambda cannot travel either (Ray's cloudpickle can)
+    if isinstance(pool, ProcessPool) and not pool.scheduler.local:  # a lambda cannot travel either (Ray can)
         with pytest.raises(PoolError, match="picklable"):
             pool.evaluate(CallableSystemFactory(SPACE, lambda s: True), np.zeros((2, 2)))
     assert flags(pool.evaluate(CallableSystemFactory(SPACE, inside), np.zeros((1, 2)))) == [True]

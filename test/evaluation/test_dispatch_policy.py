@@ -4,6 +4,7 @@ after a worker death, fairness, affinity and chunk sizes."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from robustness_ros.core.evaluation.jobs import Job
 from robustness_ros.core.evaluation.scheduling import AFFINITY, Scheduler
@@ -83,12 +84,76 @@ def test_a_worker_stays_with_the_system_it_holds_while_that_job_is_not_too_far_a
     assert picked is b
 
 
-def test_batch_systems_go_in_shares_of_what_is_left_once_known():
+def test_batch_systems_go_in_one_chunk_per_worker_fixed_at_the_jobs_first_dispatch():
     s = Scheduler(workers=3)
     j = job(10, stop_on_failure=False)
     assert len(s.next_task([j], None)[1]) == 1  # not known yet: one trial
     s.learn("f", True)
     assert s.is_batch("f") is True
-    # each task takes a worker's share of what is left: ceil(9 / 3), ceil(6 / 3), ceil(4 / 3), ...
-    assert [len(s.next_task([j], None)[1]) for _ in range(5)] == [3, 2, 2, 1, 1]
+    # one share per worker of what was left when chunks began, ceil(9 / 3): no shrinking tail
+    assert [len(s.next_task([j], None)[1]) for _ in range(3)] == [3, 3, 3]
     assert s.next_task([j], None) is None
+    k = job(7, key="g")
+    s.learn("g", True)
+    assert [list(s.next_task([k], None)[1]) for _ in range(3)] == [[0, 1, 2], [3, 4, 5], [6]]
+
+
+def test_a_retried_chunk_trial_still_goes_alone():
+    s = Scheduler(workers=2)
+    s.learn("f", True)
+    j = job(8, stop_on_failure=False)
+    first = s.next_task([j], None)[1]
+    j.lost(first)
+    assert [list(s.next_task([j], None)[1]) for _ in range(2)] == [[0], [1]]
+
+
+def measured(s: Scheduler, key: str, seconds_per_trial: float) -> None:
+    s.costs.observe(key, [TrialResult(True, wall_duration=seconds_per_trial)])
+
+
+def test_the_caller_keeps_cheap_jobs_and_a_last_task_nothing_else_waits_for():
+    s = Scheduler(workers=2, local=True)
+    s.costs.overhead = 1e-3
+    cheap, costly = job(16, key="cheap"), job(16, key="costly")
+    measured(s, "cheap", 1e-5)    # 16 trials: 0.16 ms, below 4 overheads
+    measured(s, "costly", 0.05)   # 16 trials: 0.8 s
+    assert s.is_local(cheap, [cheap]) and not s.is_local(costly, [costly])
+    assert s.next_task([cheap], None) is None  # workers do not take it
+    assert list(s.take_local(cheap, [cheap])) == [0]  # one by one: the stop rule can end it early
+    single = job(1, key="costly")
+    assert s.is_local(single, [single])           # one task, nothing else waiting: no worker pays
+    assert not s.is_local(single, [single, costly])  # other work waits: workers take it
+    unknown = job(16, key="new")
+    assert s.is_local(unknown, [unknown])         # never measured: its first trial measures it here
+    s.learn("new-batch", True)
+    unknown_batch = job(16, key="new-batch")
+    assert not s.is_local(unknown_batch, [unknown_batch])  # a batch's cost is not its trials' sum
+    s.learn("costly", True)
+    batch = job(40, key="costly")
+    assert s.tasks_left(batch) == 2 and not s.is_local(batch, [batch])
+    measured(s, "batchy", 1e-6)
+    s.learn("batchy", True)
+    small = job(40, key="batchy")
+    assert list(s.take_local(small, [small])) == list(range(40))  # a BatchSystem's all at once
+
+
+def test_without_local_or_after_a_worker_death_nothing_runs_in_the_caller():
+    s = Scheduler(workers=2)
+    one = job(1)
+    assert not s.is_local(one, [one])
+    s = Scheduler(workers=2, local=True)
+    s.costs.mark_unsafe("f")
+    assert not s.is_local(one, [one])
+    s = Scheduler(workers=2, local=True)
+    j = job(3)
+    j.lost(j.next_chunk(1))
+    assert not s.is_local(j, [j])  # a retried trial goes to a worker
+
+
+def test_measured_costs_are_averages_of_what_results_report():
+    s = Scheduler(workers=2)
+    s.costs.observe("f", [TrialResult(True, wall_duration=0.01)] * 4, elapsed=0.0412)
+    assert s.costs.trial("f") == pytest.approx(0.01)
+    assert 0.0 < s.costs.overhead < 0.0012 + 1e-9
+    s.costs.observe("f", [TrialResult(True, wall_duration=0.02)])
+    assert 0.01 < s.costs.trial("f") < 0.02

@@ -71,6 +71,13 @@ class Backend:
     size: int = 1
     in_caller_thread: bool = False  # poll runs the tasks itself: the callers drive the dispatcher
 
+    def started(self, slot: int) -> bool:
+        """The slot has a worker (a backend that starts them on demand has none before :meth:`start`)."""
+        return True
+
+    def start(self) -> None:
+        """Start the workers of every slot that has none (on demand); called in a caller's thread."""
+
     def send(self, slot: int, task: Task) -> None:
         """Start ``task`` on the idle worker of ``slot``. Raises :class:`WorkerGone` when that
         worker is dead, any other exception when the task cannot be sent (e.g. not picklable)."""

@@ -11,6 +11,10 @@ the caller raises. The caller reports its decided prefix in index order from its
 The steps run in a dispatcher thread, or, for a backend that runs tasks in the calling
 thread (serial), in the callers' threads. A dispatcher that fails fails every waiting caller
 with the reason instead of leaving it waiting.
+
+A pool given a ``local`` runner also lets each caller run its own job's trials in its thread
+when the measured costs say a worker would not pay (:mod:`.costs`: cheap jobs, and a last task
+nothing else waits for); the caller then builds each system once, when its first job arrives.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from .backend import Backend, Broken, Died, Done, Failed, Started, WorkerGone
 from .contract import Evaluation, EvaluationPool, PoolError, as_disturbances, as_should_stop
 from .jobs import Job
 from .scheduling import Scheduler
-from .trials import Task
+from .trials import Task, TrialRunner, is_batch
 
 POLL_INTERVAL = 0.02  # s, how often a waiting caller checks should_stop
 
@@ -38,6 +42,7 @@ class _Slot:
     job: Job | None = None       # and whose trials they are
     indices: range = range(0)
     started: float | None = None  # when its trials started (trial_timeout)
+    sent: float = 0.0             # when the task was sent (measured overhead)
     keys: set = field(default_factory=set)  # factories the worker holds
     holds: tuple | None = None    # (factory key, parameters) of the last task sent
 
@@ -45,11 +50,16 @@ class _Slot:
 class DispatchedPool(EvaluationPool):
     """An evaluation pool made of the dispatcher and a backend (see the module docstring)."""
 
-    def __init__(self, backend: Backend, *, trial_timeout: float | None = None, name: str = "robustness-pool"):
+    def __init__(self, backend: Backend, *, trial_timeout: float | None = None, name: str = "robustness-pool",
+                 local: TrialRunner | None = None):
         self.workers = backend.size
         self.trial_timeout = trial_timeout
         self.replaced = 0  # workers restarted after a death or a timeout
-        self.scheduler = Scheduler(backend.size)
+        self.local_trials = 0  # trials the callers ran in their own threads
+        self.scheduler = Scheduler(backend.size, local=local is not None)
+        self._local = local
+        self._local_lock = threading.Lock()  # the local runner runs one task at a time
+        self._workers_started = local is None  # a local pool starts (forks) them on demand
         self._backend = backend
         self._slots = [_Slot() for _ in range(backend.size)]
         self._jobs: list[Job] = []
@@ -137,8 +147,66 @@ class DispatchedPool(EvaluationPool):
     # -- the caller's side ----------------------------------------------------
 
     def _prepare(self, job: Job) -> None:
-        """Called in the caller's thread before the job is queued (a backend may build the
-        system here, so that a bad system raises in the caller)."""
+        """Called in the caller's thread before the job is queued: with a local runner, build
+        the system here (a bad one raises in the caller) and learn whether it is a BatchSystem."""
+        if self._local is None:
+            return
+        with self._local_lock:
+            system = self._local.build(job.factory.key, job.factory)
+        with self._cond:
+            self.scheduler.learn(job.factory.key, is_batch(system))
+
+    def _run_local(self, job: Job) -> bool:
+        """Run the job's next trials in this thread if they stay in the caller (True if it ran
+        some). The local lock is never held together with the dispatcher's: a fork, which
+        needs the runner idle, takes both in that order."""
+        if not self._local_lock.acquire(blocking=False):
+            return False
+        indices, outcome = None, None
+        try:
+            with self._cond:
+                if not job.closed:
+                    indices = self.scheduler.take_local(job, self._jobs)
+                if indices is None:
+                    return False
+                job.executed += len(indices)
+                job.running += 1
+            task = Task(-1, job.factory.key, job.factory, job.parameters,
+                        job.disturbances[indices.start:indices.stop], job.record)
+            try:
+                outcome = self._local.run(task)
+            except Exception as exc:  # the parameters could not be applied: the caller raises it
+                outcome = exc
+        finally:  # also on Ctrl-C in a trial: the job is closed by its caller
+            self._local_lock.release()
+            if indices is not None:
+                with self._cond:
+                    job.running -= 1
+                    if isinstance(outcome, Exception):
+                        job.fail(outcome)
+                    elif outcome is not None:
+                        results, batch = outcome
+                        for index, result in zip(indices, results, strict=False):
+                            job.record_result(index, result)
+                        self.scheduler.learn(job.factory.key, batch)
+                        self.scheduler.costs.observe(job.factory.key, results)
+                        self.local_trials += len(results)
+                    self._cond.notify_all()
+        return True
+
+    def _start_workers(self, job: Job) -> None:
+        """Start the backend's workers from this thread when a job first needs them, with the
+        local runner idle (forked workers inherit it)."""
+        if self._workers_started:
+            return
+        with self._cond:
+            if not job.has_work() or self.scheduler.is_local(job, self._jobs):
+                return
+        with self._local_lock:
+            if not self._workers_started and not self._closing:
+                self._backend.start()
+                self._workers_started = True
+        self._backend.wake()
 
     def _check_usable(self) -> None:
         if self._closing:
@@ -149,11 +217,17 @@ class DispatchedPool(EvaluationPool):
             raise PoolError("the evaluation pool's dispatcher stopped")
 
     def _progress(self, job: Job) -> None:
-        """Let ``job`` advance: wait for news from the dispatcher thread, or run a dispatch
-        step in this thread when the callers drive it."""
+        """Let ``job`` advance: run its trials here if they stay in the caller, else wait for
+        news from the dispatcher thread, or run a dispatch step in this thread when the callers
+        drive it."""
+        if self._local is not None:
+            if self._run_local(job):
+                self._backend.wake()  # what is left of the job may now go to workers
+                return
+            self._start_workers(job)
         if self._thread is not None:
             with self._cond:
-                if not job.decided():
+                if not job.decided() and not self.scheduler.is_local(job, self._jobs):
                     self._cond.wait(POLL_INTERVAL)
             return
         if job.decided() or not self._wheel.acquire(timeout=POLL_INTERVAL):
@@ -207,7 +281,7 @@ class DispatchedPool(EvaluationPool):
         if self._broken is not None:
             return
         for number, slot in enumerate(self._slots):
-            if slot.task is not None:
+            if slot.task is not None or not self._backend.started(number):
                 continue
             picked = self.scheduler.next_task(self._jobs, slot.holds)
             if picked is None:
@@ -228,6 +302,7 @@ class DispatchedPool(EvaluationPool):
             slot.keys.add(key)
             slot.holds = job.state
             slot.task, slot.job, slot.indices, slot.started = task, job, indices, None
+            slot.sent = time.monotonic()
             job.executed += len(indices)
             job.running += 1
 
@@ -255,6 +330,7 @@ class DispatchedPool(EvaluationPool):
             case Done(number, task_id, results, batch):
                 if slot := self._current(number, task_id):
                     self.scheduler.learn(slot.task.key, batch)
+                    self.scheduler.costs.observe(slot.task.key, results, time.monotonic() - slot.sent)
                     self._finish(slot, results)
             case Failed(number, task_id, error):
                 if slot := self._current(number, task_id):
@@ -267,6 +343,7 @@ class DispatchedPool(EvaluationPool):
                 slot = self._slots[number]
                 if slot.task is not None:
                     job, indices = slot.job, slot.indices
+                    self.scheduler.costs.mark_unsafe(slot.task.key)
                     self._finish(slot)
                     job.lost(indices)
                 self._restart(number)

@@ -38,6 +38,7 @@ class Job:
         self.executed = 0             # trials sent to workers, retries and discarded ones included
         self.running = 0              # tasks of this job on workers
         self.served = 0               # trials dispatched (fair scheduling)
+        self.chunk: int | None = None  # a BatchSystem's chunk size, fixed at its first dispatch
         self.closed = False           # decided, cancelled or failed: nothing more is dispatched
         self.error: BaseException | None = None
 

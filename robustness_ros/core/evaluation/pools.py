@@ -13,9 +13,15 @@ BACKENDS = ("process", "serial", "ray")
 
 
 def make_pool(workers: int = 1, **kwargs) -> EvaluationPool:
-    """A :class:`SerialPool` for one worker, else a :class:`ProcessPool` (``kwargs`` go to it)."""
+    """The pool of one run: a :class:`SerialPool` for one worker, else a :class:`ProcessPool`
+    (``kwargs`` go to it) whose caller runs the trials workers would not pay for and forks
+    the workers when they do (``local``; not with a ``trial_timeout``, which needs every trial
+    in a worker it can kill)."""
     check_workers(workers)
-    return SerialPool() if workers == 1 else ProcessPool(workers, **kwargs)
+    if workers == 1:
+        return SerialPool()
+    kwargs.setdefault("local", kwargs.get("trial_timeout") is None)
+    return ProcessPool(workers, **kwargs)
 
 
 def open_pool(backend: str = "process", workers: int = 1, address: str | None = None,

@@ -6,9 +6,13 @@ and parameters a worker already holds, and vectorised for BatchSystems.
 - Affinity: a job whose system and parameters the worker already holds may go first while
   it is fewer than ``AFFINITY * workers`` trials ahead of the least-served job, so workers
   do not re-apply parameters (and re-settle) on every trial of interleaved goals.
-- Chunks: a BatchSystem's trials go in chunks (one share of the job per worker, run with
-  ``run_batch``); other systems' one at a time. Whether a factory's system is a BatchSystem
-  is learnt from the first result a worker returns (or told by a backend that knows).
+- Chunks: a BatchSystem's trials go in chunks of one share of the job per worker, fixed when
+  the job is first dispatched (each chunk runs until its slowest trial is decided, so smaller
+  chunks at the end only add rounds); other systems' trials go one at a time. Whether a
+  factory's system is a BatchSystem is learnt from the first result a worker returns (or told
+  by a pool that built the system itself).
+- The caller (pools that allow it): a job the measured costs say is cheaper in the calling
+  thread (:mod:`.costs`) is not given to workers; the caller takes it with :meth:`take_local`.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Hashable
 
+from .costs import Costs
 from .jobs import Job
 
 AFFINITY = 4
@@ -24,8 +29,10 @@ AFFINITY = 4
 class Scheduler:
     """The dispatch policy (all access under the dispatcher's lock)."""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, local: bool = False):
         self.workers = workers
+        self.local = local              # the caller may run trials itself
+        self.costs = Costs()
         self._turn = itertools.count()  # rotates ties between equally served jobs
         self._batch: dict = {}          # factory key -> its system runs vectorised batches
 
@@ -38,13 +45,41 @@ class Scheduler:
 
     def chunk_size(self, job: Job) -> int:
         if self._batch.get(job.factory.key):
-            return -(-(job.limit() - job.next_index) // self.workers)
+            if job.chunk is None:
+                job.chunk = -(-(job.limit() - job.next_index) // self.workers)
+            return job.chunk
         return 1
+
+    def tasks_left(self, job: Job) -> int:
+        """Tasks the job's undispatched trials would make for workers."""
+        left = max(0, job.limit() - job.next_index)
+        if self._batch.get(job.factory.key):
+            chunk = job.chunk or -(-left // self.workers)
+            return -(-left // max(1, chunk)) + len(job.retry)
+        return left + len(job.retry)
+
+    def is_local(self, job: Job, jobs: list[Job]) -> bool:
+        """The caller runs the job's remaining trials (see :mod:`.costs`); never a retried
+        trial (its worker died: it could kill the caller)."""
+        if not self.local or job.retry or not job.has_work():
+            return False
+        others = any(j is not job and j.has_work() for j in jobs)
+        return self.costs.local(job.factory.key, job.limit() - job.next_index, self.tasks_left(job), others,
+                                bool(self._batch.get(job.factory.key)))
+
+    def take_local(self, job: Job, jobs: list[Job]) -> range | None:
+        """Indices the caller runs now: a BatchSystem's remaining trials at once, others' one by one."""
+        if not self.is_local(job, jobs):
+            return None
+        size = job.limit() - job.next_index if self._batch.get(job.factory.key) else 1
+        indices = job.next_chunk(size)
+        job.served += len(indices)
+        return indices or None
 
     def next_task(self, jobs: list[Job], holds: tuple | None) -> tuple[Job, range] | None:
         """The job and indices an idle worker runs next; ``holds`` is the (key, parameters)
         state of its last task."""
-        jobs = [j for j in jobs if j.has_work()]
+        jobs = [j for j in jobs if j.has_work() and not self.is_local(j, jobs)]
         if len(jobs) == 1:  # the common case: nothing to arbitrate
             return self._take(jobs[0])
         if not jobs:

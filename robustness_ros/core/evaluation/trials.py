@@ -62,10 +62,14 @@ class SystemCache:
         self._systems: dict = {}
         self._params: dict = {}
 
-    def get(self, key, factory, parameters: Mapping[str, float] | None):
+    def build(self, key, factory):
+        """The system of ``key``, built on first use (its parameters as they are)."""
         if key not in self._systems:
             self._systems[key] = factory()
-        system = self._systems[key]
+        return self._systems[key]
+
+    def get(self, key, factory, parameters: Mapping[str, float] | None):
+        system = self.build(key, factory)
         params = dict(parameters or {})
         if self._params.get(key) != params:
             system.set_parameters(params)
@@ -131,6 +135,11 @@ class TrialRunner:
         if factory is not None:
             self._factories[key] = factory
         return self._cache.get(key, self._factories[key], parameters)
+
+    def build(self, key, factory):
+        """The system of ``key``, built on first use, without applying parameters."""
+        self._factories[key] = factory
+        return self._cache.build(key, factory)
 
     def prepare(self, task: Task) -> None:
         self._prepared = None
