@@ -63,6 +63,11 @@ class EvaluationPool:
         thread, in index order, for every decided trial."""
         raise NotImplementedError
 
+    def idle_workers(self) -> int:
+        """Workers that no queued work waits for now: what a caller could use for trials it
+        may need next (minRad's speculative ray points). A hint, never a promise."""
+        return 0
+
     def close(self) -> None:
         pass
 

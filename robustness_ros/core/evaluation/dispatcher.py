@@ -128,6 +128,15 @@ class DispatchedPool(EvaluationPool):
                     self._jobs.remove(job)
         return out
 
+    def idle_workers(self) -> int:
+        """Slots without a task, less the tasks queued jobs still have for them."""
+        if self._backend.in_caller_thread:
+            return 0
+        with self._cond:
+            free = sum(1 for slot in self._slots if slot.task is None)
+            queued = sum(self.scheduler.tasks_left(j) for j in self._jobs if j.has_work())
+        return max(0, free - queued)
+
     def worker_pids(self) -> list[int]:
         """Process ids of the current workers (for tests and diagnostics)."""
         return self._backend.worker_pids()

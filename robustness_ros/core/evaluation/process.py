@@ -39,6 +39,8 @@ def _worker_main(conn, runner: TrialRunner | None = None, inherited: tuple = ())
     A forked worker gets the caller's ``runner`` and closes the ``inherited`` pipe ends that
     are not its own (so that each worker sees its pipe close when the caller dies)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if runner is not None:  # forked: not the caller's handler (it would finalise the caller's log)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for c in inherited:
         c.close()
     try:

@@ -45,17 +45,19 @@ def minimal_radius(
     on_trial: Callable[[TrialRecord], None] | None = None,
     on_iteration: Callable[[IterationRecord], None] | None = None,
     should_stop: Callable[[], bool] | threading.Event | None = None,
+    idle_workers: Callable[[], int] | None = None,
 ) -> MinRadResult:
     """Run minRad with ``settings``. ``evaluate(physical (n, d), on_result=, should_stop=) -> Evaluation``
     simulates a batch with minRad's stop-on-first-failure rule (e.g. a partial
     :meth:`EvaluationPool.evaluate`; it is also called with ``stop_on_failure=False`` for
     the adaptive strategy's probes). ``should_stop`` is a callable or a ``threading.Event``.
-    The ``critical`` strategy has its own run (:func:`~.critical.critical_radius`)."""
+    The ``critical`` strategy has its own run (:func:`~.critical.critical_radius`), which may
+    use the pool's ``idle_workers()`` to simulate ray points ahead of need."""
     if settings.strategy == "critical":
         from .critical import critical_radius
 
         return critical_radius(evaluate, space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                               should_stop=should_stop)
+                               should_stop=should_stop, idle_workers=idle_workers)
     should_stop = as_should_stop(should_stop)
     max_radius, iterations, confidence = settings.max_radius, settings.iterations, settings.confidence
     d = space.dim

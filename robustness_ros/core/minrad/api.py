@@ -56,7 +56,7 @@ def estimate_min_radius(
     with make_pool(workers, **kwargs) as pool:
         evaluate = functools.partial(pool.evaluate, factory)
         return minimal_radius(evaluate, space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                              should_stop=should_stop)
+                              should_stop=should_stop, idle_workers=pool.idle_workers)
 
 
 def run_experiment_minrad(
@@ -83,4 +83,4 @@ def run_experiment_minrad(
     factory = factory or ExperimentSystemFactory.from_experiment(experiment)
     evaluate = functools.partial(pool.evaluate, factory, parameters=values, record=record)
     return minimal_radius(evaluate, experiment.space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                          should_stop=should_stop)
+                          should_stop=should_stop, idle_workers=getattr(pool, "idle_workers", None))

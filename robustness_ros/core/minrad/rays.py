@@ -5,11 +5,13 @@ ray brackets the boundary; without one it gallops outwards from a guess. With a 
 (where a fitted plane says the boundary is) it tests the guess first, then steps away from it
 by ``width``, doubling, until bracketed, then bisects to ``eta``. :func:`run_rays` advances
 several rays together, one point of each per batch, so estimating a boundary normal costs a
-few rounds of the pool, not ``d`` times as many.
+few rounds of the pool, not ``d`` times as many; idle workers run the points a ray tests after
+either outcome of its current one ahead of need (:mod:`.lookahead`).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -74,6 +76,30 @@ class Ray:
         self.n += 1
         self.tests.append((float(radius), bool(recovered)))
 
+    def after(self, radius: float, recovered: bool) -> tuple[Ray, float] | None:
+        """The ray once ``radius`` gave ``recovered``, and the radius it tests then (``None``: done)."""
+        ray = copy.deepcopy(self)
+        ray.observe(radius, recovered)
+        return None if ray.done else (ray, ray.next_radius())
+
+
+def ahead_points(rays: list[Ray], radii: list[float], room: int) -> list[np.ndarray]:
+    """Up to ``room`` points the rays test next, nearest outcomes first (breadth first over
+    the first ray's outcomes, then the next ray's)."""
+    out: list[np.ndarray] = []
+    for ray, radius in zip(rays, radii, strict=True):
+        frontier = [(ray, radius)]
+        while frontier and len(out) < room:
+            nxt = []
+            for r, t in frontier:
+                for recovered in (False, True):
+                    step = r.after(t, recovered)
+                    if step is not None and len(out) < room:
+                        out.append(step[1] * step[0].direction)
+                        nxt.append(step)
+            frontier = nxt
+    return out
+
 
 def run_rays(session: Session, rays: list[Ray], phase: str, budget: Budget | None) -> None:
     """Advance every unfinished ray by one point per batch (all simulated, no stopping) until
@@ -83,7 +109,9 @@ def run_rays(session: Session, rays: list[Ray], phase: str, budget: Budget | Non
         if not active:
             return
         radii = [r.next_radius() for r in active]
+        room = session.ahead.room(len(active))
+        ahead = ahead_points(active, radii, room) if room else []
         flags = session.run(np.array([t * r.direction for r, t in zip(active, radii, strict=True)]), False,
-                            phase, budget)
+                            phase, budget, ahead=np.array(ahead) if ahead else None)
         for r, t, ok in zip(active, radii, flags, strict=True):
             r.observe(t, ok)

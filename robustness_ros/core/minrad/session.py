@@ -9,7 +9,8 @@ seen (the certified upper end) and the uniform spheres (the profile and the lowe
 
 A batch's points are chosen before it is sent, from the run's generator and earlier results
 only, and the pool decides a stop-at-first-failure batch by its lowest-index failure, so the
-run is identical for any number of workers.
+run is identical for any number of workers. A batch may carry points run ahead of need on idle
+workers (:mod:`.lookahead`); they change nothing but ``executed``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 from ..model.records import IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult
+from .lookahead import Lookahead
 from .profile import SphereSample, lower_end
 from .sampling import random_directions
 
@@ -47,8 +49,10 @@ class Session:
     def __init__(self, evaluate: Callable, space: DisturbanceSpace, *, total: int, max_radius: float,
                  confidence: float, should_stop: Callable[[], bool] | None = None,
                  on_trial: Callable[[TrialRecord], None] | None = None,
-                 on_iteration: Callable[[IterationRecord], None] | None = None):
+                 on_iteration: Callable[[IterationRecord], None] | None = None,
+                 idle_workers: Callable[[], int] | None = None):
         self.evaluate, self.space, self.d = evaluate, space, space.dim
+        self.ahead = Lookahead(idle_workers)
         self.mask = np.array([dim.one_sided for dim in space.dimensions], dtype=bool)
         if not self.mask.any():
             self.mask = None
@@ -87,10 +91,13 @@ class Session:
 
     # ---- batches ---------------------------------------------------------------------
 
-    def run(self, points: np.ndarray, stop_on_failure: bool, phase: str, budget: Budget | None = None) -> list[bool]:
+    def run(self, points: np.ndarray, stop_on_failure: bool, phase: str, budget: Budget | None = None,
+            ahead: np.ndarray | None = None) -> list[bool]:
         """Simulate normalised ``points``; returns the recovered flags of the decided prefix
-        (all of them without ``stop_on_failure``). Raises :class:`OutOfBudget` before sending
-        a batch a budget cannot pay for, :class:`Cancelled` when stopped."""
+        (all of them without ``stop_on_failure``). ``ahead``: points the run may ask for next,
+        simulated alongside (without ``stop_on_failure`` only) and kept. Raises
+        :class:`OutOfBudget` before sending a batch a budget cannot pay for, :class:`Cancelled`
+        when stopped."""
         points = self.fold(np.asarray(points, dtype=float).reshape(-1, self.d))
         self.last_flags: list[bool] = []
         if (budget is not None and len(points) > budget.left) or len(points) > self.total.left:
@@ -107,13 +114,12 @@ class Session:
                 self.on_trial(TrialRecord(first_id + i, trial_iteration, float(np.linalg.norm(points[i])),
                                           points[i].copy(), physical[i].copy(), result, phase))
 
-        ev = self.evaluate(physical, on_result=on_result, should_stop=self.should_stop,
-                           stop_on_failure=stop_on_failure)
-        flags = [bool(r.recovered) for r in ev.results]
+        results, executed, cancelled = self._simulate(points, stop_on_failure, on_result, ahead)
+        flags = [bool(r.recovered) for r in results]
         n = len(flags)
         self._trial_id += n
         self.simulations += n
-        self.executed += ev.executed
+        self.executed += executed
         self.phase_simulations[phase] = self.phase_simulations.get(phase, 0) + n
         self.last_flags = flags
         self.total.left -= n
@@ -125,9 +131,31 @@ class Session:
                 self.best, self.best_r = p.copy(), r
         self._record(iteration, points, flags, phase)
         decided = n == len(points) or (stop_on_failure and n > 0 and not flags[-1])
-        if ev.cancelled or not decided:
+        if cancelled or not decided:
             raise Cancelled
         return flags
+
+    def _simulate(self, points: np.ndarray, stop_on_failure: bool, on_result, ahead) -> tuple[list, int, bool]:
+        """(decided results of ``points``, trials started, cancelled): kept ones if all of
+        them were run ahead, else a pool batch carrying the ``ahead`` points too."""
+        kept = self.ahead.take(points)
+        if kept is not None:
+            for i, r in enumerate(kept):
+                on_result(i, r)
+            return kept, 0, False
+        n = len(points)
+        extra = np.zeros((0, self.d)) if ahead is None or stop_on_failure else self.fold(np.asarray(ahead, float))
+        batch = np.concatenate([points, extra.reshape(-1, self.d)])
+
+        def report(i: int, result: TrialResult) -> None:
+            if i < n:
+                on_result(i, result)
+
+        ev = self.evaluate(self.space.to_physical(batch), on_result=report, should_stop=self.should_stop,
+                           stop_on_failure=stop_on_failure)
+        self.ahead.observe(ev.results)
+        self.ahead.keep(batch[n:], ev.results[n:])
+        return ev.results[:n], ev.executed, ev.cancelled
 
     def uniform(self, radius: float, n: int, rng: np.random.Generator, phase: str, budget: Budget | None = None,
                 extend: bool = False) -> np.ndarray | None:

@@ -1,0 +1,95 @@
+"""Ray points simulated ahead of need on idle workers (core/minrad/lookahead.py): the run, its
+records and its counts are those without looking ahead; only trials started grow."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robustness_ros import Dimension, DisturbanceSpace, MinRadSettings
+from robustness_ros.core.evaluation import Evaluation, ProcessPool, SerialPool
+from robustness_ros.core.minrad.algorithm import minimal_radius
+from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.lookahead import AHEAD_ABOVE
+from robustness_ros.core.minrad.rays import Ray, run_rays
+from robustness_ros.core.minrad.session import Session
+from robustness_ros.core.model.experiment import load_experiment
+from robustness_ros.core.model.system import TrialResult
+
+SPACE = DisturbanceSpace([Dimension("a", -2.0, 2.0), Dimension("b", -1.0, 1.0)])
+R_STAR = 0.43
+
+
+class FakePool:
+    """Recovers inside |u| < R_STAR; every trial reports a wall time worth looking ahead for."""
+
+    def __init__(self, idle: int):
+        self.idle, self.calls = idle, 0
+
+    def idle_workers(self) -> int:
+        return self.idle
+
+    def evaluate(self, physical, on_result=None, should_stop=None, stop_on_failure=True) -> Evaluation:
+        self.calls += 1
+        out = Evaluation()
+        for i, u in enumerate(SPACE.to_normalized(physical)):
+            r = TrialResult(bool(np.linalg.norm(u) < R_STAR), wall_duration=2 * AHEAD_ABOVE)
+            out.results.append(r)
+            out.executed += 1
+            if on_result is not None:
+                on_result(i, r)
+            if stop_on_failure and not r.recovered:
+                break
+        return out
+
+
+def bisect(idle: int):
+    pool, records = FakePool(idle), []
+    session = Session(pool.evaluate, SPACE, total=1000, max_radius=1.0, confidence=0.95,
+                      on_trial=records.append, idle_workers=pool.idle_workers)
+    session.run(np.zeros((1, 2)), True, "origin")  # measures the trial cost
+    ray = Ray(np.array([0.6, 0.8]), 1e-3, 1.0, hi=1.0)
+    run_rays(session, [ray], "ray", None)
+    return ray, [(r.trial_id, r.iteration, r.normalized.tolist(), r.result.recovered) for r in records], session, pool
+
+
+@pytest.mark.parametrize("idle", [2, 3, 7])
+def test_a_ray_bisected_with_points_run_ahead_is_the_same_ray_in_fewer_rounds(idle):
+    ray, records, session, pool = bisect(1)
+    ahead, ahead_records, ahead_session, ahead_pool = bisect(idle)
+    assert (ahead.lo, ahead.hi, ahead.tests) == (ray.lo, ray.hi, ray.tests)
+    assert ahead_records == records and ahead_session.simulations == session.simulations
+    assert [h.phase for h in ahead_session.history] == [h.phase for h in session.history]
+    assert ahead_pool.calls < pool.calls and ahead_session.executed > session.executed
+
+
+def test_nothing_runs_ahead_for_cheap_trials_or_without_idle_workers():
+    pool = FakePool(4)
+    session = Session(pool.evaluate, SPACE, total=100, max_radius=1.0, confidence=0.95, idle_workers=pool.idle_workers)
+    assert session.ahead.room(1) == 0  # no trial measured yet
+    session.ahead.observe([TrialResult(True, wall_duration=AHEAD_ABOVE / 10)])
+    assert session.ahead.room(1) == 0
+    session.ahead.observe([TrialResult(True, wall_duration=100 * AHEAD_ABOVE)] * 3)
+    assert session.ahead.room(1) == 3 and session.ahead.room(4) == 0
+    assert Session(pool.evaluate, SPACE, total=1, max_radius=1.0, confidence=0.95).ahead.room(1) == 0
+
+
+def test_a_critical_run_looking_ahead_is_the_run_without():
+    settings = MinRadSettings(samples=8, iterations=6, seed=2)
+    plain = minimal_radius(FakePool(1).evaluate, SPACE, settings).to_dict()
+    pool = FakePool(2)
+    ahead = minimal_radius(pool.evaluate, SPACE, settings, idle_workers=pool.idle_workers).to_dict()
+    assert ahead.pop("simulations_total") > plain.pop("simulations_total")
+    assert ahead == plain
+
+
+def test_a_pybullet_like_run_on_two_workers_is_the_serial_run():
+    """Trials of 6 ms (above AHEAD_ABOVE): points run ahead on the pool's idle worker."""
+    exp = load_experiment("analytic_ball", {"system.settings.batch": False, "system.settings.sleep": 0.006,
+                                            "minrad.samples": 8, "minrad.iterations": 6})
+    with SerialPool() as serial:
+        one = run_experiment_minrad(exp, serial).to_dict()
+    with ProcessPool(2, local=True) as pool:
+        two = run_experiment_minrad(exp, pool).to_dict()
+    assert two.pop("simulations_total") >= one.pop("simulations_total")
+    assert one == two
