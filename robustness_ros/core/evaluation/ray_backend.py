@@ -8,7 +8,10 @@ on 127.0.0.1 only (no dashboard) unless Ray is already initialised in this proce
 ``robustness_ros`` importable; with token authentication the driver needs the cluster's
 token, e.g. ``RAY_AUTH_TOKEN``, as any Ray driver does). ``ray://`` (Ray Client) is refused:
 tried with Ray 2.60, its server started a second cluster and the run hung; run the driver on
-a cluster node instead. A cluster without ``workers`` free CPUs is an error at once.
+a cluster node instead. A cluster without ``workers`` free CPUs is an error at once. The pool
+does not wait for its actors to start (2-4 s locally): each gets work once it is up, so the
+first trials run on the first actor up, and actors not up within ``start_timeout`` break the
+pool with a message saying how many started.
 :meth:`RayPool.close` kills the actors and shuts Ray down only if this pool started it.
 """
 
@@ -17,12 +20,13 @@ from __future__ import annotations
 import os
 import socket
 import threading
+import time
 from dataclasses import dataclass
 
 import ray
 
 from ..model.system import TrialResult
-from .backend import Backend, Died, Done, Failed, Started
+from .backend import Backend, Broken, Died, Done, Failed, Started
 from .contract import PoolError, check_trial_timeout, check_workers
 from .dispatcher import DispatchedPool
 from .trials import Task, TrialRunner, exception_reason, portable_error
@@ -115,6 +119,7 @@ class _Actor:
     task: Task | None = None
     prepare_ref: object = None  # outstanding until the trials start
     run_ref: object = None
+    up: bool = False            # its pid call returned: it runs
 
 
 class RayBackend(Backend):
@@ -129,27 +134,43 @@ class RayBackend(Backend):
         self._woken = threading.Event()
         self._closed = False
         self._actors: list[_Actor] = []
+        self._start_timeout = start_timeout
+        self._deadline = time.monotonic() + start_timeout
         try:
-            self._start_actors(start_timeout)
+            self._start_actors()
         except BaseException:
             self._kill_actors()
             _release_ray()
             raise
 
-    def _start_actors(self, timeout: float) -> None:
-        """Start the actors and wait until they run: a cluster without ``workers`` free CPUs
+    def _start_actors(self) -> None:
+        """Start the actors without waiting for them: a cluster without ``workers`` free CPUs
         is an error now, not a run that never progresses."""
         free = ray.available_resources().get("CPU", 0.0)
         if free < self.size:
             raise PoolError(f"the Ray cluster has {free:g} free CPUs for {self.size} workers "
                             f"(of {ray.cluster_resources().get('CPU', 0.0):g}); use fewer workers or more nodes")
         self._actors = [self._spawn() for _ in range(self.size)]
-        refs = [a.pid_ref for a in self._actors]
-        ready, _ = ray.wait(refs, num_returns=len(refs), timeout=timeout)
-        if len(ready) < len(refs):
-            raise PoolError(f"only {len(ready)} of {self.size} Ray workers started within {timeout:g} s "
-                            f"(free CPUs: {ray.available_resources().get('CPU', 0.0):g})")
-        ray.get(refs)  # an actor that died at start-up raises here
+
+    def started(self, slot: int) -> bool:
+        return self._actors[slot].up
+
+    def _coming_up(self, ready: set) -> list:
+        """Mark the actors whose pid call returned as up; an actor that died starting, or
+        actors still down at the deadline, break the pool."""
+        for a in self._actors:
+            if not a.up and a.pid_ref in ready:
+                try:
+                    ray.get(a.pid_ref)
+                except ray.exceptions.RayError as exc:
+                    return [Broken(PoolError(f"a Ray worker died starting: {exc}"))]
+                a.up = True
+        down = sum(not a.up for a in self._actors)
+        if down and time.monotonic() > self._deadline:
+            return [Broken(PoolError(f"only {self.size - down} of {self.size} Ray workers started within "
+                                     f"{self._start_timeout:g} s (free CPUs: "
+                                     f"{ray.available_resources().get('CPU', 0.0):g})"))]
+        return []
 
     def _spawn(self) -> _Actor:
         handle = _RemoteActor.remote()
@@ -174,6 +195,7 @@ class RayBackend(Backend):
     def poll(self, timeout: float | None) -> list:
         calls = [ref for a in self._actors if a.task is not None for ref in (a.prepare_ref, a.run_ref)
                  if ref is not None]
+        calls += [a.pid_ref for a in self._actors if not a.up]
         if not calls:
             if self._woken.wait(timeout):
                 self._woken.clear()
@@ -183,7 +205,7 @@ class RayBackend(Backend):
         if ready and rest:
             ready += ray.wait(rest, num_returns=len(rest), timeout=0)[0]
         ready = set(ready)
-        events = []
+        events = self._coming_up(ready)
         for number, a in enumerate(self._actors):
             if a.task is not None and a.prepare_ref in ready:
                 events += self._prepared(number, a)
@@ -233,6 +255,7 @@ class RayBackend(Backend):
         except Exception:
             pass
         self._actors[slot] = self._spawn()
+        self._deadline = max(self._deadline, time.monotonic() + self._start_timeout)
 
     def worker_pids(self) -> list[int]:
         return [int(p) for p in ray.get([a.pid_ref for a in list(self._actors)], timeout=60)]
