@@ -2,18 +2,28 @@
 Python per trial, the analytic system's ``cpu_time``), measured side by side in one run,
 plus one whole minRad run both ways (same result required).
 
+``--overhead``: instead, what the caller-or-workers rule of core/evaluation/costs.py is
+decided from: the per-task overhead of a warm process pool (round trip of a one-trial task
+less the trial's own wall time) and, per experiment, the measured cost of a single trial and
+of a minRad sphere (the batch a run sends most), with where the rule sends each.
+
     python bench/bench_pool.py [--quick] [--workers 2] [--trials 120] [--cpu-ms 20]
+    python bench/bench_pool.py --overhead [--repeats 200]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
 import time
 
 import numpy as np
 
 from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool, SerialPool
+from robustness_ros.core.evaluation.costs import LOCAL_FACTOR
 from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.sampling import random_directions
 from robustness_ros.core.model.experiment import load_experiment
 
 
@@ -23,13 +33,51 @@ def timed(pool, factory, points) -> tuple[float, list[bool]]:
     return time.perf_counter() - start, [r.recovered for r in ev.results]
 
 
+def overhead(repeats: int) -> None:
+    """Per-task overhead of a warm process pool, and each experiment's trial and sphere costs."""
+    print("load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    factory = ExperimentSystemFactory.from_experiment(load_experiment("analytic_ball", {"system.settings.batch": False}))
+    point = np.array([[10.0, 5.0]])
+    with ProcessPool(2) as pool:
+        pool.evaluate(factory, np.zeros((4, 2)), stop_on_failure=False)  # warm: workers built the system
+        extra = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            ev = pool.evaluate(factory, point)
+            extra.append(time.perf_counter() - t0 - ev.results[0].wall_duration)
+    over = statistics.median(extra)
+    print(f"per-task overhead (one-trial evaluate on a warm 2-process pool, less the trial): median "
+          f"{over * 1e3:.3f} ms, p90 {sorted(extra)[int(0.9 * len(extra))] * 1e3:.3f} ms over {repeats}")
+    print(f"the caller keeps a job estimated below {LOCAL_FACTOR:g} x overhead = {LOCAL_FACTOR * over * 1e3:.2f} ms")
+    print("| experiment | single trial ms | sphere (n) ms | sphere per trial ms | sphere goes to |")
+    with SerialPool() as serial:
+        for name in ("analytic_ball", "ellipsoid", "mass_spring", "pendulum", "van_der_pol", "forced_pendulum",
+                     "cloth", "bullet_pendulum", "laikago_push"):
+            exp = load_experiment(name)
+            f = ExperimentSystemFactory.from_experiment(exp)
+            n = exp.minrad.samples
+            sphere = exp.space.to_physical(0.5 * random_directions(n, exp.space.dim, np.random.default_rng(0)))
+            serial.evaluate(f, np.zeros((1, exp.space.dim)))  # build
+            one = serial.evaluate(f, sphere[:1]).results[0].wall_duration
+            t0 = time.perf_counter()
+            ev = serial.evaluate(f, sphere, stop_on_failure=False)
+            whole = time.perf_counter() - t0
+            where = "caller" if whole < LOCAL_FACTOR * over else "workers"
+            print(f"| {name} | {one * 1e3:.2f} | {whole * 1e3:.1f} ({n}) | {whole / len(ev.results) * 1e3:.3f} | {where} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--overhead", action="store_true", help="the per-task overhead and trial costs (see above)")
+    ap.add_argument("--repeats", type=int, default=200)
     ap.add_argument("--quick", action="store_true", help="fewer trials (~10 s)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--trials", type=int, default=None)
     ap.add_argument("--cpu-ms", type=float, default=20.0)
     args = ap.parse_args()
+    if args.overhead:
+        overhead(args.repeats)
+        return
     trials = args.trials or (40 if args.quick else 160)
     exp = load_experiment("analytic_ball", {"system.settings.cpu_time": args.cpu_ms / 1000.0,
                                             "system.settings.batch": False})

@@ -1,0 +1,98 @@
+"""1 vs 2 workers, end to end, side by side in one run: every experiment's minRad at its
+defaults, and brute-force grids, each timed from the pool's creation (worker start-up
+included, as a CLI run pays it) to the answer, the two worker counts interleaved over the
+repeats so load hits both alike. The answers must be identical.
+
+Goal (docs/scaling.md): 2 workers never slower than 1 on any experiment; >= 1.7x on
+laikago_push minRad and on the 10,000-trial pendulum grid.
+
+    ./run.sh -- python bench/bench_workers.py [--repeats N] [--only NAME ...] [--grids-only] [--no-grids]
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import statistics
+import time
+
+from robustness_ros.core.analysis.brute_force import grid_map
+from robustness_ros.core.evaluation import ExperimentSystemFactory, make_pool
+from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.model.experiment import available_experiments, load_experiment
+
+print = functools.partial(print, flush=True)  # noqa: A001  (progress visible through pipes)
+
+GRIDS = [("pendulum", 100), ("laikago_push", 15)]  # (experiment, resolution): 10,000 and 225 trials
+
+
+def load() -> str:
+    return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def minrad_once(name: str, workers: int) -> tuple[float, tuple]:
+    """Wall time of one minRad run at the experiment's defaults, pool start-up included."""
+    experiment = load_experiment(name)
+    t0 = time.perf_counter()
+    with make_pool(workers) as pool:
+        r = run_experiment_minrad(experiment, pool)
+        wall = time.perf_counter() - t0
+    return wall, (r.radius, r.radius_upper, r.simulations, [h.radius for h in r.history])
+
+
+def grid_once(name: str, resolution: int, workers: int) -> tuple[float, tuple]:
+    """Wall time of one brute-force grid (no stop on failure), pool start-up included."""
+    experiment = load_experiment(name)
+    factory = ExperimentSystemFactory.from_experiment(experiment)
+    params = experiment.parameters.defaults()
+    t0 = time.perf_counter()
+    with make_pool(workers) as pool:
+        grid = grid_map(functools.partial(pool.evaluate, factory, parameters=params), experiment.space, resolution)
+        wall = time.perf_counter() - t0
+    return wall, (grid.recovered.tolist(),)
+
+
+def side_by_side(label: str, run, repeats: int) -> tuple[float, float]:
+    """Median wall times of ``run(1)`` and ``run(2)``, interleaved (1, 2, 2, 1, ...)."""
+    times: dict[int, list[float]] = {1: [], 2: []}
+    answers: dict[int, tuple] = {}
+    for rep in range(repeats):
+        for workers in ((1, 2) if rep % 2 == 0 else (2, 1)):
+            wall, answer = run(workers)
+            times[workers].append(wall)
+            if workers in answers and answers[workers] != answer:
+                raise AssertionError(f"{label}: {workers} worker(s) gave a different answer on a repeat")
+            answers[workers] = answer
+    if answers[1] != answers[2]:
+        raise AssertionError(f"{label}: 1 and 2 workers gave different answers")
+    t1, t2 = statistics.median(times[1]), statistics.median(times[2])
+    spread = " ".join(f"{t:.2f}" for t in times[1]) + " | " + " ".join(f"{t:.2f}" for t in times[2])
+    print(f"| {label:<26} | {t1:8.2f} | {t2:8.2f} | {t1 / t2:5.2f}x | {load()} | {spread}")
+    return t1, t2
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only", nargs="*", help="these experiments only")
+    ap.add_argument("--grids-only", action="store_true")
+    ap.add_argument("--no-grids", action="store_true")
+    args = ap.parse_args(argv)
+    names = args.only or sorted(available_experiments())
+    print(f"{load()}; {args.repeats} interleaved repeats, medians; wall s from pool creation to the answer")
+    print("| run                        | 1 worker | 2 workers| ratio | load (1, 5, 15 min) | every repeat (1 | 2)")
+    print("|----------------------------|----------|----------|-------|---------------------|")
+    if not args.grids_only:
+        for name in names:
+            side_by_side(f"minrad {name}", functools.partial(minrad_once, name), args.repeats)
+    if not args.no_grids:
+        for name, resolution in GRIDS:
+            if args.only and name not in args.only:
+                continue
+            side_by_side(f"grid {name} {resolution}x{resolution}", functools.partial(grid_once, name, resolution),
+                         args.repeats)
+
+
+if __name__ == "__main__":
+    main()
