@@ -44,6 +44,8 @@ SETTINGS = {
     "foot_links": Option(None, list, items=str, doc="links allowed to touch the ground (default: toes and lower legs)"),
     "torque_joints": Option(None, list, items=str, doc="joints a joint_torque disturbance acts on (default: the knees)"),
     "torque_duration": Option(0.2, float, positive=True, doc="s, how long joint_torque acts"),
+    "solver_iterations": Option(50, int, positive=True, doc="pybullet constraint-solver iterations per step"),
+    "substeps": Option(1, int, positive=True, doc="pybullet sub-steps per step of system.dt"),
 }
 
 FAILURE = {
@@ -72,6 +74,7 @@ class LaikagoSystem(BulletSystem):
     # ---- world ----------------------------------------------------------------------
 
     def build_world(self) -> None:
+        self.world.set_solver(self.settings["solver_iterations"], self.settings["substeps"])
         self.plane = self.world.load("plane.urdf")
         self.robot = Robot(self.world, self.world.load(self.settings["urdf"], (0.0, 0.0, 0.5)))
         names = self.robot.joint_names

@@ -51,6 +51,16 @@ class BulletWorld:
         if self.solver_iterations:
             c.setPhysicsEngineParameter(numSolverIterations=int(self.solver_iterations))
 
+    def set_solver(self, iterations: int | None = None, substeps: int | None = None) -> None:
+        """pybullet's constraint-solver iterations per step (its default: 50) and sub-steps per
+        step (default 1): both are physics engine parameters, which a restore keeps. Fewer is
+        cheaper; a system's settings choose them by measurement (docs/bullet.md)."""
+        if iterations:
+            self.solver_iterations = int(iterations)
+            self.client.setPhysicsEngineParameter(numSolverIterations=int(iterations))
+        if substeps:
+            self.client.setPhysicsEngineParameter(numSubSteps=int(substeps))
+
     def load(self, urdf: str, position=(0.0, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0),
              fixed_base: bool = False, flags: int = 0) -> int:
         return self.client.loadURDF(resolve_urdf(urdf), list(position), list(orientation),
