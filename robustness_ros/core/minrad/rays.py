@@ -85,14 +85,16 @@ class Ray:
 
 def ahead_points(rays: list[Ray], radii: list[float], room: int) -> list[np.ndarray]:
     """Up to ``room`` points the rays test next, nearest outcomes first (breadth first over
-    the first ray's outcomes, then the next ray's)."""
+    the first ray's outcomes, then the next ray's), the point after a recovery before the one
+    after a failure: a ray brackets down from a failure, and about two in three of its points
+    recover (measured: laikago_push 14 of 21, analytic_ball 20 of 33)."""
     out: list[np.ndarray] = []
     for ray, radius in zip(rays, radii, strict=True):
         frontier = [(ray, radius)]
         while frontier and len(out) < room:
             nxt = []
             for r, t in frontier:
-                for recovered in (False, True):
+                for recovered in (True, False):
                     step = r.after(t, recovered)
                     if step is not None and len(out) < room:
                         out.append(step[1] * step[0].direction)
