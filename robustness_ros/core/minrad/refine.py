@@ -14,6 +14,7 @@ sequence. Each returns the final point and a status: ``converged``, ``stalled`` 
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -107,14 +108,15 @@ def refine_planes(session: Session, rng, start: BoundaryPoint, budget: Budget, e
         angle = math.acos(float(np.clip(cand @ v, -1.0, 1.0)))
         for k in range(HALVINGS + 1):
             threshold = cur.hi - eta  # a rejected step costs one simulation
-            if session.run(threshold * cand[None, :], True, "step", budget)[0]:
+            pred = max((1.0 / float(p @ cand) if p @ cand > 0 else math.inf) for p in active)
+            pred = pred if math.isfinite(pred) else None
+            ray = Ray(cand, eta, r_max, hi=threshold, guess=pred, width=max(2 * eta, 0.25 * gain))
+            ahead = _step_ahead(session, ray, threshold, slerp(v, cand, 0.5), k == 0 and angle < EPS)
+            if session.run(threshold * cand[None, :], True, "step", budget, ahead=ahead)[0]:
                 if k == 0 and angle < EPS:  # a step below the secants' spacing: the model's resolution
                     return cur, "converged"
                 cand = slerp(v, cand, 0.5)
                 continue
-            pred = max((1.0 / float(p @ cand) if p @ cand > 0 else math.inf) for p in active)
-            pred = pred if math.isfinite(pred) else None
-            ray = Ray(cand, eta, r_max, hi=threshold, guess=pred, width=max(2 * eta, 0.25 * gain))
             run_rays(session, [ray], "step", budget)
             surprise = abs(ray.mid - pred) if pred is not None else None
             surprised = pred is not None and (m0 - ray.mid) < 0.5 * (m0 - pred)
@@ -128,6 +130,18 @@ def refine_planes(session: Session, rng, start: BoundaryPoint, budget: Budget, e
         else:
             return cur, "stalled"
     return cur, "stalled"
+
+
+def _step_ahead(session: Session, ray: Ray, threshold: float, halved: np.ndarray, last: bool) -> np.ndarray | None:
+    """What a step check tests next, for idle workers (:mod:`.lookahead`): the first point of
+    the bracketing ray if the check fails, then the halved step's check if it recovers."""
+    room = session.ahead.room(1)
+    if not room:
+        return None
+    points = [copy.deepcopy(ray).next_radius() * ray.direction]
+    if not last:
+        points.append(threshold * halved)
+    return np.array(points[:room])
 
 
 def refine_es(session: Session, rng, start: BoundaryPoint, budget: Budget, eta: float,

@@ -95,7 +95,7 @@ class Session:
             ahead: np.ndarray | None = None) -> list[bool]:
         """Simulate normalised ``points``; returns the recovered flags of the decided prefix
         (all of them without ``stop_on_failure``). ``ahead``: points the run may ask for next,
-        simulated alongside (without ``stop_on_failure`` only) and kept. Raises
+        simulated alongside (without ``stop_on_failure`` or for one point) and kept. Raises
         :class:`OutOfBudget` before sending a batch a budget cannot pay for, :class:`Cancelled`
         when stopped."""
         points = self.fold(np.asarray(points, dtype=float).reshape(-1, self.d))
@@ -144,8 +144,10 @@ class Session:
                 on_result(i, r)
             return kept, 0, False
         n = len(points)
-        extra = np.zeros((0, self.d)) if ahead is None or stop_on_failure else self.fold(np.asarray(ahead, float))
-        batch = np.concatenate([points, extra.reshape(-1, self.d)])
+        if ahead is None or (stop_on_failure and n > 1):  # one point's stop rule changes nothing
+            ahead = np.zeros((0, self.d))
+        batch = np.concatenate([points, self.fold(np.asarray(ahead, dtype=float).reshape(-1, self.d))])
+        stop_on_failure = stop_on_failure and len(batch) == n
 
         def report(i: int, result: TrialResult) -> None:
             if i < n:
