@@ -13,8 +13,7 @@ thread (serial), in the callers' threads. A dispatcher that fails fails every wa
 with the reason instead of leaving it waiting.
 
 A pool given a ``local`` runner also lets each caller run its own job's trials in its thread
-when the measured costs say a worker would not pay (:mod:`.costs`: cheap jobs, and a last task
-nothing else waits for); the caller then builds each system once, when its first job arrives.
+when the measured costs say a worker would not pay (:mod:`.costs`, :mod:`.local`).
 """
 
 from __future__ import annotations
@@ -28,8 +27,9 @@ from ..model.system import TrialResult
 from .backend import Backend, Broken, Died, Done, Failed, Started, WorkerGone
 from .contract import Evaluation, EvaluationPool, PoolError, as_disturbances, as_should_stop
 from .jobs import Job
+from .local import CallerRunner
 from .scheduling import Scheduler
-from .trials import Task, TrialRunner, is_batch
+from .trials import Task, TrialRunner
 
 POLL_INTERVAL = 0.02  # s, how often a waiting caller checks should_stop
 
@@ -55,11 +55,8 @@ class DispatchedPool(EvaluationPool):
         self.workers = backend.size
         self.trial_timeout = trial_timeout
         self.replaced = 0  # workers restarted after a death or a timeout
-        self.local_trials = 0  # trials the callers ran in their own threads
         self.scheduler = Scheduler(backend.size, local=local is not None)
-        self._local = local
-        self._local_lock = threading.Lock()  # the local runner runs one task at a time
-        self._workers_started = local is None  # a local pool starts (forks) them on demand
+        self._local = None if local is None else CallerRunner(local)
         self._backend = backend
         self._slots = [_Slot() for _ in range(backend.size)]
         self._jobs: list[Job] = []
@@ -128,6 +125,11 @@ class DispatchedPool(EvaluationPool):
                     self._jobs.remove(job)
         return out
 
+    @property
+    def local_trials(self) -> int:
+        """Trials the callers ran in their own threads."""
+        return 0 if self._local is None else self._local.trials
+
     def idle_workers(self) -> int:
         """Slots without a task, less the tasks queued jobs still have for them."""
         if self._backend.in_caller_thread:
@@ -157,65 +159,9 @@ class DispatchedPool(EvaluationPool):
 
     def _prepare(self, job: Job) -> None:
         """Called in the caller's thread before the job is queued: with a local runner, build
-        the system here (a bad one raises in the caller) and learn whether it is a BatchSystem."""
-        if self._local is None:
-            return
-        with self._local_lock:
-            system = self._local.build(job.factory.key, job.factory)
-        with self._cond:
-            self.scheduler.learn(job.factory.key, is_batch(system))
-
-    def _run_local(self, job: Job) -> bool:
-        """Run the job's next trials in this thread if they stay in the caller (True if it ran
-        some). The local lock is never held together with the dispatcher's: a fork, which
-        needs the runner idle, takes both in that order."""
-        if not self._local_lock.acquire(blocking=False):
-            return False
-        indices, outcome = None, None
-        try:
-            with self._cond:
-                if not job.closed:
-                    indices = self.scheduler.take_local(job, self._jobs)
-                if indices is None:
-                    return False
-                job.executed += len(indices)
-                job.running += 1
-            task = Task(-1, job.factory.key, job.factory, job.parameters,
-                        job.disturbances[indices.start:indices.stop], job.record)
-            try:
-                outcome = self._local.run(task)
-            except Exception as exc:  # the parameters could not be applied: the caller raises it
-                outcome = exc
-        finally:  # also on Ctrl-C in a trial: the job is closed by its caller
-            self._local_lock.release()
-            if indices is not None:
-                with self._cond:
-                    job.running -= 1
-                    if isinstance(outcome, Exception):
-                        job.fail(outcome)
-                    elif outcome is not None:
-                        results, batch = outcome
-                        for index, result in zip(indices, results, strict=False):
-                            job.record_result(index, result)
-                        self.scheduler.learn(job.factory.key, batch)
-                        self.scheduler.costs.observe(job.factory.key, results)
-                        self.local_trials += len(results)
-                    self._cond.notify_all()
-        return True
-
-    def _start_workers(self, job: Job) -> None:
-        """Start the backend's workers from this thread when a job first needs them, with the
-        local runner idle (forked workers inherit it)."""
-        if self._workers_started:
-            return
-        with self._cond:
-            if not job.has_work() or self.scheduler.is_local(job, self._jobs):
-                return
-        with self._local_lock:
-            if not self._workers_started and not self._closing:
-                self._backend.start()
-                self._workers_started = True
-        self._backend.wake()
+        the system here (a bad one raises in the caller)."""
+        if self._local is not None:
+            self._local.build(self, job)
 
     def _check_usable(self) -> None:
         if self._closing:
@@ -230,10 +176,10 @@ class DispatchedPool(EvaluationPool):
         news from the dispatcher thread, or run a dispatch step in this thread when the callers
         drive it."""
         if self._local is not None:
-            if self._run_local(job):
+            if self._local.run(self, job):
                 self._backend.wake()  # what is left of the job may now go to workers
                 return
-            self._start_workers(job)
+            self._local.start_workers(self, job)
         if self._thread is not None:
             with self._cond:
                 if not job.decided() and not self.scheduler.is_local(job, self._jobs):
