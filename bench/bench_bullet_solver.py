@@ -1,9 +1,10 @@
 """Cheaper pybullet solver settings for Laikago: does an outcome change?
 
 Runs a brute-force grid of ``laikago_push`` (every node simulated, no stop on failure) at
-the current settings and at each candidate (constraint-solver iterations, sub-steps, a coarser
-``system.dt``), in one process, and prints per candidate the labels that differ from the
-reference, its reasons' changes and its wall time and simulated steps per wall second.
+pybullet's defaults (50 solver iterations, one sub-step, ``system.dt`` 1/240) and at each
+candidate (fewer solver iterations, a coarser ``system.dt``), in one process, and prints per
+candidate the labels that differ from the reference, its reasons' changes and its wall time
+and simulated steps per wall second.
 
     ./run.sh -- python bench/bench_bullet_solver.py [--resolution 15] [--experiment laikago_push]
 """
@@ -23,7 +24,9 @@ from robustness_ros.core.systems import build_system
 
 print = functools.partial(print, flush=True)  # noqa: A001
 
+REFERENCE = {"system.settings.solver_iterations": 50}
 CANDIDATES = [
+    ("solver_iterations 40", {"system.settings.solver_iterations": 40}),
     ("solver_iterations 30", {"system.settings.solver_iterations": 30}),
     ("solver_iterations 20", {"system.settings.solver_iterations": 20}),
     ("solver_iterations 10", {"system.settings.solver_iterations": 10}),
@@ -58,14 +61,14 @@ def main(argv=None) -> None:
     n = args.resolution ** 2
     print(f"{args.experiment} {args.resolution}x{args.resolution} grid ({n} trials); "
           "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
-    ref, ref_reasons, ref_wall, ref_rate = grid(args.experiment, args.resolution, {})
+    ref, ref_reasons, ref_wall, ref_rate = grid(args.experiment, args.resolution, REFERENCE)
     print("| setting | labels changed | reasons changed | recovered | wall s | steps/s | load |")
-    print(f"| current (50 iterations, 1 sub-step, dt 1/240) | - | - | {int(ref.sum())}/{n} | {ref_wall:.1f} | "
+    print(f"| pybullet's (50 iterations, 1 sub-step, dt 1/240) | - | - | {int(ref.sum())}/{n} | {ref_wall:.1f} | "
           f"{ref_rate:.0f} | {os.getloadavg()[0]:.2f} |")
     for label, overrides in CANDIDATES:
         if args.only and label not in args.only:
             continue
-        labels, reasons, wall, rate = grid(args.experiment, args.resolution, overrides)
+        labels, reasons, wall, rate = grid(args.experiment, args.resolution, {**REFERENCE, **overrides})
         changed = int((labels != ref).sum())
         reasons_changed = sum(a != b for a, b in zip(reasons, ref_reasons, strict=True))
         print(f"| {label} | {changed} | {reasons_changed} | {int(labels.sum())}/{n} | {wall:.1f} | {rate:.0f} | "

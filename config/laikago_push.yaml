@@ -9,6 +9,7 @@ system:
   t_max: 3.0
   settings:
     control_mode: position
+    solver_iterations: 30   # pybullet's default 50: the same labels on a 15x15 grid, ~25 % less per step (docs/bullet.md)
     kp: 0.3
     kd: 1.0
     max_force: 40.0
