@@ -1,12 +1,14 @@
 """1 vs 2 workers, end to end, side by side in one run: every experiment's minRad at its
 defaults, and brute-force grids, each timed from the pool's creation (worker start-up
 included, as a CLI run pays it) to the answer, the two worker counts interleaved over the
-repeats so load hits both alike. The answers must be identical.
+repeats so load hits both alike, each run started once ``--idle`` cores of the machine are idle
+(other people's jobs share it; the table says how many were). The answers must be identical.
 
 Goal (docs/scaling.md): 2 workers never slower than 1 on any experiment; >= 1.7x on
 laikago_push minRad and on the 10,000-trial pendulum grid.
 
     ./run.sh -- python bench/bench_workers.py [--repeats N] [--only NAME ...] [--grids-only] [--no-grids]
+                                                [--idle 1.8] [--patience 120]
 """
 
 from __future__ import annotations
@@ -31,6 +33,27 @@ def load() -> str:
     return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
 
 
+def idle_cores(seconds: float = 0.5) -> float:
+    """Cores idle over the next ``seconds`` (from /proc/stat; the machine's, not this process's)."""
+    def sample():
+        with open("/proc/stat") as fh:
+            fields = [float(v) for v in fh.readline().split()[1:]]
+        return fields[3] + fields[4], sum(fields)
+    idle0, total0 = sample()
+    time.sleep(seconds)
+    idle1, total1 = sample()
+    return os.cpu_count() * (idle1 - idle0) / max(1e-9, total1 - total0)
+
+
+def wait_for_idle(cores: float, patience: float) -> float:
+    """Wait (at most ``patience`` s) until ``cores`` cores are idle; the idle cores last seen."""
+    deadline = time.monotonic() + patience
+    while True:
+        idle = idle_cores()
+        if idle >= cores or time.monotonic() > deadline:
+            return idle
+
+
 def minrad_once(name: str, workers: int) -> tuple[float, tuple]:
     """Wall time of one minRad run at the experiment's defaults, pool start-up included."""
     experiment = load_experiment(name)
@@ -53,12 +76,15 @@ def grid_once(name: str, resolution: int, workers: int) -> tuple[float, tuple]:
     return wall, (grid.recovered.tolist(),)
 
 
-def side_by_side(label: str, run, repeats: int) -> tuple[float, float]:
-    """Median wall times of ``run(1)`` and ``run(2)``, interleaved (1, 2, 2, 1, ...)."""
+def side_by_side(label: str, run, repeats: int, idle: float, patience: float) -> tuple[float, float]:
+    """Median wall times of ``run(1)`` and ``run(2)``, interleaved (1, 2, 2, 1, ...), each
+    started once ``idle`` cores are idle (or after ``patience`` s)."""
     times: dict[int, list[float]] = {1: [], 2: []}
     answers: dict[int, tuple] = {}
+    seen = []
     for rep in range(repeats):
         for workers in ((1, 2) if rep % 2 == 0 else (2, 1)):
+            seen.append(wait_for_idle(idle, patience))
             wall, answer = run(workers)
             times[workers].append(wall)
             if workers in answers and answers[workers] != answer:
@@ -68,7 +94,8 @@ def side_by_side(label: str, run, repeats: int) -> tuple[float, float]:
         raise AssertionError(f"{label}: 1 and 2 workers gave different answers")
     t1, t2 = statistics.median(times[1]), statistics.median(times[2])
     spread = " ".join(f"{t:.2f}" for t in times[1]) + " | " + " ".join(f"{t:.2f}" for t in times[2])
-    print(f"| {label:<26} | {t1:8.2f} | {t2:8.2f} | {t1 / t2:5.2f}x | {load()} | {spread}")
+    print(f"| {label:<26} | {t1:8.2f} | {t2:8.2f} | {t1 / t2:5.2f}x | {load()} | {min(seen):.1f}-{max(seen):.1f} | "
+          f"{spread}")
     return t1, t2
 
 
@@ -78,20 +105,24 @@ def main(argv=None) -> None:
     ap.add_argument("--only", nargs="*", help="these experiments only")
     ap.add_argument("--grids-only", action="store_true")
     ap.add_argument("--no-grids", action="store_true")
+    ap.add_argument("--idle", type=float, default=1.8, help="cores that must be idle before each run")
+    ap.add_argument("--patience", type=float, default=120.0, help="s to wait for them at most")
     args = ap.parse_args(argv)
     names = args.only or sorted(available_experiments())
     print(f"{load()}; {args.repeats} interleaved repeats, medians; wall s from pool creation to the answer")
-    print("| run                        | 1 worker | 2 workers| ratio | load (1, 5, 15 min) | every repeat (1 | 2)")
-    print("|----------------------------|----------|----------|-------|---------------------|")
+    print("| run                        | 1 worker | 2 workers| ratio | load (1, 5, 15 min) | idle cores at starts "
+          "| every repeat (1 | 2)")
+    print("|----------------------------|----------|----------|-------|---------------------|------|------|")
     if not args.grids_only:
         for name in names:
-            side_by_side(f"minrad {name}", functools.partial(minrad_once, name), args.repeats)
+            side_by_side(f"minrad {name}", functools.partial(minrad_once, name), args.repeats, args.idle,
+                         args.patience)
     if not args.no_grids:
         for name, resolution in GRIDS:
             if args.only and name not in args.only:
                 continue
             side_by_side(f"grid {name} {resolution}x{resolution}", functools.partial(grid_once, name, resolution),
-                         args.repeats)
+                         args.repeats, args.idle, args.patience)
 
 
 if __name__ == "__main__":
