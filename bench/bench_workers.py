@@ -1,7 +1,7 @@
 """1 vs 2 workers, end to end, side by side in one run: every experiment's minRad at its
 defaults, and brute-force grids, each timed from the pool's creation (worker start-up
 included, as a CLI run pays it) to the answer, the two worker counts interleaved over the
-repeats so load hits both alike, each run started once ``--idle`` cores of the machine are idle
+repeats so load hits both alike, each run started once ``--idle`` cores of the machine are free
 (other people's jobs share it; the table says how many were). The answers must be identical.
 
 Goal (docs/scaling.md): 2 workers never slower than 1 on any experiment; >= 1.7x on
@@ -34,11 +34,12 @@ def load() -> str:
 
 
 def idle_cores(seconds: float = 0.5) -> float:
-    """Cores idle over the next ``seconds`` (from /proc/stat; the machine's, not this process's)."""
+    """Cores idle over the next ``seconds`` (from /proc/stat; time of niced processes counts as
+    idle: they yield to a benchmark at the default priority)."""
     def sample():
         with open("/proc/stat") as fh:
             fields = [float(v) for v in fh.readline().split()[1:]]
-        return fields[3] + fields[4], sum(fields)
+        return fields[1] + fields[3] + fields[4], sum(fields)
     idle0, total0 = sample()
     time.sleep(seconds)
     idle1, total1 = sample()
