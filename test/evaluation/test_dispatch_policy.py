@@ -150,10 +150,24 @@ def test_without_local_or_after_a_worker_death_nothing_runs_in_the_caller():
     assert not s.is_local(j, [j])  # a retried trial goes to a worker
 
 
-def test_measured_costs_are_averages_of_what_results_report():
+def test_measured_costs_fit_what_results_report():
     s = Scheduler(workers=2)
     s.costs.observe("f", [TrialResult(True, wall_duration=0.01)] * 4, elapsed=0.0412)
-    assert s.costs.trial("f") == pytest.approx(0.01)
+    assert s.costs.trial("f") == pytest.approx(0.01) and s.costs.batch("f") == pytest.approx((0.0, 0.01))
     assert 0.0 < s.costs.overhead < 0.0012 + 1e-9
-    s.costs.observe("f", [TrialResult(True, wall_duration=0.02)])
-    assert 0.01 < s.costs.trial("f") < 0.02
+    # a vectorised batch: 80 ms whatever its size, plus 1 ms per trial
+    for n in (1, 32, 16, 16):
+        s.costs.observe("v", [TrialResult(True, wall_duration=(0.08 + 0.001 * n) / n)] * n)
+    assert s.costs.batch("v") == pytest.approx((0.08, 0.001))
+
+
+def test_a_batch_whose_cost_is_mostly_per_step_stays_in_the_caller():
+    """Splitting 32 trials of a+bn = 80 ms + 32 ms saves 16 ms of 112: not worth a second core."""
+    s = Scheduler(workers=2, local=True)
+    s.learn("v", True)
+    for n in (1, 32):
+        s.costs.observe("v", [TrialResult(True, wall_duration=(0.08 + 0.001 * n) / n)] * n)
+    sphere = job(32, key="v")
+    assert s.is_local(sphere, [sphere])
+    grid = job(10_000, key="v")  # 10 s of trials: half of it saved
+    assert not s.is_local(grid, [grid])

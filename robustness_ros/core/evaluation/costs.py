@@ -2,33 +2,37 @@
 caller runs a job's trials itself instead of sending them to workers.
 
 A task sent to a worker costs its trials plus ``overhead``: pickling, two pipe messages and
-waking the dispatcher and the caller (measured here: 0.3-0.5 ms; :data:`OVERHEAD` is the
-start value until the pool has measured its own). Splitting trials that cost ``C`` in all over
-``k`` workers saves at most ``C (1 - 1/k)``, so the caller keeps a job that
+waking the dispatcher and the caller (measured here: 0.44 ms median; :data:`OVERHEAD` is the
+start value until the pool has measured its own). A system's batch of ``n`` trials costs
+``a + b n`` (a least-squares fit of the recent tasks' sizes and wall times; ``a`` is what a
+vectorised batch pays per step whatever its size, 0 for one-by-one systems). Splitting ``n``
+trials over ``k`` workers saves at most ``b n (1 - 1/k)`` (``k``: the workers, or the job's
+tasks if fewer and no other job waits), so the caller keeps a job when
 
-- is *cheap*: its remaining trials are estimated below ``LOCAL_FACTOR * overhead`` (the split
-  could not save one overhead; the factor covers the second core being shared), or
-- *cannot be split*: one task left and no other job waiting for workers (a minRad ray's one
+- the saving is below ``LOCAL_FACTOR`` overheads (it could not pay for the round trips, with
+  the second core shared), or below ``SPLIT_GAIN`` of the job's cost (a small promised saving
+  turns into a loss when another process takes the second core: measured, cloth's 16-point
+  spheres, ~30 % promised, ran 0.78x), or
+- it *cannot be split*: one task left and no other job waiting for workers (a minRad ray's one
   point), where a worker would only add the overhead, or
-- is *not measured yet* and not a BatchSystem: its first trial runs in the caller to measure
-  the cost (a BatchSystem's batch cost is not its trials' sum: its first job goes to workers).
+- it is *not measured yet* and not a BatchSystem: its first trial runs in the caller to measure
+  the cost (a BatchSystem's first job goes to workers: one batch says nothing of ``a`` and ``b``).
 
-A trial's cost is an average (EWMA) of what results report as ``wall_duration`` (a batch's
-trials report the batch's wall time over its size). A system whose trial ever killed its
-worker never runs in the caller again.
+A system whose trial ever killed its worker never runs in the caller again.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Hashable
 
+import numpy as np
+
 OVERHEAD = 0.5e-3    # s, per remote task before one is measured
-LOCAL_FACTOR = 4.0   # a job estimated below this many overheads stays in the caller
-ALPHA = 0.3          # weight of a new measurement in the averages
-
-
-def _average(old: float | None, new: float) -> float:
-    return new if old is None else (1.0 - ALPHA) * old + ALPHA * new
+LOCAL_FACTOR = 4.0   # a split must save more than this many overheads
+SPLIT_GAIN = 0.4     # ... and this fraction of the job's cost (two workers save 0.5 at most)
+ALPHA = 0.3          # weight of a new measurement of the overhead
+HISTORY = 32         # recent (size, wall time) tasks a system's cost is fitted to
 
 
 class Costs:
@@ -36,35 +40,61 @@ class Costs:
 
     def __init__(self, overhead: float = OVERHEAD):
         self.overhead = overhead
-        self._trial: dict[Hashable, float] = {}
+        self._tasks: dict[Hashable, deque] = {}
+        self._fit: dict[Hashable, tuple[float, float]] = {}
         self._unsafe: set[Hashable] = set()
 
+    def batch(self, key: Hashable) -> tuple[float, float] | None:
+        """``(a, b)``: a task of ``n`` trials of ``key`` costs ``a + b n`` s (``None``: never measured)."""
+        return self._fit.get(key)
+
     def trial(self, key: Hashable) -> float | None:
-        """Estimated seconds per trial of the system of ``key`` (``None``: never measured)."""
-        return self._trial.get(key)
+        """Estimated seconds of one trial of ``key`` on its own."""
+        fit = self._fit.get(key)
+        return None if fit is None else fit[0] + fit[1]
 
     def observe(self, key: Hashable, results, elapsed: float | None = None) -> None:
         """Learn from a task's results; ``elapsed`` (s, sent to done) for a remote task."""
         if not results:
             return
         walls = sum(r.wall_duration or 0.0 for r in results)
-        self._trial[key] = _average(self._trial.get(key), walls / len(results))
+        tasks = self._tasks.setdefault(key, deque(maxlen=HISTORY))
+        tasks.append((len(results), walls))
+        self._fit[key] = _fit(tasks)
         if elapsed is not None:
-            self.overhead = _average(self.overhead, max(0.0, elapsed - walls))
+            self.overhead = (1.0 - ALPHA) * self.overhead + ALPHA * max(0.0, elapsed - walls)
 
     def mark_unsafe(self, key: Hashable) -> None:
         """A trial of ``key`` killed its worker: it would kill the caller."""
         self._unsafe.add(key)
 
-    def local(self, key: Hashable, trials: int, tasks: int, others: bool, batch: bool) -> bool:
-        """Whether the caller should run ``trials`` remaining trials (``tasks`` tasks for the
-        workers) of ``key`` (``batch``: a BatchSystem) itself; ``others``: other jobs wait for
-        workers."""
+    def local(self, key: Hashable, trials: int, tasks: int, others: bool, batch: bool, workers: int) -> bool:
+        """Whether the caller should run ``trials`` remaining trials (``tasks`` tasks for
+        ``workers`` workers) of ``key`` (``batch``: a BatchSystem) itself; ``others``: other
+        jobs wait for workers."""
         if key in self._unsafe:
             return False
         if tasks <= 1 and not others:
             return True
-        cost = self._trial.get(key)
-        if cost is None:
+        fit = self._fit.get(key)
+        if fit is None:
             return not batch
-        return cost * trials < LOCAL_FACTOR * self.overhead
+        a, b = fit
+        k = workers if others else max(1, min(workers, tasks))  # others keep the other workers busy
+        saving = b * trials * (1.0 - 1.0 / k)
+        return saving < max(LOCAL_FACTOR * self.overhead, SPLIT_GAIN * (a + b * trials))
+
+
+def _fit(tasks) -> tuple[float, float]:
+    """Least-squares ``(a, b)`` of ``wall = a + b n`` over ``(n, wall)`` tasks, both >= 0;
+    through the origin while every task had the same size."""
+    n = np.array([t[0] for t in tasks], dtype=float)
+    wall = np.array([t[1] for t in tasks], dtype=float)
+    if np.ptp(n) == 0:
+        return 0.0, float(wall.sum() / n.sum())
+    b, a = np.polyfit(n, wall, 1)
+    if b < 0:
+        return float(wall.mean()), 0.0
+    if a < 0:
+        return 0.0, float(wall.sum() / n.sum())
+    return float(a), float(b)

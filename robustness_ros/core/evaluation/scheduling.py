@@ -65,7 +65,7 @@ class Scheduler:
             return False
         others = any(j is not job and j.has_work() for j in jobs)
         return self.costs.local(job.factory.key, job.limit() - job.next_index, self.tasks_left(job), others,
-                                bool(self._batch.get(job.factory.key)))
+                                bool(self._batch.get(job.factory.key)), self.workers)
 
     def take_local(self, job: Job, jobs: list[Job]) -> range | None:
         """Indices the caller runs now: a BatchSystem's remaining trials at once, others' one by one."""
