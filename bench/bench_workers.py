@@ -55,48 +55,58 @@ def wait_for_idle(cores: float, patience: float) -> float:
             return idle
 
 
-def minrad_once(name: str, workers: int) -> tuple[float, tuple]:
-    """Wall time of one minRad run at the experiment's defaults, pool start-up included."""
+def minrad_once(name: str, workers: int) -> tuple[float, float, tuple]:
+    """Wall time of one minRad run at the experiment's defaults, pool start-up included, and
+    the summed wall time of its counted trials."""
     experiment = load_experiment(name)
+    walls = []
     t0 = time.perf_counter()
     with make_pool(workers) as pool:
-        r = run_experiment_minrad(experiment, pool)
+        r = run_experiment_minrad(experiment, pool, on_trial=lambda rec: walls.append(rec.result.wall_duration))
         wall = time.perf_counter() - t0
-    return wall, (r.radius, r.radius_upper, r.simulations, [h.radius for h in r.history])
+    return wall, sum(walls), (r.radius, r.radius_upper, r.simulations, [h.radius for h in r.history])
 
 
-def grid_once(name: str, resolution: int, workers: int) -> tuple[float, tuple]:
-    """Wall time of one brute-force grid (no stop on failure), pool start-up included."""
+def grid_once(name: str, resolution: int, workers: int) -> tuple[float, float, tuple]:
+    """Wall time of one brute-force grid (no stop on failure), pool start-up included, and the
+    summed wall time of its trials."""
     experiment = load_experiment(name)
     factory = ExperimentSystemFactory.from_experiment(experiment)
     params = experiment.parameters.defaults()
+    walls = []
     t0 = time.perf_counter()
     with make_pool(workers) as pool:
-        grid = grid_map(functools.partial(pool.evaluate, factory, parameters=params), experiment.space, resolution)
+        grid = grid_map(functools.partial(pool.evaluate, factory, parameters=params), experiment.space, resolution,
+                        on_result=lambda i, r: walls.append(r.wall_duration))
         wall = time.perf_counter() - t0
-    return wall, (grid.recovered.tolist(),)
+    return wall, sum(walls), (grid.recovered.tolist(),)
 
 
 def side_by_side(label: str, run, repeats: int, idle: float, patience: float) -> tuple[float, float]:
     """Median wall times of ``run(1)`` and ``run(2)``, interleaved (1, 2, 2, 1, ...), each
     started once ``idle`` cores are idle (or after ``patience`` s)."""
     times: dict[int, list[float]] = {1: [], 2: []}
+    busy: dict[int, list[float]] = {1: [], 2: []}
     answers: dict[int, tuple] = {}
     seen = []
     for rep in range(repeats):
         for workers in ((1, 2) if rep % 2 == 0 else (2, 1)):
             seen.append(wait_for_idle(idle, patience))
-            wall, answer = run(workers)
+            wall, trials, answer = run(workers)
             times[workers].append(wall)
+            busy[workers].append(trials)
             if workers in answers and answers[workers] != answer:
                 raise AssertionError(f"{label}: {workers} worker(s) gave a different answer on a repeat")
             answers[workers] = answer
     if answers[1] != answers[2]:
         raise AssertionError(f"{label}: 1 and 2 workers gave different answers")
     t1, t2 = statistics.median(times[1]), statistics.median(times[2])
+    # the same trials took this much longer side by side: another process on the second core,
+    # or shared caches; it bounds the speed-up at 2 / slower
+    slower = statistics.median(busy[2]) / max(1e-9, statistics.median(busy[1]))
     spread = " ".join(f"{t:.2f}" for t in times[1]) + " | " + " ".join(f"{t:.2f}" for t in times[2])
-    print(f"| {label:<26} | {t1:8.2f} | {t2:8.2f} | {t1 / t2:5.2f}x | {load()} | {min(seen):.1f}-{max(seen):.1f} | "
-          f"{spread}")
+    print(f"| {label:<26} | {t1:8.2f} | {t2:8.2f} | {t1 / t2:5.2f}x | {slower:4.2f}x | {load()} | "
+          f"{min(seen):.1f}-{max(seen):.1f} | {spread}")
     return t1, t2
 
 
@@ -111,9 +121,9 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     names = args.only or sorted(available_experiments())
     print(f"{load()}; {args.repeats} interleaved repeats, medians; wall s from pool creation to the answer")
-    print("| run                        | 1 worker | 2 workers| ratio | load (1, 5, 15 min) | idle cores at starts "
-          "| every repeat (1 | 2)")
-    print("|----------------------------|----------|----------|-------|---------------------|------|------|")
+    print("| run                        | 1 worker | 2 workers| ratio | trials slower | load (1, 5, 15 min) "
+          "| idle cores at starts | every repeat (1 | 2)")
+    print("|----------------------------|----------|----------|-------|------|---------------------|------|------|")
     if not args.grids_only:
         for name in names:
             side_by_side(f"minrad {name}", functools.partial(minrad_once, name), args.repeats, args.idle,
