@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool, SerialPool
-from robustness_ros.core.evaluation.costs import LOCAL_FACTOR
+from robustness_ros.core.evaluation.costs import LOCAL_FACTOR, Costs
+from robustness_ros.core.evaluation.trials import is_batch
 from robustness_ros.core.minrad.api import run_experiment_minrad
 from robustness_ros.core.minrad.sampling import random_directions
 from robustness_ros.core.model.experiment import load_experiment
@@ -48,8 +49,9 @@ def overhead(repeats: int) -> None:
     over = statistics.median(extra)
     print(f"per-task overhead (one-trial evaluate on a warm 2-process pool, less the trial): median "
           f"{over * 1e3:.3f} ms, p90 {sorted(extra)[int(0.9 * len(extra))] * 1e3:.3f} ms over {repeats}")
-    print(f"the caller keeps a job estimated below {LOCAL_FACTOR:g} x overhead = {LOCAL_FACTOR * over * 1e3:.2f} ms")
-    print("| experiment | single trial ms | sphere (n) ms | sphere per trial ms | sphere goes to |")
+    print(f"a split must save more than {LOCAL_FACTOR:g} x overhead = {LOCAL_FACTOR * over * 1e3:.2f} ms "
+          "(and 40 % of the job)")
+    print("| experiment | single trial ms | sphere (n) ms | fitted a + b n: a ms, b ms | sphere goes to |")
     with SerialPool() as serial:
         for name in ("analytic_ball", "ellipsoid", "mass_spring", "pendulum", "van_der_pol", "forced_pendulum",
                      "cloth", "bullet_pendulum", "laikago_push"):
@@ -58,12 +60,22 @@ def overhead(repeats: int) -> None:
             n = exp.minrad.samples
             sphere = exp.space.to_physical(0.5 * random_directions(n, exp.space.dim, np.random.default_rng(0)))
             serial.evaluate(f, np.zeros((1, exp.space.dim)))  # build
-            one = serial.evaluate(f, sphere[:1]).results[0].wall_duration
+            costs = Costs(over)
+            one = serial.evaluate(f, sphere[:1]).results
+            costs.observe(f.key, one)
             t0 = time.perf_counter()
             ev = serial.evaluate(f, sphere, stop_on_failure=False)
             whole = time.perf_counter() - t0
-            where = "caller" if whole < LOCAL_FACTOR * over else "workers"
-            print(f"| {name} | {one * 1e3:.2f} | {whole * 1e3:.1f} ({n}) | {whole / len(ev.results) * 1e3:.3f} | {where} |")
+            batch = is_batch(serial._serial.runner.system(f.key, f, None))
+            if batch:
+                costs.observe(f.key, ev.results)
+            else:
+                for r in ev.results:
+                    costs.observe(f.key, [r])
+            a, b = costs.batch(f.key)
+            where = "caller" if costs.local(f.key, n, 2 if batch else n, False, batch, 2) else "workers"
+            print(f"| {name} | {one[0].wall_duration * 1e3:.2f} | {whole * 1e3:.1f} ({n}) | {a * 1e3:.1f}, "
+                  f"{b * 1e3:.3f} | {where} |")
 
 
 def main() -> None:
