@@ -90,7 +90,9 @@ class DispatchedPool(EvaluationPool):
         with self._cond:
             self._check_usable()
             self._jobs.append(job)
-        self._backend.wake()
+            remote = self._for_workers(job)
+        if remote:
+            self._backend.wake()
         reported = 0
         try:
             while True:
@@ -163,6 +165,11 @@ class DispatchedPool(EvaluationPool):
         if self._local is not None:
             self._local.build(self, job)
 
+    def _for_workers(self, job: Job) -> bool:
+        """The job has trials for workers (else waking the dispatcher thread only costs the
+        caller the GIL)."""
+        return job.has_work() and not (self._local is not None and self.scheduler.is_local(job, self._jobs))
+
     def _check_usable(self) -> None:
         if self._closing:
             raise PoolError("the pool is closed")
@@ -177,12 +184,15 @@ class DispatchedPool(EvaluationPool):
         drive it."""
         if self._local is not None:
             if self._local.run(self, job):
-                self._backend.wake()  # what is left of the job may now go to workers
+                with self._cond:
+                    remote = self._for_workers(job)
+                if remote:  # what is left of the job goes to workers now
+                    self._backend.wake()
                 return
             self._local.start_workers(self, job)
         if self._thread is not None:
             with self._cond:
-                if not job.decided() and not self.scheduler.is_local(job, self._jobs):
+                if not job.decided():  # (another caller's local task ending notifies too)
                     self._cond.wait(POLL_INTERVAL)
             return
         if job.decided() or not self._wheel.acquire(timeout=POLL_INTERVAL):
