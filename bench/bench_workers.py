@@ -104,8 +104,8 @@ def side_by_side(label: str, run, repeats: int, idle: float, patience: float) ->
     # the same trials took this much longer side by side: another process on the second core,
     # or shared caches; it bounds the speed-up at 2 / slower
     slower = statistics.median(busy[2]) / max(1e-9, statistics.median(busy[1]))
-    spread = " ".join(f"{t:.2f}" for t in times[1]) + " | " + " ".join(f"{t:.2f}" for t in times[2])
-    print(f"| {label:<26} | {t1:8.2f} | {t2:8.2f} | {t1 / t2:5.2f}x | {slower:4.2f}x | {load()} | "
+    spread = " ".join(f"{t:.3g}" for t in times[1]) + " | " + " ".join(f"{t:.3g}" for t in times[2])
+    print(f"| {label:<26} | {t1:8.3g} | {t2:8.3g} | {t1 / t2:5.2f}x | {slower:4.2f}x | {load()} | "
           f"{min(seen):.1f}-{max(seen):.1f} | {spread}")
     return t1, t2
 
