@@ -11,6 +11,9 @@ the caller raises. The caller reports its decided prefix in index order from its
 The steps run in a dispatcher thread, or, for a backend that runs tasks in the calling
 thread (serial), in the callers' threads. A dispatcher that fails fails every waiting caller
 with the reason instead of leaving it waiting.
+
+A pool given a ``local`` runner also lets each caller run its own job's trials in its thread
+when the measured costs say a worker would not pay (:mod:`.costs`, :mod:`.local`).
 """
 
 from __future__ import annotations
@@ -24,8 +27,9 @@ from ..model.system import TrialResult
 from .backend import Backend, Broken, Died, Done, Failed, Started, WorkerGone
 from .contract import Evaluation, EvaluationPool, PoolError, as_disturbances, as_should_stop
 from .jobs import Job
+from .local import CallerRunner
 from .scheduling import Scheduler
-from .trials import Task
+from .trials import Task, TrialRunner
 
 POLL_INTERVAL = 0.02  # s, how often a waiting caller checks should_stop
 
@@ -38,6 +42,7 @@ class _Slot:
     job: Job | None = None       # and whose trials they are
     indices: range = range(0)
     started: float | None = None  # when its trials started (trial_timeout)
+    sent: float = 0.0             # when the task was sent (measured overhead)
     keys: set = field(default_factory=set)  # factories the worker holds
     holds: tuple | None = None    # (factory key, parameters) of the last task sent
 
@@ -45,11 +50,13 @@ class _Slot:
 class DispatchedPool(EvaluationPool):
     """An evaluation pool made of the dispatcher and a backend (see the module docstring)."""
 
-    def __init__(self, backend: Backend, *, trial_timeout: float | None = None, name: str = "robustness-pool"):
+    def __init__(self, backend: Backend, *, trial_timeout: float | None = None, name: str = "robustness-pool",
+                 local: TrialRunner | None = None):
         self.workers = backend.size
         self.trial_timeout = trial_timeout
         self.replaced = 0  # workers restarted after a death or a timeout
-        self.scheduler = Scheduler(backend.size)
+        self.scheduler = Scheduler(backend.size, local=local is not None)
+        self._local = None if local is None else CallerRunner(local)
         self._backend = backend
         self._slots = [_Slot() for _ in range(backend.size)]
         self._jobs: list[Job] = []
@@ -83,7 +90,9 @@ class DispatchedPool(EvaluationPool):
         with self._cond:
             self._check_usable()
             self._jobs.append(job)
-        self._backend.wake()
+            remote = self._for_workers(job)
+        if remote:
+            self._backend.wake()
         reported = 0
         try:
             while True:
@@ -118,6 +127,20 @@ class DispatchedPool(EvaluationPool):
                     self._jobs.remove(job)
         return out
 
+    @property
+    def local_trials(self) -> int:
+        """Trials the callers ran in their own threads."""
+        return 0 if self._local is None else self._local.trials
+
+    def idle_workers(self) -> int:
+        """Slots without a task, less the tasks queued jobs still have for them."""
+        if self._backend.in_caller_thread:
+            return 0
+        with self._cond:
+            free = sum(1 for slot in self._slots if slot.task is None)
+            queued = sum(self.scheduler.tasks_left(j) for j in self._jobs if j.has_work())
+        return max(0, free - queued)
+
     def worker_pids(self) -> list[int]:
         """Process ids of the current workers (for tests and diagnostics)."""
         return self._backend.worker_pids()
@@ -137,8 +160,15 @@ class DispatchedPool(EvaluationPool):
     # -- the caller's side ----------------------------------------------------
 
     def _prepare(self, job: Job) -> None:
-        """Called in the caller's thread before the job is queued (a backend may build the
-        system here, so that a bad system raises in the caller)."""
+        """Called in the caller's thread before the job is queued: with a local runner, build
+        the system here (a bad one raises in the caller)."""
+        if self._local is not None:
+            self._local.build(self, job)
+
+    def _for_workers(self, job: Job) -> bool:
+        """The job has trials for workers (else waking the dispatcher thread only costs the
+        caller the GIL)."""
+        return job.has_work() and not (self._local is not None and self.scheduler.is_local(job, self._jobs))
 
     def _check_usable(self) -> None:
         if self._closing:
@@ -149,11 +179,20 @@ class DispatchedPool(EvaluationPool):
             raise PoolError("the evaluation pool's dispatcher stopped")
 
     def _progress(self, job: Job) -> None:
-        """Let ``job`` advance: wait for news from the dispatcher thread, or run a dispatch
-        step in this thread when the callers drive it."""
+        """Let ``job`` advance: run its trials here if they stay in the caller, else wait for
+        news from the dispatcher thread, or run a dispatch step in this thread when the callers
+        drive it."""
+        if self._local is not None:
+            if self._local.run(self, job):
+                with self._cond:
+                    remote = self._for_workers(job)
+                if remote:  # what is left of the job goes to workers now
+                    self._backend.wake()
+                return
+            self._local.start_workers(self, job)
         if self._thread is not None:
             with self._cond:
-                if not job.decided():
+                if not job.decided():  # (another caller's local task ending notifies too)
                     self._cond.wait(POLL_INTERVAL)
             return
         if job.decided() or not self._wheel.acquire(timeout=POLL_INTERVAL):
@@ -207,7 +246,7 @@ class DispatchedPool(EvaluationPool):
         if self._broken is not None:
             return
         for number, slot in enumerate(self._slots):
-            if slot.task is not None:
+            if slot.task is not None or not self._backend.started(number):
                 continue
             picked = self.scheduler.next_task(self._jobs, slot.holds)
             if picked is None:
@@ -228,6 +267,7 @@ class DispatchedPool(EvaluationPool):
             slot.keys.add(key)
             slot.holds = job.state
             slot.task, slot.job, slot.indices, slot.started = task, job, indices, None
+            slot.sent = time.monotonic()
             job.executed += len(indices)
             job.running += 1
 
@@ -255,6 +295,7 @@ class DispatchedPool(EvaluationPool):
             case Done(number, task_id, results, batch):
                 if slot := self._current(number, task_id):
                     self.scheduler.learn(slot.task.key, batch)
+                    self.scheduler.costs.observe(slot.task.key, results, time.monotonic() - slot.sent)
                     self._finish(slot, results)
             case Failed(number, task_id, error):
                 if slot := self._current(number, task_id):
@@ -267,6 +308,7 @@ class DispatchedPool(EvaluationPool):
                 slot = self._slots[number]
                 if slot.task is not None:
                     job, indices = slot.job, slot.indices
+                    self.scheduler.costs.mark_unsafe(slot.task.key)
                     self._finish(slot)
                     job.lost(indices)
                 self._restart(number)

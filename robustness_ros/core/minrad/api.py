@@ -58,7 +58,7 @@ def estimate_min_radius(
     with make_pool(workers, **kwargs) as pool:
         evaluate = functools.partial(pool.evaluate, factory)
         return minimal_radius(evaluate, space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                              should_stop=should_stop)
+                              should_stop=should_stop, idle_workers=pool.idle_workers)
 
 
 def run_experiment_minrad(
@@ -87,7 +87,8 @@ def run_experiment_minrad(
     check = attractor_check(experiment, evaluate, settings, on_trial=on_trial, should_stop=should_stop)
     refuse_unstable(experiment, check)
     return minimal_radius(evaluate, experiment.space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                          should_stop=should_stop, check=check)
+                          should_stop=should_stop, check=check,
+                          idle_workers=getattr(pool, "idle_workers", None))
 
 
 def attractor_check(experiment: Experiment, evaluate, settings: MinRadSettings, *, on_trial: OnTrial | None = None,
