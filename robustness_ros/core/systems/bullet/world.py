@@ -16,6 +16,8 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from .quiet import quiet_c_output
+
 
 def resolve_urdf(name: str) -> str:
     """A URDF path: absolute, this package's ``urdf/`` (source tree or installed share), or
@@ -34,7 +36,8 @@ class BulletWorld:
     pointing down -z)."""
 
     def __init__(self, dt: float, gravity: float = 9.81, solver_iterations: int | None = None):
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        with quiet_c_output():  # connect prints 'argv[0]=' from C
+            self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.dt = float(dt)
         self.gravity = float(gravity)
         self.solver_iterations = solver_iterations
