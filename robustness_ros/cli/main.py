@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 
 from ..core.evaluation import PoolError
@@ -44,7 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         with contextlib.nullcontext() if args.command in ROS_COMMANDS else exit_on_sigterm():
-            return args.func(args)
+            status = args.func(args)
+            sys.stdout.flush()  # a closed pipe fails here, inside the handler, not at exit
+            return status
     except (UsageError, *USAGE_ERRORS, ValueError) as exc:
         print(f"robustness {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -54,6 +57,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"robustness {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`robustness experiments | head`)
+        return _broken_pipe()
+
+
+def _broken_pipe() -> int:
+    """Point stdout at /dev/null so the interpreter's final flush cannot fail again, and
+    exit as a command killed by SIGPIPE does (141), without a traceback."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 128 + 13
 
 
 if __name__ == "__main__":

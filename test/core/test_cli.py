@@ -24,6 +24,21 @@ def test_experiments_lists_names_and_descriptions():
     assert "closed-form" in line
 
 
+@pytest.mark.parametrize("command", [["experiments"], ["experiments", "--json"]])
+def test_a_closed_pipe_ends_the_command_without_a_traceback(command):
+    """`robustness experiments | head -1`: the reader is gone before the output is written."""
+    import os
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # every write now fails with EPIPE
+    try:
+        out = subprocess.run([sys.executable, "-m", "robustness_ros.cli", *command], stdout=write_end,
+                             stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert out.returncode == 141 and out.stderr == "", out.stderr
+
+
 def test_minrad_json_brackets_the_known_radius():
     out = robustness("minrad", "analytic_ball", "--samples", "8", "--iterations", "7", "--seed", "4",
                      "--strategy", "adaptive", "--json")
