@@ -18,4 +18,4 @@ minrad:
   strategy: critical
   seed: 0
 log:
-  mode: "off"
+  mode: all

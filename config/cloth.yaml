@@ -49,5 +49,5 @@ optimize:
   budget: 24
   resolution: 4
 log:
-  mode: trials
+  mode: all
   decimation: 10

@@ -35,5 +35,5 @@ optimize:
   budget: 40
   resolution: 9
 log:
-  mode: trials
+  mode: all
   decimation: 5

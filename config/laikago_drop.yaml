@@ -45,5 +45,5 @@ optimize:
   budget: 24
   resolution: 3
 log:
-  mode: failures
+  mode: all
   decimation: 4

@@ -48,5 +48,5 @@ optimize:
   budget: 24
   resolution: 3
 log:
-  mode: failures
+  mode: all
   decimation: 4

@@ -40,5 +40,5 @@ optimize:
   budget: 40
   resolution: 5
 log:
-  mode: trials
+  mode: all
   decimation: 5

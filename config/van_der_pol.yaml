@@ -34,5 +34,5 @@ optimize:
   budget: 20
   resolution: 8
 log:
-  mode: trials
+  mode: all
   decimation: 5

@@ -119,7 +119,7 @@ class OptimizeConfig:
 class LogConfig:
     """``log``: what goes into the MCAP log of a run."""
 
-    mode: str = "trials"       # off | trials | failures | all
+    mode: str = "all"          # off | trials | failures | all (every trajectory, the default)
     decimation: int = 1        # record every n-th step of a trajectory
     max_steps: int = 100000    # cap on recorded steps per trial
     directory: str = "logs"
