@@ -17,7 +17,7 @@ SERVER = {
     "workers": ("2", int, "simulator worker processes shared by all goals"),
     "backend": ("process", str, "evaluation pool backend: process, serial or ray"),
     "log_directory": ("", str, "where MCAP logs go ('' = each experiment's log.directory)"),
-    "log_mode": ("", str, "log mode for goals that give none ('' = the experiment's)"),
+    "log_mode": ("all", str, "log mode for goals that give none: off, trials, failures, all ('' = the experiment's)"),
 }
 SIMULATOR = {
     "experiment": ("laikago_push", str, "experiment the simulator node runs (a name from config/)"),

@@ -101,7 +101,7 @@ def node_targets():
 
 def declared_parameters(module):
     """name -> type of the default (None when not a literal) for every parameter a node module
-    declares, with declare(self, NAME, DEFAULT, ...) or declare_parameter(NAME, DEFAULT), its own
+    declares, with params.declare(NAME, DEFAULT, ...) or declare_parameter(NAME, DEFAULT), its own
     or in the sibling modules it imports from."""
     path = ROOT / (module.replace(".", "/") + ".py")
     tree = ast.parse(path.read_text())
@@ -114,7 +114,10 @@ def declared_parameters(module):
         if not isinstance(call, ast.Call):
             continue
         func = call.func.id if isinstance(call.func, ast.Name) else getattr(call.func, "attr", "")
-        args = call.args[1:] if func == "declare" else call.args if func == "declare_parameter" else None
+        if func == "declare":  # params.declare(NAME, DEFAULT, ...), or declare(node, NAME, DEFAULT, ...)
+            args = call.args if isinstance(call.func, ast.Attribute) else call.args[1:]
+        else:
+            args = call.args if func == "declare_parameter" else None
         if args and isinstance(args[0], ast.Constant) and isinstance(args[0].value, str):
             declared[args[0].value] = literal_type(args[1]) if len(args) > 1 else None
     return declared

@@ -19,9 +19,11 @@ from ..core.evaluation.pools import open_pool
 from ..core.minrad.run import MinRadRun
 from ..core.minrad.settings import RequestError
 from ..core.minrad.wording import result_lines
+from ..core.model.experiment import LOG_MODES
 from . import convert
 from .goal_server import RESULT_TIMEOUT, GoalServer
-from .runtime import declare, run_node
+from .parameters import Parameters, one_of, writable_directory
+from .runtime import run_node
 
 FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
 
@@ -31,20 +33,26 @@ class MinRadServer(GoalServer):
 
     def __init__(self):
         super().__init__("minrad_server")
-        self.workers = declare(self, "workers", 2, "simulator worker processes shared by all goals",
-                               integer_range=(1, 256), read_only=True)
-        self.backend = declare(self, "backend", "process", "evaluation pool backend: process, serial or ray",
-                               read_only=True)
-        self.ray_address = declare(self, "ray_address", "", "Ray cluster to join with backend ray ('' = local)",
-                                   read_only=True)
-        self.log_directory = declare(self, "log_directory", "", "where MCAP logs go ('' = the experiment's log.directory)")
-        self.default_log_mode = declare(self, "log_mode", "", "default log mode for goals that give none ('' = experiment)")
-        self.trial_timeout = declare(self, "trial_timeout", 0.0, "wall-clock seconds after which a hung trial is "
-                                     "stopped and counted failed (0 = no limit)", float_range=(0.0, 86400.0),
-                                     read_only=True)
-        self.result_timeout = declare(self, "result_timeout", RESULT_TIMEOUT, "s a finished goal's result stays "
-                                      "available to clients (rclpy's default 900)",
-                                      integer_range=(1, 86400), read_only=True)
+        params = Parameters(self)
+        self.workers = params.declare("workers", 2, "simulator worker processes shared by all goals",
+                                      integer_range=(1, 256), read_only=True)
+        self.backend = params.declare("backend", "process", "evaluation pool backend: process, serial or ray",
+                                      read_only=True)
+        self.ray_address = params.declare("ray_address", "", "Ray cluster to join with backend ray ('' = local)",
+                                          read_only=True)
+        params.declare("log_directory", "", "where MCAP logs of the goals that start from now on go "
+                       "('' = the experiment's log.directory)", check=writable_directory,
+                       apply=lambda v: setattr(self, "log_directory", v))
+        params.declare("log_mode", "all", "log mode of the goals that give none, from now on: "
+                       "off, trials, failures or all ('' = the experiment's log.mode)",
+                       check=one_of(LOG_MODES, empty="the experiment's log.mode"),
+                       apply=lambda v: setattr(self, "default_log_mode", v))
+        self.trial_timeout = params.declare("trial_timeout", 0.0, "wall-clock seconds after which a hung trial is "
+                                            "stopped and counted failed (0 = no limit)", float_range=(0.0, 86400.0),
+                                            read_only=True)
+        self.result_timeout = params.declare("result_timeout", RESULT_TIMEOUT, "s a finished goal's result stays "
+                                             "available to clients (rclpy's default 900)",
+                                             integer_range=(1, 86400), read_only=True)
         self.pool = open_pool(self.backend, self.workers, address=self.ray_address or None,
                               trial_timeout=self.trial_timeout or None)
         self.serve(MinRad, "minrad", result_timeout=self.result_timeout)

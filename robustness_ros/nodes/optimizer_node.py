@@ -23,12 +23,14 @@ from pathlib import Path
 from robustness_interfaces.action import MinRad, Optimize
 
 from ..core.minrad.settings import MinRadSettings, RequestError
+from ..core.model.experiment import LOG_MODES
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
 from . import convert
 from .goal_server import GoalServer
 from .goals import GoalClient, ResultRetry, ServerWatch, expired
-from .runtime import declare, run_node
+from .parameters import Parameters, one_of, writable_directory
+from .runtime import run_node
 
 POLL = 0.05  # s, how often a waiting evaluation checks for cancel
 
@@ -142,14 +144,18 @@ class OptimizerNode(GoalServer):
 
     def __init__(self):
         super().__init__("optimizer_node")
-        self.minrad_action = declare(self, "minrad_action", "minrad", "MinRad action the candidates are sent to",
-                                     read_only=True)
-        self.output_directory = declare(self, "output_directory", DEFAULT_RUNS_DIR,
-                                        "parent of the run directories (report, plots, checkpoints)")
-        self.log_mode = declare(self, "log_mode", "off",
-                                "log_mode of the candidates' MinRad goals ('' = the experiment's)")
-        self.server_timeout = declare(self, "server_timeout", 30.0, "s to wait for the minrad server",
-                                      float_range=(0.0, 3600.0))
+        params = Parameters(self)
+        self.minrad_action = params.declare("minrad_action", "minrad", "MinRad action the candidates are sent to",
+                                            read_only=True)
+        params.declare("output_directory", DEFAULT_RUNS_DIR, "parent of the run directories (report, plots, "
+                       "checkpoints) of the goals that start from now on", check=writable_directory,
+                       apply=lambda v: setattr(self, "output_directory", v))
+        params.declare("log_mode", "all", "log_mode of the candidates' MinRad goals of the goals that start from "
+                       "now on: off, trials, failures or all ('' = the experiment's log.mode)",
+                       check=one_of(LOG_MODES, empty="the experiment's log.mode"),
+                       apply=lambda v: setattr(self, "log_mode", v))
+        params.declare("server_timeout", 30.0, "s to wait for the minrad server (goals that start from now on)",
+                       float_range=(0.0, 3600.0), apply=lambda v: setattr(self, "server_timeout", float(v)))
         self._run_dirs: set[str] = set()  # run directories of the goals in progress
         self._run_dirs_lock = threading.Lock()
         self._client = GoalClient(self, MinRad, self.minrad_action, callback_group=self.callback_group)
@@ -176,10 +182,11 @@ class OptimizerNode(GoalServer):
 
     def _optimize(self, goal_handle, opt: Optimization, experiment: str, resuming: bool):
         log = self.get_logger()
-        if not self._client.wait_for_server(timeout_sec=self.server_timeout):
+        server_timeout, log_mode = self.server_timeout, self.log_mode  # this goal's, whatever is set meanwhile
+        if not self._client.wait_for_server(timeout_sec=server_timeout):
             goal_handle.abort()
             return Optimize.Result(success=False, message=f"no MinRad server on '{self.minrad_action}' within "
-                                                          f"{self.server_timeout:g} s")
+                                                          f"{server_timeout:g} s")
         settings = opt.settings
         names = settings.experiment.parameters.names
         log.info(f"Optimize goal: {settings.experiment.name} by {settings.method}, budget {settings.budget}, "
@@ -188,8 +195,8 @@ class OptimizerNode(GoalServer):
         def on_generation(record):
             goal_handle.publish_feedback(convert.optimize_feedback(record, settings.budget, names))
 
-        evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad, self.log_mode,
-                                        server_timeout=self.server_timeout)
+        evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad, log_mode,
+                                        server_timeout=server_timeout)
         try:
             result = opt.run(evaluator, on_generation=on_generation,
                              should_stop=lambda: self.should_stop(goal_handle))

@@ -20,7 +20,8 @@ from sensor_msgs.msg import JointState
 
 from ..core.logs.reader import LogReadError, open_log
 from . import convert
-from .runtime import declare, run_node
+from .parameters import Parameters
+from .runtime import run_node
 
 
 def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, convert.Frame]]:
@@ -47,12 +48,17 @@ class ReplayNode(Node):
     """Plays frames from a log on a timer, in recorded time scaled by ``rate``."""
 
     def __init__(self):
-        super().__init__("replay")
-        path = declare(self, "log", "", "MCAP log of a run (required)", read_only=True)
-        trial = declare(self, "trial", -1, "trial to replay (-1 = every trial with a trajectory)", read_only=True)
-        self.speed = declare(self, "rate", 1.0, "playback speed (1 = recorded timing)", float_range=(0.01, 100.0))
-        self.loop = declare(self, "loop", False, "start again when the replay ends")
-        gap = declare(self, "gap", 0.5, "seconds between trials", float_range=(0.0, 60.0))
+        super().__init__("replay_node")
+        params = Parameters(self)
+        path = params.declare("log", "", "MCAP log of a run (required)", read_only=True)
+        trial = params.declare("trial", -1, "trial to replay (-1 = every trial with a trajectory)", read_only=True)
+        self.speed = 1.0
+        self._start = time.monotonic()
+        params.declare("rate", 1.0, "playback speed (1 = recorded timing), changed mid-replay from where it is",
+                       float_range=(0.01, 100.0), apply=self._set_speed)
+        params.declare("loop", False, "start again when the replay ends", apply=lambda v: setattr(self, "loop", v))
+        gap = params.declare("gap", 0.5, "seconds between trials (lays out the timeline at start)",
+                             float_range=(0.0, 60.0), read_only=True)
         if not path:
             raise ValueError("parameter log: give the MCAP log to replay (-p log:=PATH)")
         try:
@@ -69,6 +75,13 @@ class ReplayNode(Node):
         trials = sorted({trial_id for trial_id, _ in self.frames})
         self.get_logger().info(f"replaying {len(self.frames)} steps of trial(s) {trials} from {path} "
                                f"at {self.speed}x")
+
+    def _set_speed(self, speed: float) -> None:
+        """Keep the playback position where it is and go on at ``speed``."""
+        now = time.monotonic()
+        position = (now - self._start) * self.speed
+        self.speed = float(speed)
+        self._start = now - position / self.speed
 
     def _tick(self):
         elapsed = (time.monotonic() - self._start) * self.speed

@@ -71,16 +71,3 @@ def _wait_for_callbacks(executor, timeout: float) -> None:
     waiter = threading.Thread(target=pool.shutdown, kwargs={"wait": True}, daemon=True)
     waiter.start()
     waiter.join(timeout)
-
-
-def declare(node: Node, name: str, default, description: str, *, integer_range=None, float_range=None,
-            read_only: bool = False):
-    """Declare a parameter with a descriptor (and a range) and return its value."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    if integer_range is not None:
-        descriptor.integer_range = [IntegerRange(from_value=integer_range[0], to_value=integer_range[1], step=1)]
-    if float_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float_range[0], to_value=float_range[1])]
-    return node.declare_parameter(name, default, descriptor).value

@@ -23,9 +23,9 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -36,29 +36,37 @@ from ..core.model.experiment import ExperimentError, load_experiment
 from ..core.model.spaces import SpaceError
 from ..core.systems import build_system
 from . import convert
-from .runtime import declare, run_node
+from .parameters import Parameters
+from .runtime import run_node
+
+# the current state for late subscribers (``ros2 topic echo /status`` on a settled simulator)
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class SimulatorNode(Node):
     """Runs one experiment's system and exposes it on topics and services."""
 
     def __init__(self):
-        super().__init__("simulator")
-        name = declare(self, "experiment", "pendulum", "experiment to simulate (a name from config/)", read_only=True)
-        self.rate = declare(self, "rate", 50.0, "joint_states publishing rate (Hz)", float_range=(0.1, 1000.0))
-        self.real_time_factor = declare(self, "real_time_factor", 1.0,
-                                        "playback speed of trials: 1 = real time, 0 = as fast as the rate allows",
-                                        float_range=(0.0, 1000.0))
+        super().__init__("simulator_node")
+        self.timer = None
+        params = Parameters(self)
+        name = params.declare("experiment", "pendulum", "experiment to simulate (a name from config/)",
+                              read_only=True)
+        params.declare("rate", 50.0, "joint_states publishing rate (Hz)", float_range=(0.1, 1000.0),
+                       apply=self._set_rate)
+        params.declare("real_time_factor", 1.0, "playback speed of trials from the next one on: 1 = real time, "
+                       "0 = as fast as the rate allows", float_range=(0.0, 1000.0),
+                       apply=lambda v: setattr(self, "real_time_factor", float(v)))
         try:
             self.experiment = load_experiment(name)
         except ExperimentError as exc:
             raise ValueError(f"parameter experiment: {exc}") from None
-        self.design = {}
+        self.design: dict[str, float] = {}
         for p in self.experiment.parameters.parameters:
-            self.design[p.name] = declare(self, f"design.{p.name}", float(p.default),
-                                          f"design parameter {p.name} [{p.unit}], applied at the next reset",
-                                          float_range=(p.lower, p.upper))
-        self.add_on_set_parameters_callback(self._check_parameters)
+            params.declare(f"design.{p.name}", float(p.default),
+                           f"design parameter {p.name} [{p.unit}], applied at the next reset (service reset)",
+                           float_range=(p.lower, p.upper), check=self._design_check(p.name),
+                           apply=lambda v, name=p.name: self.design.__setitem__(name, float(v)))
         self._lock = threading.Lock()  # one trial at a time
         self._stopping = threading.Event()  # set by destroy_node: playback ends, no new trials
         self._settled_frame: convert.Frame | None = None
@@ -69,7 +77,7 @@ class SimulatorNode(Node):
 
         self.joint_pub = self.create_publisher(JointState, "joint_states", 10)
         self.pose_pub = self.create_publisher(PoseStamped, "base_pose", 10)
-        self.status_pub = self.create_publisher(SimulatorStatus, "status", 10)
+        self.status_pub = self.create_publisher(SimulatorStatus, "status", LATCHED)  # late subscribers get the state
         self.outcome_pub = self.create_publisher(TrialOutcome, "outcome", 10)
         trials = MutuallyExclusiveCallbackGroup()
         self.create_subscription(Disturbance, "disturbance", self._on_disturbance, 10, callback_group=trials)
@@ -85,19 +93,22 @@ class SimulatorNode(Node):
 
     # --- parameters --------------------------------------------------------------------
 
-    def _check_parameters(self, params):
-        for param in params:
-            if param.name == "rate" and param.value > 0:
-                self.timer.timer_period_ns = int(1e9 / param.value)
-            if param.name.startswith("design."):
-                try:
-                    self.experiment.parameters.resolve({param.name[len("design."):]: param.value})
-                except SpaceError as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+    def _set_rate(self, rate: float) -> None:
+        self.rate = float(rate)
+        if self.timer is not None:
+            self.timer.timer_period_ns = int(1e9 / self.rate)
+
+    def _design_check(self, name: str):
+        def check(value) -> str | None:
+            try:
+                self.experiment.parameters.resolve({name: value})
+            except SpaceError as exc:
+                return str(exc)
+            return None
+        return check
 
     def _design_values(self) -> dict[str, float]:
-        return {name: float(self.get_parameter(f"design.{name}").value) for name in self.design}
+        return dict(self.design)
 
     # --- trials ------------------------------------------------------------------------
 
@@ -131,8 +142,7 @@ class SimulatorNode(Node):
     def _play(self, frames):
         """Publish a trial's frames: in simulated time scaled by ``real_time_factor``
         (decimated to the publishing rate), or with 0 one recorded frame per tick."""
-        rtf = float(self.get_parameter("real_time_factor").value)
-        period = 1.0 / float(self.get_parameter("rate").value)
+        rtf, period = self.real_time_factor, 1.0 / self.rate
         start = time.monotonic()
         next_t = 0.0
         for k, frame in enumerate(frames):

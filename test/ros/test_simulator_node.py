@@ -52,7 +52,7 @@ class Probe:
         self.wrench = self.node.create_publisher(WrenchStamped, "wrench", 10)
         self.evaluate = self.node.create_client(Evaluate, "evaluate")
         self.reset = self.node.create_client(Trigger, "reset")
-        self.set_params = self.node.create_client(SetParameters, "simulator/set_parameters")
+        self.set_params = self.node.create_client(SetParameters, "simulator_node/set_parameters")
         self.spinner = Spinner(MultiThreadedExecutor(context=context))
         self.spinner.executor.add_node(self.node)
 
