@@ -26,8 +26,15 @@ def trajectory(steps: int, trial: int, *, base: bool = True, effort: bool = True
     if base:
         pose = np.column_stack([0.01 * k[:, 0], np.full(steps, trial), 0.45 - 1e-4 * k[:, 0],
                                 np.zeros(steps), np.zeros(steps), np.sin(0.01 * k[:, 0]), np.cos(0.01 * k[:, 0])])
+    links = parents = transforms = None
+    if base:  # a floating base link and one child link whose transform encodes trial and step
+        links, parents = ["base", "leg"], ["world", "base"]
+        leg = np.column_stack([np.full(steps, 0.1), np.full(steps, float(trial)), -0.2 - 1e-4 * k[:, 0],
+                               np.sin(0.02 * k[:, 0]), np.zeros(steps), np.zeros(steps), np.cos(0.02 * k[:, 0])])
+        transforms = np.stack([pose, leg], axis=1)
     return Trajectory(t=t, names=list(names), position=position, velocity=velocity, base_pose=pose,
-                      effort=(position * 2.0 if effort else None))
+                      effort=(position * 2.0 if effort else None), links=links, link_parents=parents,
+                      link_transforms=transforms)
 
 
 def make_trials(n: int = 12, steps: int = 50, *, vary: bool = True) -> list[TrialRecord]:
@@ -49,7 +56,11 @@ def run_info(**extra) -> dict:
                          disturbance_names=DIMS, **extra)
 
 
+URDF = '<?xml version="1.0"?>\n<robot name="synthetic"><link name="base"/><link name="leg"/></robot>\n'
+
+
 def write_run(path, trials, mode="all", decimation=1, max_steps=100000, iterations=2, **kwargs) -> RunLog:
+    kwargs.setdefault("robot_description", URDF)
     with RunLog(path, run_info(), mode=mode, decimation=decimation, max_steps=max_steps, **kwargs) as log:
         for tr in trials:
             log.trial(tr)

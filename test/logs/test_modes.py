@@ -26,7 +26,9 @@ def frames_by_topic(path: Path) -> dict[str, set[str]]:
     out: dict[str, set[str]] = {}
     with AnyReader([path]) as reader:
         for c, _, raw in reader.messages():
-            out.setdefault(c.topic, set()).add(reader.deserialize(raw, c.msgtype).header.frame_id)
+            m = reader.deserialize(raw, c.msgtype)
+            header = getattr(m, "header", None)  # /robot_description and /tf have none of their own
+            out.setdefault(c.topic, set()).add(header.frame_id if header else "")
     return out
 
 
@@ -163,7 +165,7 @@ def test_decimation_by_time_is_not_applied_twice(tmp_path):
     traj = trajectory(40, 0)
     keep = np.arange(0, 40, 4)
     traj.t, traj.position, traj.velocity = traj.t[keep], traj.position[keep], traj.velocity[keep]
-    traj.base_pose, traj.effort = traj.base_pose[keep], traj.effort[keep]
+    traj.base_pose, traj.effort, traj.link_transforms = traj.base_pose[keep], traj.effort[keep], traj.link_transforms[keep]
     pre.result.trajectory = traj
     with RunLog(tmp_path / "d.mcap", run_info(), mode="all", decimation=4, dt=DT) as log:
         log.trial(full)

@@ -16,7 +16,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from robustness_ros import __version__
 from robustness_ros.core.logs.reader import open_log
 
-from .synth import DIMS, JOINTS, kept_steps, make_trials, trajectory, write_run
+from .synth import DIMS, JOINTS, URDF, kept_steps, make_trials, trajectory, write_run
 
 DECIMATION = 3
 
@@ -43,6 +43,7 @@ def test_rosbags_reads_every_trial_and_value(run):
     msgs, types = read_all(path)
     assert types == {
         "/run_info": "robustness_interfaces/msg/RunInfo", "/disturbance": "robustness_interfaces/msg/Disturbance",
+        "/robot_description": "std_msgs/msg/String", "/tf": "tf2_msgs/msg/TFMessage",
         "/joint_states": "sensor_msgs/msg/JointState", "/base_pose": "geometry_msgs/msg/PoseStamped",
         "/trial": "robustness_interfaces/msg/TrialOutcome", "/iteration": "robustness_interfaces/msg/IterationRecord",
         "/summary": "robustness_interfaces/msg/MinRadSummary",
@@ -72,14 +73,24 @@ def test_rosbags_reads_every_trial_and_value(run):
                 assert len(m.effort) == 0
             else:
                 np.testing.assert_array_equal(m.effort, traj.effort[k])
-        poses = [m for topic, _, m in msgs if topic == "/base_pose" and m.header.frame_id == frame]
+        stamps = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in js}  # this trial's steps
+        poses = [m for topic, _, m in msgs if topic == "/base_pose" and stamp_ns(m.header) in stamps]
+        tfs = [m for topic, _, m in msgs if topic == "/tf" and stamp_ns(m.transforms[0].header) in stamps]
         if traj.base_pose is None:
-            assert poses == []
+            assert poses == [] and tfs == []
         else:
-            assert len(poses) == len(keep)
+            assert len(poses) == len(keep) and {p.header.frame_id for p in poses} == {"world"}
             got = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z, p.pose.orientation.x,
                              p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w] for p in poses])
             np.testing.assert_array_equal(got, traj.base_pose[keep])
+            assert len(tfs) == len(keep)
+            for m, k in zip(tfs, keep, strict=True):
+                assert [(x.header.frame_id, x.child_frame_id) for x in m.transforms] == [("world", "base"),
+                                                                                          ("base", "leg")]
+                got = np.array([[x.transform.translation.x, x.transform.translation.y, x.transform.translation.z,
+                                 x.transform.rotation.x, x.transform.rotation.y, x.transform.rotation.z,
+                                 x.transform.rotation.w] for x in m.transforms])
+                np.testing.assert_array_equal(got, traj.link_transforms[k])
         # stamps step with the simulated time; the disturbance marks t = 0
         dist = [m for topic, _, m in msgs if topic == "/disturbance" and m.header.frame_id == frame]
         assert len(dist) == 1 and list(dist[0].names) == DIMS
@@ -91,10 +102,16 @@ def test_rosbags_reads_every_trial_and_value(run):
     iterations = [m for topic, _, m in msgs if topic == "/iteration"]
     assert [(m.iteration, m.radius, m.failures, m.all_recovered) for m in iterations] == [(0, 1.0, 0, True),
                                                                                           (1, 0.5, 1, False)]
+    (description,) = [m for topic, _, m in msgs if topic == "/robot_description"]
+    assert description.data == URDF
     (info,) = [m for topic, _, m in msgs if topic == "/run_info"]
     assert info.experiment == "synthetic_push" and info.seed == 7 and info.package_version == __version__
     assert list(info.parameter_names) == ["kp", "damping"] and list(info.parameter_values) == [40.0, 0.25]
     assert info.command.startswith("robustness minrad")
+
+
+def stamp_ns(header) -> int:
+    return header.stamp.sec * 10**9 + header.stamp.nanosec
 
 
 def test_timeline_is_monotonic_and_sequential(run):
@@ -117,14 +134,14 @@ def test_mcap_profile_channels_qos_and_compression(run):
         reader = make_reader(fh)
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
-        assert len(summary.channels) == 7  # every topic of the log, registered up front
+        assert len(summary.channels) == 9  # every topic of the log, registered up front
         for channel in summary.channels.values():
             assert channel.message_encoding == "cdr"
             schema = summary.schemas[channel.schema_id]
             assert schema.encoding == "ros2msg" and "/msg/" in schema.name
             qos = parse_qos(channel.metadata["offered_qos_profiles"])
             assert len(qos) == 1 and qos[0].reliability.name == "RELIABLE" and qos[0].history.name == "KEEP_LAST"
-            want = "TRANSIENT_LOCAL" if channel.topic == "/run_info" else "VOLATILE"
+            want = "TRANSIENT_LOCAL" if channel.topic in ("/run_info", "/robot_description") else "VOLATILE"
             assert qos[0].durability.name == want
         assert len(summary.chunk_indexes) > 1
         assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
@@ -134,10 +151,10 @@ def test_mcap_profile_channels_qos_and_compression(run):
         for dep in ("std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose", "geometry_msgs/Point",
                     "geometry_msgs/Quaternion"):
             assert f"\n{'=' * 80}\nMSG: {dep}\n" in text
-    # the first chunk already holds the run info: a crashed run keeps it
+    # the first chunk already holds the run info and the robot description (1 ms later): a crashed run keeps them
     with path.open("rb") as fh:
         first = next(r for r in StreamReader(fh, emit_chunks=True).records if type(r).__name__ == "Chunk")
-    assert first.message_end_time == first.message_start_time
+    assert first.message_end_time == first.message_start_time + 1_000_000
 
 
 def test_own_reader_matches_what_was_written(run):
@@ -163,9 +180,12 @@ def test_own_reader_matches_what_was_written(run):
             else:
                 np.testing.assert_array_equal(back.effort, traj.effort[keep])
             if traj.base_pose is None:
-                assert back.base_pose is None
+                assert back.base_pose is None and back.links is None
             else:
                 np.testing.assert_array_equal(back.base_pose, traj.base_pose[keep])
+                assert back.links == ["base", "leg"] and back.link_parents == ["world", "base"]
+                np.testing.assert_array_equal(back.link_transforms, traj.link_transforms[keep])
+        assert log.robot_description == URDF
         # the replay iterator: relative times at the recorded pace
         rows = list(log.joint_states(2))
         assert len(rows) == len(kept_steps(len(trials[2].result.trajectory), DECIMATION, 100))

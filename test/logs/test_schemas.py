@@ -12,7 +12,14 @@ from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from robustness_ros.core.logs import schemas as ros2_schemas
-from robustness_ros.core.logs.cdr import decode_joint_state, decode_pose_stamped, encode_joint_states, encode_poses
+from robustness_ros.core.logs.cdr import (
+    decode_joint_state,
+    decode_pose_stamped,
+    decode_tf,
+    encode_joint_states,
+    encode_poses,
+    encode_tf,
+)
 from robustness_ros.core.logs.topics import TOPICS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -109,3 +116,26 @@ def test_pose_bytes_equal_the_generic_encoder(frame):
         stamp, frame_id, pose = decode_pose_stamped(fast[k])
         assert stamp == times[k] and frame_id == frame
         np.testing.assert_array_equal(pose, poses[k])
+
+
+@pytest.mark.parametrize("frames", [[("world", "chassis")], [("world", "chassis"), ("chassis", "FR_hip_motor"),
+                                                              ("FR_hip_motor", "toe")], []])
+def test_tf_bytes_equal_the_generic_encoder(frames):
+    parents, children = [p for p, _ in frames], [c for _, c in frames]
+    rng = np.random.default_rng(len(frames))
+    times = np.array([5, 10**9 + 7, 2 * 10**9 + 3], dtype=np.int64)
+    transforms = rng.normal(size=(3, len(frames), 7))
+    fast = encode_tf(times, parents, children, transforms)
+    ref = reference("tf2_msgs/TFMessage")
+    for k in range(3):
+        stamp = {"sec": int(times[k] // 10**9), "nanosec": int(times[k] % 10**9)}
+        msg = {"transforms": [
+            {"header": {"stamp": stamp, "frame_id": p}, "child_frame_id": c,
+             "transform": {"translation": dict(zip("xyz", transforms[k, i, :3].tolist(), strict=True)),
+                           "rotation": dict(zip("xyzw", transforms[k, i, 3:].tolist(), strict=True))}}
+            for i, (p, c) in enumerate(frames)]}
+        assert fast[k] == ref(msg)
+        stamp_ns, got_parents, got_children, got = decode_tf(fast[k])
+        assert got_parents == parents and got_children == children
+        np.testing.assert_array_equal(got, transforms[k])
+        assert stamp_ns == (times[k] if frames else 0)

@@ -2,10 +2,10 @@
 
 Low-rate records (run info, disturbances, outcomes, iterations) go through mcap_ros2's
 generic encoder (:func:`encode`). The per-step messages (``sensor_msgs/JointState``,
-``geometry_msgs/PoseStamped``) are the bulk of a log: their byte layout is built once per
-trial and filled in with numpy (:func:`encode_joint_states`, :func:`encode_poses`), and
-the reader decodes them with the matching fast decoders (:func:`decode_joint_state`,
-:func:`decode_pose_stamped`). The schema tests check every fast path byte for byte
+``geometry_msgs/PoseStamped``, ``tf2_msgs/TFMessage``) are the bulk of a log: their byte
+layout is built once per trial and filled in with numpy (:func:`encode_joint_states`,
+:func:`encode_poses`, :func:`encode_tf`), and the reader decodes them with the matching fast
+decoders (:func:`decode_joint_state`, :func:`decode_pose_stamped`, :func:`decode_tf`). The schema tests check every fast path byte for byte
 against the generic encoder.
 """
 
@@ -115,6 +115,27 @@ def encode_poses(log_times: np.ndarray, frame_id: str, base_pose: np.ndarray) ->
     return [row.tobytes() for row in matrix]
 
 
+def encode_tf(log_times: np.ndarray, parents: Sequence[str], children: Sequence[str],
+              transforms: np.ndarray) -> list[bytes]:
+    """CDR bytes of one ``tf2_msgs/TFMessage`` per row: transform ``k`` of row ``i`` is
+    ``children[k]`` in ``parents[k]`` at ``log_times[i]``, ``transforms[i, k]`` its
+    ``(x, y, z, qx, qy, qz, qw)``."""
+    cdr = _Template()
+    cdr.u32(len(children))
+    stamps, values = [], []
+    for parent, child in zip(parents, children, strict=True):
+        stamps.append(cdr.reserve(8, 4))
+        cdr.string(parent)
+        cdr.string(child)
+        values.append(cdr.reserve(7 * 8, 8))
+    matrix = cdr.rows(len(log_times))
+    stamp = _stamps(log_times)
+    for k, (at_stamp, at_values) in enumerate(zip(stamps, values, strict=True)):
+        matrix[:, at_stamp:at_stamp + 8] = stamp
+        _fill(matrix, at_values, transforms[:, k])
+    return [row.tobytes() for row in matrix]
+
+
 _ENCODERS: dict[str, Any] = {}
 
 
@@ -206,3 +227,17 @@ def decode_pose_stamped(data: bytes) -> tuple[int, str, np.ndarray]:
     stamp = c.stamp_ns()
     frame = c.string()
     return stamp, frame, c.f64s(7)
+
+
+def decode_tf(data: bytes) -> tuple[int, list[str], list[str], np.ndarray]:
+    """CDR ``tf2_msgs/TFMessage`` -> (stamp ns of the first transform, parent frames, child
+    frames, (L, 7) transforms)."""
+    c = _Cursor(data)
+    stamp, parents, children, rows = 0, [], [], []
+    for k in range(c.u32()):
+        t = c.stamp_ns()
+        stamp = t if k == 0 else stamp
+        parents.append(c.string())
+        children.append(c.string())
+        rows.append(c.f64s(7))
+    return stamp, parents, children, np.array(rows).reshape(len(rows), 7)

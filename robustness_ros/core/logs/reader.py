@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from ..model.system import Trajectory
-from .cdr import decode_joint_state, decode_pose_stamped
-from .topics import RECORD_TOPICS
+from .cdr import decode_joint_state, decode_pose_stamped, decode_tf
+from .topics import RECORD_TOPICS, WORLD
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -181,6 +181,7 @@ class LogFile:
         self.trials: list[TrialInfo] = []
         self.iterations: list[IterationInfo] = []
         self.result: dict | None = None  # the run's /summary (None: the run did not finish, or an older log)
+        self.robot_description = ""  # the simulated robot's URDF ("" for systems without one, older logs)
         topics = [t for t in RECORD_TOPICS if t in self.topics and t != "/disturbance"]
         for _, channel, message, m in self._reader.iter_decoded_messages(topics=topics):
             if channel.topic == "/run_info":
@@ -203,6 +204,8 @@ class LogFile:
                     radius_upper=float(m.radius_upper), samples_done=int(m.samples_done),
                     samples_total=int(m.samples_total), failures=int(m.failures), all_recovered=bool(m.all_recovered),
                     phase=str(getattr(m, "phase", ""))))
+            elif channel.topic == "/robot_description":
+                self.robot_description = m.data
             elif channel.topic == "/summary":
                 self.result = {k: _plain(getattr(m, k)) for k in m.__slots__ if k != "header"}
         self.trials.sort(key=lambda t: t.end_ns)
@@ -292,8 +295,18 @@ class LogFile:
                 stamp, frame_id, pose = decode_pose_stamped(message.data)
             except READ_ERRORS as exc:
                 raise _corrupt(self.path, exc) from None
-            if frame_id == f"trial_{info.trial_id}":
+            if frame_id in (WORLD, f"trial_{info.trial_id}"):  # logs before format 2 named the trial
                 yield (stamp - info.start_ns) / 1e9, pose
+
+    def transforms(self, trial_id: int) -> Iterator[tuple[float, list[str], list[str], np.ndarray]]:
+        """Yield ``(t, parent frames, child frames, (L, 7) transforms)`` for each recorded
+        step of a trial that has link frames (``/tf``)."""
+        for info, message in self._iter_topic("/tf", trial_id):
+            try:
+                stamp, parents, children, transforms = decode_tf(message.data)
+            except READ_ERRORS as exc:
+                raise _corrupt(self.path, exc) from None
+            yield (stamp - info.start_ns) / 1e9, parents, children, transforms
 
     def trajectory(self, trial_id: int) -> Trajectory:
         """Trial ``trial_id``'s recorded trajectory. Raises :class:`LogReadError` when the log
@@ -316,8 +329,13 @@ class LogFile:
             effort = np.array([s[4] for s in steps]).reshape(len(t), len(names))
         poses = dict(self.base_poses(trial_id))
         base_pose = np.array([poses[x] for x in t]) if poses and all(x in poses for x in t) else None
+        frames = {x: step for x, *step in self.transforms(trial_id)}
+        links = parents = transforms = None
+        if frames and all(x in frames for x in t):
+            parents, links = frames[t[0]][0], frames[t[0]][1]
+            transforms = np.array([frames[x][2] for x in t])
         return Trajectory(t=t, names=list(names), position=position, velocity=velocity, base_pose=base_pose,
-                          effort=effort)
+                          effort=effort, links=links, link_parents=parents, link_transforms=transforms)
 
     # -- lifecycle
 

@@ -7,9 +7,10 @@ rosbags, Foxglove and ``ros2 bag`` read).
 
 Two sources, one of truth each:
 
-* the standard types (``sensor_msgs/JointState``, ``geometry_msgs/PoseStamped`` and their
-  dependencies) are embedded below verbatim as the ROS 2 Jazzy definitions (a test compares
-  them with the installed ``share/<pkg>/msg/*.msg`` files when those are present);
+* the standard types (``sensor_msgs/JointState``, ``geometry_msgs/PoseStamped``,
+  ``tf2_msgs/TFMessage``, ``std_msgs/String`` and their dependencies) are embedded below
+  verbatim as the ROS 2 Jazzy definitions (a test compares them with the installed
+  ``share/<pkg>/msg/*.msg`` files when those are present);
 * this project's own types (``robustness_interfaces/*``) are read at run time from the
   ``robustness_interfaces/msg/*.msg`` files of the source tree, or, in an installed
   package, from ``share/robustness_interfaces/msg`` of a prefix on ``AMENT_PREFIX_PATH``.
@@ -32,7 +33,7 @@ PRIMITIVES = frozenset({
     "int32", "uint32", "int64", "uint64", "string", "wstring",
 })
 
-# Verbatim ROS 2 Jazzy definitions (common_interfaces / rcl_interfaces), keyed "pkg/Type".
+# Verbatim ROS 2 Jazzy definitions (common_interfaces, rcl_interfaces, geometry2's tf2_msgs), keyed "pkg/Type".
 STANDARD_DEFINITIONS: dict[str, str] = {
     "builtin_interfaces/Time": """\
 # This message communicates ROS Time defined here:
@@ -110,6 +111,55 @@ Quaternion orientation
 
 std_msgs/Header header
 Pose pose
+""",
+    "geometry_msgs/Vector3": """\
+# This represents a vector in free space.
+
+# This is semantically different than a point.
+# A vector is always anchored at the origin.
+# When a transform is applied to a vector, only the rotational component is applied.
+
+float64 x
+float64 y
+float64 z
+""",
+    "geometry_msgs/Transform": """\
+# This represents the transform between two coordinate frames in free space.
+
+Vector3 translation
+Quaternion rotation
+""",
+    "geometry_msgs/TransformStamped": """\
+# This expresses a transform from coordinate frame header.frame_id
+# to the coordinate frame child_frame_id at the time of header.stamp
+#
+# This message is mostly used by the
+# <a href="https://docs.ros.org/en/rolling/p/tf2/">tf2</a> package.
+# See its documentation for more information.
+#
+# The child_frame_id is necessary in addition to the frame_id
+# in the Header to communicate the full reference for the transform
+# in a self contained message.
+
+# The frame id in the header is used as the reference frame of this transform.
+std_msgs/Header header
+
+# The frame id of the child frame to which this transform points.
+string child_frame_id
+
+# Translation and rotation in 3-dimensions of child_frame_id from header.frame_id.
+Transform transform
+""",
+    "tf2_msgs/TFMessage": """\
+geometry_msgs/TransformStamped[] transforms
+""",
+    "std_msgs/String": """\
+# This was originally provided as an example message.
+# It is deprecated as of Foxy
+# It is recommended to create your own semantically meaningful message.
+# However if you would like to continue using this please use the equivalent in example_msgs.
+
+string data
 """,
 }
 

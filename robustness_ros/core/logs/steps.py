@@ -40,6 +40,9 @@ class LoggedSteps:
     velocity: np.ndarray           # (T, n)
     effort: np.ndarray | None      # (T, n)
     base_pose: np.ndarray | None   # (T, 7)
+    links: list[str] | None = None           # TF child frames
+    link_parents: list[str] | None = None    # their parent frames
+    link_transforms: np.ndarray | None = None  # (T, L, 7)
 
 
 def logged_steps(traj: Trajectory, trial_id: int, decimation: int, max_steps: int,
@@ -53,12 +56,19 @@ def logged_steps(traj: Trajectory, trial_id: int, decimation: int, max_steps: in
     def rows(values, width: int) -> np.ndarray | None:
         return None if values is None else np.asarray(values, dtype=float).reshape(len(t), width)[keep]
 
+    links = getattr(traj, "links", None)
+    n_links = len(links) if links is not None else 0
     try:
         position, velocity = rows(traj.position, n), rows(traj.velocity, n)
         effort, base_pose = rows(traj.effort, n), rows(traj.base_pose, 7)
+        transforms = rows(getattr(traj, "link_transforms", None) if n_links else None, n_links * 7)
+        if n_links and len(traj.link_parents) != n_links:
+            raise ValueError
     except ValueError:
-        shapes = {k: np.shape(getattr(traj, k)) for k in ("position", "velocity", "effort", "base_pose")}
+        fields = ("position", "velocity", "effort", "base_pose", "link_transforms")
+        shapes = {k: np.shape(getattr(traj, k, None)) for k in fields}
         raise ValueError(f"trial {trial_id}: trajectory of {len(t)} steps and {n} names has inconsistent "
                          f"shapes {shapes}") from None
     return LoggedSteps(np.round(t[keep] * 1e9).astype(np.int64), list(traj.names), position, velocity, effort,
-                       base_pose)
+                       base_pose, list(links) if n_links else None, list(traj.link_parents) if n_links else None,
+                       None if transforms is None else transforms.reshape(len(keep), n_links, 7))

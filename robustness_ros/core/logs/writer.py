@@ -53,16 +53,16 @@ from mcap.writer import Writer as McapWriter
 
 from ..model.records import IterationRecord, TrialRecord
 from . import schemas as ros2_schemas
-from .cdr import encode, encode_joint_states, encode_poses, floats, header
+from .cdr import encode, encode_joint_states, encode_poses, encode_tf, floats, header
 from .files import DEFAULT_MIN_FREE_BYTES, LogSetupError, WriteThroughFile, check_writable, log_file_path
 from .run_info import make_run_info, run_info_message
 from .steps import logged_steps
-from .topics import TOPICS, channel_metadata
+from .topics import TOPICS, WORLD, channel_metadata
 
 log = logging.getLogger(__name__)
 
 MODES = ("off", "trials", "failures", "all")
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"  # 2: /tf, /robot_description, /base_pose in frame world
 LIBRARY = "robustness_ros mcap_log"
 DEFAULT_CHUNK_SIZE = 256 * 1024
 
@@ -112,7 +112,7 @@ class RunLog:
                  decimation: int = 1, max_steps: int = 100000, *, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval: float = 2.0, trial_gap: float = 0.25, min_free_bytes: int = DEFAULT_MIN_FREE_BYTES,
                  start_time_ns: int | None = None, dt: float | None = None,
-                 names: Sequence[str] | None = None) -> None:
+                 names: Sequence[str] | None = None, robot_description: str | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"log mode {mode!r} is not one of {list(MODES)}")
         if int(decimation) < 1:
@@ -157,6 +157,10 @@ class RunLog:
                 self._channels[topic] = self._writer.register_channel(topic, "cdr", schema_id, channel_metadata(topic))
             self._add("/run_info", self._cursor, encode(TOPICS["/run_info"], run_info_message(info, self._cursor)))
             self._cursor += 1_000_000
+            if robot_description:
+                self._add("/robot_description", self._cursor,
+                          encode(TOPICS["/robot_description"], {"data": robot_description}))
+                self._cursor += 1_000_000
             self._writer.flush()  # schemas, channels and run info on disk before the first trial
         except OSError as exc:
             self._abandon()
@@ -246,7 +250,12 @@ class RunLog:
                         add(channel, ts, data, ts)
                     if steps.base_pose is not None:
                         channel = self._channels["/base_pose"]
-                        for ts, data in zip(times.tolist(), encode_poses(times, frame, steps.base_pose), strict=True):
+                        for ts, data in zip(times.tolist(), encode_poses(times, WORLD, steps.base_pose), strict=True):
+                            add(channel, ts, data, ts)
+                    if steps.link_transforms is not None:
+                        channel = self._channels["/tf"]
+                        tf = encode_tf(times, steps.link_parents, steps.links, steps.link_transforms)
+                        for ts, data in zip(times.tolist(), tf, strict=True):
                             add(channel, ts, data, ts)
                     self.stats.trajectories += 1
                     self.stats.steps += len(times)

@@ -18,6 +18,7 @@ from ..logs.run_info import make_run_info
 from ..logs.writer import RunLog
 from ..model.experiment import Experiment
 from ..model.records import IterationRecord, TrialRecord
+from ..model.registry import robot_description
 from .algorithm import minimal_radius
 from .api import attractor_check, refuse_unstable
 from .result import MinRadResult
@@ -64,8 +65,9 @@ class MinRadRun:
         check = attractor_check(exp, evaluate, s, should_stop=should_stop)  # before the log: its warnings go in
         info = make_run_info(exp, parameters=self.parameters, seed=s.seed, command=self.command or None,
                              warnings=check.warnings + ([check.problem()] if check.problem() else []))
+        description = robot_description(exp, self.parameters) if s.log_mode != "off" else None
         log = RunLog.create(self.log_directory, info, s.log_mode, exp.log.decimation, exp.log.max_steps,
-                            dt=exp.system.dt)
+                            dt=exp.system.dt, robot_description=description)
         self.log_path = str(log.path) if log.path else None
 
         def trial(record: TrialRecord) -> None:

@@ -11,6 +11,7 @@ so an ODE experiment never imports pybullet. A type of your own is its import pa
 from __future__ import annotations
 
 import importlib
+import logging
 
 from .options import ExperimentError
 
@@ -60,3 +61,18 @@ def check_system(experiment) -> None:
 def build_system(experiment):
     """Build the system an experiment names (it settles onto its attractor)."""
     return system_class(experiment.system.type).from_experiment(experiment)
+
+
+def robot_description(experiment, parameters) -> str | None:
+    """The URDF text (``robot_description``) of the robot an experiment simulates with the
+    design ``parameters``: the optional class method ``describe(experiment, parameters)`` of
+    its system; None for systems without one (the ODE and analytic systems) or whose URDF
+    cannot be read (the run goes on; its log just has no robot to show)."""
+    describe = getattr(system_class(experiment.system.type), "describe", None)
+    if not callable(describe):
+        return None
+    try:
+        return describe(experiment, dict(parameters))
+    except Exception as exc:  # noqa: BLE001 - a viewer's nicety must not fail a run
+        logging.getLogger(__name__).warning("%s: no robot_description for the log (%s)", experiment.name, exc)
+        return None

@@ -28,6 +28,12 @@ class Trajectory:
     ``position``/``velocity`` have shape ``(T, n)`` for the generalized coordinates
     ``names``; ``base_pose`` is ``(T, 7)`` (x, y, z, qx, qy, qz, qw) for floating-base
     robots; ``effort`` is ``(T, n)`` joint torques where the system knows them.
+
+    Robots with a URDF also give the pose of every link frame, as a TF tree (what
+    robot_state_publisher would compute, so a log shows the robot without it): ``links``
+    are the URDF link names (the base link first), ``link_parents`` each one's parent frame
+    (``"world"`` for the base link) and ``link_transforms`` ``(T, L, 7)`` each link's pose
+    in its parent frame, ``(x, y, z, qx, qy, qz, qw)``.
     """
 
     t: np.ndarray
@@ -36,6 +42,9 @@ class Trajectory:
     velocity: np.ndarray
     base_pose: np.ndarray | None = None
     effort: np.ndarray | None = None
+    links: list[str] | None = None
+    link_parents: list[str] | None = None
+    link_transforms: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -72,6 +81,10 @@ class System(Protocol):
     system onto its attractor if needed. ``run_trial`` applies ``disturbance`` (physical
     units, shape ``(d,)``) to the settled system and simulates to an outcome; with
     ``record`` it returns the trajectory too.
+
+    A system that simulates a robot from a URDF may also have the class method
+    ``describe(experiment, parameters) -> str``, its ``robot_description`` (URDF text), which
+    logs and the simulator node publish for viewers.
     """
 
     space: DisturbanceSpace

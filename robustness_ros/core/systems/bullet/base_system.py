@@ -20,8 +20,10 @@ from ...dynamics.attractors import Attractor, ConvergenceMonitor, FixedPointDete
 from ...model.experiment import Experiment, ExperimentError
 from ...model.options import Option, read_options
 from ...model.system import Trajectory, TrialResult
+from .description import robot_description
 from .disturbances import Disturbance, check_kinds
-from .world import BulletWorld
+from .frames import to_parent_frames
+from .world import BulletWorld, resolve_urdf
 
 POLISH = 1e-4   # a settled fixed point is stepped on until rms(velocity, acceleration) < POLISH * eps
 
@@ -123,7 +125,7 @@ class BulletSystem:
         monitor = ConvergenceMonitor(self.attractor, self.eps, self.window_steps)
         rows: list | None = [] if record else None
         if record:
-            rows.append(self.record_row(0.0))
+            self._record(rows, 0.0)
         forcing = plan.forcing_steps
         far_outside = self._far_outside()
         reason = "timeout"
@@ -136,7 +138,7 @@ class BulletSystem:
             x = self.tracked()
             failed = self.failed(x)
             if record and (step % self.decimation == 0) and len(rows) < self.max_record:
-                rows.append(self.record_row(step * self.dt))
+                self._record(rows, step * self.dt)
             if failed:
                 reason = failed
                 break
@@ -144,7 +146,7 @@ class BulletSystem:
                 recovered, reason = True, ""
                 break
         if record and step % self.decimation and len(rows) < self.max_record:
-            rows.append(self.record_row(step * self.dt))      # the deciding state is always in the log
+            self._record(rows, step * self.dt)      # the deciding state is always in the log
         info = {"distance": float(monitor.last_distance[0])}
         return TrialResult(recovered=recovered, reason=reason, sim_duration=step * self.dt,
                            wall_duration=time.perf_counter() - wall0,
@@ -218,10 +220,28 @@ class BulletSystem:
         inf fail the comparison)."""
         return not sum(map(abs, x)) < limit
 
+    def _record(self, rows: list, t: float) -> None:
+        """One recorded step: :meth:`record_row` plus the world poses of the link frames."""
+        rows.append((*self.record_row(t), self.robot.frames.world_poses()))
+
     def trajectory(self, rows: list) -> Trajectory:
-        t, pos, vel, pose, effort = (np.array(col) for col in zip(*rows, strict=True))
+        t, pos, vel, pose, effort, links = (np.array(col) for col in zip(*rows, strict=True))
+        frames = self.robot.frames
         return Trajectory(t=t, names=self.joint_names(), position=pos, velocity=vel,
-                          base_pose=pose if pose.ndim == 2 and pose.shape[1] == 7 else None, effort=effort)
+                          base_pose=pose if pose.ndim == 2 and pose.shape[1] == 7 else None, effort=effort,
+                          links=list(frames.links), link_parents=list(frames.parent_names),
+                          link_transforms=to_parent_frames(links, frames.parents))
+
+    @classmethod
+    def describe(cls, experiment: Experiment, parameters: Mapping[str, float]) -> str:
+        """The ``robot_description`` (URDF text) of this system for ``parameters``, without a
+        world (the log of a run is opened where no system is built)."""
+        settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
+        return robot_description(resolve_urdf(settings["urdf"]))
+
+    def robot_description(self) -> str:
+        """The ``robot_description`` of the robot as it is now (the simulator node publishes it)."""
+        return self.describe(self.experiment, self.parameters)
 
     def close(self) -> None:
         self.world.close()

@@ -27,6 +27,7 @@ import pybullet
 from ...model.experiment import Experiment
 from ...model.options import Option
 from .base_system import BulletSystem
+from .description import robot_description
 from .disturbances import Disturbance
 from .robot import Dynamics, Robot
 from .world import resolve_urdf
@@ -100,6 +101,14 @@ class BulletPendulum(BulletSystem):
                                         fixed_base=True)
         self.robot = Robot(self.world, self.body)
         self.geometry = (mass, length)
+
+    @classmethod
+    def describe(cls, experiment: Experiment, parameters) -> str:
+        """The generated URDF (the bob's mass and the rod's length of ``parameters``, else the settings')."""
+        settings = cls.check(experiment)[0]
+        mass, length = (float(parameters.get(k, settings[k])) for k in ("mass", "length"))
+        with tempfile.TemporaryDirectory(prefix="robustness_pendulum_") as tmp:
+            return robot_description(write_pendulum_urdf(settings["urdf"], mass, length, tmp))
 
     def engage(self) -> None:
         self.robot.apply_dynamics()

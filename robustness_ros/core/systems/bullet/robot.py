@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet
 
+from .frames import LinkFrames
 from .world import BulletWorld
 
 ACTUATED = (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC)
@@ -53,6 +54,7 @@ class Robot:
             self._urdf_mass[j] = d[0]
             self._urdf_inertia[j] = np.array(d[2])
         self.dynamics = Dynamics()
+        self.frames = LinkFrames(self.client, body)  # link frames for TF (logs, viewers)
 
     # ---- lookup ---------------------------------------------------------------------
 

@@ -1,0 +1,26 @@
+"""``robot_description``: the URDF text a viewer needs to draw the robot a system simulates.
+
+The URDF is the file the system loads (resolved at run time: this package's ``urdf/`` or
+``pybullet_data``, see :func:`.world.resolve_urdf`; for the pendulum the copy generated
+with the design's mass and length). Its mesh references are relative to the URDF's folder,
+which a viewer does not know, so :func:`robot_description` rewrites them as absolute
+``file://`` URIs of this machine: Foxglove and RViz on the same machine find the meshes
+(elsewhere, install pybullet at the same path or the robot shows without meshes).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+
+def robot_description(urdf_path: str | Path, text: str | None = None) -> str:
+    """The URDF at ``urdf_path`` (or its ``text``) with every relative mesh filename made an
+    absolute ``file://`` URI against the URDF's folder."""
+    path = Path(urdf_path).resolve()
+    root = ET.fromstring(text if text is not None else path.read_text())
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name and "://" not in name:
+            mesh.set("filename", (path.parent / name).resolve().as_uri())
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
