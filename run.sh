@@ -43,6 +43,18 @@ pip_install() {
   fi
 }
 
+# build_interfaces NAME DIR: build a rosidl interface package with cmake into the venv prefix.
+build_interfaces() {
+  local name=$1 src=$2 build="$ROOT/build/$1"
+  log "building $name"
+  rm -rf "$build"; mkdir -p "$build"
+  if ! { cmake -S "$src" -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" \
+           -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
+         && cmake --build "$build" -j "$(nproc)" && cmake --install "$build"; } > "$build/build.log" 2>&1; then
+    tail -n 40 "$build/build.log" >&2; log "$name build failed, full log: $build/build.log"; exit 1
+  fi
+}
+
 setup() {
   local t0=$SECONDS
   # one set-up at a time (parallel test runs, several shells)
@@ -65,15 +77,18 @@ setup() {
   source "$ROOT/env.sh"
   local ifaces=("$ROOT"/robustness_interfaces/package.xml "$ROOT"/robustness_interfaces/CMakeLists.txt "$ROOT"/robustness_interfaces/*/*)
   if stale interfaces "${ifaces[@]}" "$lock"; then
-    log "building robustness_interfaces"
-    local build="$ROOT/build/robustness_interfaces"
-    rm -rf "$build"; mkdir -p "$build"
-    if ! { cmake -S "$ROOT/robustness_interfaces" -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" \
-             -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
-           && cmake --build "$build" -j "$(nproc)" && cmake --install "$build"; } > "$build/build.log" 2>&1; then
-      tail -n 40 "$build/build.log" >&2; log "interface build failed, full log: $build/build.log"; exit 1
-    fi
+    build_interfaces robustness_interfaces "$ROOT/robustness_interfaces"
     stamp_write interfaces "${ifaces[@]}" "$lock"
+  fi
+  # tf2_msgs (for /tf) is not in the Python package index: build the stand-in in vendor/
+  # unless a tf2_msgs from outside .venv is importable (a sourced ROS install)
+  local tf2=("$ROOT"/vendor/tf2_msgs/package.xml "$ROOT"/vendor/tf2_msgs/CMakeLists.txt "$ROOT"/vendor/tf2_msgs/msg/*)
+  if stale tf2_msgs "${tf2[@]}" "$lock"; then
+    if ! (cd / && "$VENV/bin/python" -c "import sys, tf2_msgs; sys.exit(tf2_msgs.__file__.startswith(sys.prefix))" \
+          2>/dev/null); then
+      build_interfaces tf2_msgs "$ROOT/vendor/tf2_msgs"
+    fi
+    stamp_write tf2_msgs "${tf2[@]}" "$lock"
   fi
   if stale package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"; then
     log "installing robustness_ros (editable)"
