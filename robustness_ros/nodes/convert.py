@@ -12,7 +12,8 @@ core meaning (names and values of different lengths).
   for the candidates' MinRad goals :func:`experiment_reference`, :func:`candidate_goal`,
   :func:`candidate_result`
 - simulator and replay: :func:`disturbance_vector`, :func:`wrench_disturbance`,
-  :func:`trial_outcome`, :func:`trajectory_frames`, :func:`joint_state`, :func:`base_pose`
+  :func:`trial_outcome`, :func:`trajectory_frames`, :func:`joint_state`, :func:`base_pose`,
+  :func:`transforms` (``/tf``), :func:`robot_description`
 """
 
 from __future__ import annotations
@@ -22,8 +23,9 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from robustness_interfaces.action import MinRad, Optimize
 from robustness_interfaces.msg import TrialOutcome
@@ -37,6 +39,12 @@ from ..core.model.system import TrialResult
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.records import GenerationRecord
 from ..core.optimize.result import OptimizationResult
+
+try:  # tf2_msgs comes with every ROS install; the embedded set-up builds a stand-in (vendor/)
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - a set-up without it publishes no /tf
+    TFMessage = None
+HAS_TF = TFMessage is not None
 
 UNSET_INT = -1       # an integer goal field left at its default
 UNSET_FLOAT = -1.0   # a float goal field left at its default
@@ -133,8 +141,14 @@ def minrad_result(result: MinRadResult) -> MinRad.Result:
         history=[float(h.radius) for h in result.history],
         history_recovered=[bool(h.all_recovered) for h in result.history],
         history_phase=[str(h.phase) for h in result.history],
-        log_path=result.log_path or "",
+        log_path=absolute(result.log_path),
     )
+
+
+def absolute(path) -> str:
+    """A result's path as an absolute one ("" stays ""): the client does not share the
+    server's working directory."""
+    return str(Path(path).resolve()) if path else ""
 
 
 # --- Optimize -------------------------------------------------------------------------
@@ -167,7 +181,7 @@ def optimize_result(result: OptimizationResult) -> Optimize.Result:
         best_radius_upper=float(best.radius_upper) if best else 0.0,
         mean_parameters=[float(mean.parameters[k]) for k in names] if mean else [],
         evaluations=result.evaluations, generations=result.generations,
-        history_best=[float(h.best_radius) for h in result.history], report_path=result.report_path,
+        history_best=[float(h.best_radius) for h in result.history], report_path=absolute(result.report_path),
         warnings=list(result.warnings), message="; ".join(result.stop_reasons))
 
 
@@ -230,17 +244,20 @@ def wrench_disturbance(force, space: DisturbanceSpace) -> np.ndarray | None:
 
 def trial_outcome(trial_id: int, space: DisturbanceSpace, disturbance: np.ndarray, result: TrialResult,
                   wall_duration: float) -> TrialOutcome:
-    """The outcome message of one trial (its header stamp is the node's to set)."""
+    """The outcome message of one trial, its header naming the trial (its stamp is the node's to set)."""
     normalized = [float(v) for v in space.to_normalized(disturbance)]
-    return TrialOutcome(trial_id=trial_id, names=list(space.names), normalized=normalized,
+    outcome = TrialOutcome(trial_id=trial_id, names=list(space.names), normalized=normalized,
                         physical=[float(v) for v in disturbance], recovered=bool(result.recovered),
                         reason=result.reason, sim_duration=float(result.sim_duration), wall_duration=wall_duration,
                         radius=float(np.linalg.norm(normalized)))
+    outcome.header.frame_id = f"trial_{trial_id}"  # as in the logs: not a pose, so the trial's id
+    return outcome
 
 
 class Frame(NamedTuple):
     """One step of a trajectory to publish: time (s), joint names and states, base pose
-    ``(x, y, z, qx, qy, qz, qw)`` or None for a fixed base."""
+    ``(x, y, z, qx, qy, qz, qw)`` or None for a fixed base, and the link frames as TF
+    (child frames, parent frames, (L, 7) transforms) or None."""
 
     t: float
     names: list[str]
@@ -248,6 +265,7 @@ class Frame(NamedTuple):
     velocity: np.ndarray
     effort: np.ndarray | list
     base_pose: np.ndarray | None
+    links: tuple[list[str], list[str], np.ndarray] | None = None
 
 
 def trajectory_frames(trajectory, offset: float = 0.0) -> list[Frame]:
@@ -255,9 +273,11 @@ def trajectory_frames(trajectory, offset: float = 0.0) -> list[Frame]:
     if trajectory is None or len(trajectory) == 0:
         return []
     names = list(trajectory.names)
+    links = getattr(trajectory, "links", None)
     return [Frame(offset + float(trajectory.t[k]), names, trajectory.position[k], trajectory.velocity[k],
                   [] if trajectory.effort is None else trajectory.effort[k],
-                  None if trajectory.base_pose is None else trajectory.base_pose[k])
+                  None if trajectory.base_pose is None else trajectory.base_pose[k],
+                  None if not links else (links, trajectory.link_parents, trajectory.link_transforms[k]))
             for k in range(len(trajectory))]
 
 
@@ -267,6 +287,27 @@ def joint_state(frame: Frame, stamp, frame_id: str = "") -> JointState:
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     return msg
+
+
+def transforms(frame: Frame, stamp) -> TFMessage | None:
+    """The frame's link frames as a ``tf2_msgs/TFMessage``; None without link frames or
+    without tf2_msgs (:data:`HAS_TF`)."""
+    if frame.links is None or not HAS_TF:
+        return None
+    children, parents, values = frame.links
+    msg = TFMessage()
+    for child, parent, value in zip(children, parents, values, strict=True):
+        t = TransformStamped(child_frame_id=child)
+        t.header.stamp = stamp
+        t.header.frame_id = parent
+        v, r = t.transform.translation, t.transform.rotation
+        v.x, v.y, v.z, r.x, r.y, r.z, r.w = (float(x) for x in value)
+        msg.transforms.append(t)
+    return msg
+
+
+def robot_description(text: str) -> String:
+    return String(data=text)
 
 
 def base_pose(frame: Frame, stamp) -> PoseStamped | None:

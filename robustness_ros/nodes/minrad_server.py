@@ -92,7 +92,7 @@ class MinRadServer(GoalServer):
             result = run.execute(self.pool, on_trial=on_trial, on_iteration=on_iteration,
                                  should_stop=lambda: self.should_stop(goal_handle))
         except Exception as exc:  # a broken system or pool: the goal fails, the server lives on
-            return self.fail(goal_handle, "run failed", exc, log_path=run.log_path or "")
+            return self.fail(goal_handle, "run failed", exc, log_path=convert.absolute(run.log_path))
         msg = self.finish(goal_handle, convert.minrad_result(result), result.cancelled, "the bracket is partial")
         log.info(f"MinRad {run.experiment.name} after {result.simulations} simulations: "
                  + "; ".join(result_lines(result, [d.unit for d in run.experiment.space.dimensions])))

@@ -201,7 +201,7 @@ class OptimizerNode(GoalServer):
             result = opt.run(evaluator, on_generation=on_generation,
                              should_stop=lambda: self.should_stop(goal_handle))
         except Exception as exc:  # a failing candidate goal or report: this goal fails, the node lives on
-            return self.fail(goal_handle, "optimisation failed", exc, report_path=str(opt.run_dir))
+            return self.fail(goal_handle, "optimisation failed", exc, report_path=convert.absolute(opt.run_dir))
         msg = self.finish(goal_handle, convert.optimize_result(result), result.cancelled,
                           "the result is the best so far")
         log.info(f"Optimize {settings.experiment.name}: best R* in [{msg.best_radius_lower:.4f}, "

@@ -2,8 +2,9 @@
 
 Reads a run's MCAP log (:mod:`robustness_ros.core.logs.reader`) and plays one trial (``trial:=K``) or every
 trial that has a trajectory (``trial:=-1``, in order, ``gap`` seconds apart) on
-``joint_states`` (sensor_msgs/JointState) and ``base_pose`` (geometry_msgs/PoseStamped), so
-RViz or Foxglove show it. ``rate`` scales time (2.0 = twice as fast); ``loop`` repeats;
+``joint_states`` (sensor_msgs/JointState), ``base_pose`` (geometry_msgs/PoseStamped) and
+``tf`` (the logged link frames), with the log's ``robot_description`` (transient local), so
+RViz or Foxglove show the robot. ``rate`` scales time (2.0 = twice as fast); ``loop`` repeats;
 without it the node exits when the replay is done.
 
     ros2 run robustness_ros replay_node --ros-args -p log:=logs/run.mcap -p trial:=3
@@ -15,8 +16,10 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from ..core.logs.reader import LogReadError, open_log
 from . import convert
@@ -27,6 +30,11 @@ from .runtime import run_node
 def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, convert.Frame]]:
     """``(trial_id, frame)`` pairs of a log, on one timeline starting at 0: one trial, or
     every trial with a trajectory ``gap`` s apart."""
+    return read_log(path, trial, gap)[0]
+
+
+def read_log(path: str, trial: int = -1, gap: float = 0.5) -> tuple[list[tuple[int, convert.Frame]], str]:
+    """:func:`replay_frames` and the log's robot_description ("" when it has none)."""
     with open_log(path) as log:
         steps = log.trajectory_steps()
         if trial >= 0:
@@ -41,7 +49,7 @@ def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[in
         for k in trial_ids:
             frames += [(k, frame) for frame in convert.trajectory_frames(log.trajectory(k), offset)]
             offset = (frames[-1][1].t if frames else offset) + gap
-    return frames
+        return frames, log.robot_description
 
 
 class ReplayNode(Node):
@@ -62,11 +70,15 @@ class ReplayNode(Node):
         if not path:
             raise ValueError("parameter log: give the MCAP log to replay (-p log:=PATH)")
         try:
-            self.frames = replay_frames(path, int(trial), float(gap))
+            self.frames, description = read_log(path, int(trial), float(gap))
         except LogReadError as exc:
             raise ValueError(str(exc)) from None
         self.joint_pub = self.create_publisher(JointState, "joint_states", 50)
         self.pose_pub = self.create_publisher(PoseStamped, "base_pose", 50)
+        self.tf_pub = self.create_publisher(convert.TFMessage, "tf", QoSProfile(depth=100)) if convert.HAS_TF else None
+        if description:  # latched, as the simulator publishes it
+            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.create_publisher(String, "robot_description", latched).publish(convert.robot_description(description))
         self.done = Future()
         self.published = 0
         self._next = 0
@@ -103,6 +115,9 @@ class ReplayNode(Node):
         pose = convert.base_pose(frame, stamp)
         if pose is not None:
             self.pose_pub.publish(pose)
+        tf = convert.transforms(frame, stamp) if self.tf_pub is not None else None
+        if tf is not None:
+            self.tf_pub.publish(tf)
 
 
 def main(args=None) -> int:

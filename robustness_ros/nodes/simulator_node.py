@@ -1,17 +1,20 @@
 """simulator_node: one experiment's system, live.
 
 Publishes ``joint_states`` (sensor_msgs/JointState) at ``rate`` Hz, ``base_pose``
-(geometry_msgs/PoseStamped, floating-base robots) and ``status``
-(robustness_interfaces/SimulatorStatus). A ``disturbance`` message
-(robustness_interfaces/Disturbance, physical units of the experiment's D) or a ``wrench``
-message (geometry_msgs/WrenchStamped: a push on the base, its force mapped onto the
-experiment's push dimensions (kinds push_x/push_y/push_z), lasting the experiment's push
-duration) runs one trial from the settled state; its trajectory
-is played back on the topics at ``real_time_factor`` (0 = as fast as the rate allows) and the
-outcome published. Services: ``reset`` (std_srvs/Trigger: apply the design parameters and
-re-settle) and ``evaluate`` (robustness_interfaces/Evaluate: run a trial to its outcome and
-return it). Design parameters are ROS parameters ``design.<name>``; a change takes effect at
-the next reset.
+(geometry_msgs/PoseStamped in ``world``, floating-base robots), ``tf`` (tf2_msgs/TFMessage:
+``world`` -> base link and every link in its parent, when tf2_msgs is importable),
+``robot_description`` (std_msgs/String, transient local: the URDF the system loaded) and
+``status`` (robustness_interfaces/SimulatorStatus, transient local: a late subscriber gets the
+current state). A ``disturbance`` message (robustness_interfaces/Disturbance, physical units
+of the experiment's D) or a ``wrench`` message (geometry_msgs/WrenchStamped: a push on the
+base, its force mapped onto the experiment's push dimensions (kinds push_x/push_y/push_z),
+lasting the experiment's push duration) runs one trial from the settled state (outside D
+with a warning naming the dimension); its trajectory is played back on the topics at
+``real_time_factor`` (0 = as fast as the rate allows) and the outcome published. Services:
+``reset`` (std_srvs/Trigger: apply the design parameters and re-settle) and ``evaluate``
+(robustness_interfaces/Evaluate: run a trial to its outcome and return it; a disturbance
+outside D is refused, naming the dimension and its bounds). Design parameters are ROS
+parameters ``design.<name>``; a change takes effect at the next reset.
 
     ros2 run robustness_ros simulator_node --ros-args -p experiment:=pendulum -p rate:=50.0
 """
@@ -27,6 +30,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from robustness_interfaces.msg import Disturbance, SimulatorStatus, TrialOutcome
@@ -41,6 +45,7 @@ from .runtime import run_node
 
 # the current state for late subscribers (``ros2 topic echo /status`` on a settled simulator)
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TF_QOS = QoSProfile(depth=100)  # tf2's TransformBroadcaster: reliable, volatile, depth 100
 
 
 class SimulatorNode(Node):
@@ -79,6 +84,8 @@ class SimulatorNode(Node):
         self.pose_pub = self.create_publisher(PoseStamped, "base_pose", 10)
         self.status_pub = self.create_publisher(SimulatorStatus, "status", LATCHED)  # late subscribers get the state
         self.outcome_pub = self.create_publisher(TrialOutcome, "outcome", 10)
+        self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
+        self.tf_pub = self.create_publisher(convert.TFMessage, "tf", TF_QOS) if convert.HAS_TF else None
         trials = MutuallyExclusiveCallbackGroup()
         self.create_subscription(Disturbance, "disturbance", self._on_disturbance, 10, callback_group=trials)
         self.create_subscription(WrenchStamped, "wrench", self._on_wrench, 10, callback_group=trials)
@@ -120,6 +127,9 @@ class SimulatorNode(Node):
         rest = self.system.run_trial(np.zeros(self.experiment.space.dim), record=True)
         frames = convert.trajectory_frames(rest.trajectory)
         self._settled_frame = frames[-1] if frames else None
+        describe = getattr(self.system, "robot_description", None)
+        if describe is not None:  # the URDF the system loaded (the pendulum's changes with the design)
+            self._publish(self.description_pub, convert.robot_description(describe()))
         self._set_state(SimulatorStatus.SETTLED)
 
     def _run(self, disturbance: np.ndarray, play: bool) -> TrialOutcome | None:
@@ -157,7 +167,12 @@ class SimulatorNode(Node):
             else:
                 time.sleep(period)
             self._sim_time = t
-            self._publish_frame(frame)
+            self._publish_frame(frame, f"trial_{self._trial_id}")
+
+    def _warn_outside(self, vector: np.ndarray, what: str) -> None:
+        """A trial a topic asked for outside D still runs (to watch what happens); say so."""
+        for problem in self.experiment.space.outside(vector):
+            self.get_logger().warning(f"{what}: {problem}; simulating it anyway")
 
     def _on_disturbance(self, msg: Disturbance):
         try:
@@ -165,6 +180,7 @@ class SimulatorNode(Node):
         except (SpaceError, ValueError) as exc:
             self.get_logger().warning(f"ignored disturbance: {exc}")
             return
+        self._warn_outside(vector, "disturbance")
         outcome = self._run(vector, play=True)
         if outcome is None or not self.context.ok():
             return
@@ -178,6 +194,7 @@ class SimulatorNode(Node):
             self.get_logger().warning(f"experiment {self.experiment.name} has no push dimensions "
                                       f"(kinds {sorted(convert.PUSH_KINDS)}); wrench ignored")
             return
+        self._warn_outside(vector, "wrench")
         self._run(vector, play=True)
 
     def _on_reset(self, _request, response):
@@ -194,6 +211,10 @@ class SimulatorNode(Node):
         except (SpaceError, ValueError) as exc:
             response.success = False
             response.message = f"disturbance: {exc}"
+            return response
+        outside = self.experiment.space.outside(vector)
+        if outside:  # an evaluation answers for D only: refused, naming the dimension and its bounds
+            response.success, response.message = False, "disturbance: " + "; ".join(outside)
             return response
         outcome = self._run(vector, play=False)
         if outcome is None:
@@ -225,12 +246,15 @@ class SimulatorNode(Node):
         if not self._lock.locked() and self._settled_frame is not None:
             self._publish_frame(self._settled_frame)
 
-    def _publish_frame(self, frame: convert.Frame):
+    def _publish_frame(self, frame: convert.Frame, frame_id: str = ""):
         stamp = self.get_clock().now().to_msg()
-        self._publish(self.joint_pub, convert.joint_state(frame, stamp))
+        self._publish(self.joint_pub, convert.joint_state(frame, stamp, frame_id))
         pose = convert.base_pose(frame, stamp)
         if pose is not None:
             self._publish(self.pose_pub, pose)
+        tf = convert.transforms(frame, stamp) if self.tf_pub is not None else None
+        if tf is not None:
+            self._publish(self.tf_pub, tf)
 
     def request_stop(self):
         """Stop taking work and end what runs (called before the executor shuts down)."""

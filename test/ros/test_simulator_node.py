@@ -4,6 +4,7 @@ trials, Evaluate agreeing with the core, parameters taking effect at reset."""
 from __future__ import annotations
 
 import time
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -13,7 +14,9 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from robustness_interfaces.msg import Disturbance, SimulatorStatus, TrialOutcome
@@ -145,13 +148,27 @@ def test_design_parameter_takes_effect_at_reset(pendulum_sim):
     assert response.outcome.recovered == changed.recovered
 
 
-def test_wrench_push_runs_a_trial_on_the_quadruped(ros_context, tmp_path):
-    with node_process(NODE, "experiment:=laikago_push", "rate:=50.0", "real_time_factor:=0.0",
-                      stderr_path=tmp_path / "sim.err"):
+def test_wrench_push_runs_a_trial_on_the_quadruped_shown_in_tf(ros_context, tmp_path):
+    """A push far outside D runs (with a warning naming the dimension); the robot is on /tf
+    and robot_description, which a subscriber joining late still gets."""
+    from tf2_msgs.msg import TFMessage
+
+    err = tmp_path / "sim.err"
+    with node_process(NODE, "experiment:=laikago_push", "rate:=50.0", "real_time_factor:=0.0", stderr_path=err):
         probe = Probe(ros_context)
+        tf: list[TFMessage] = []
+        probe.node.create_subscription(TFMessage, "tf", tf.append, 100)
         try:
             assert probe.evaluate.wait_for_service(timeout_sec=60.0)
-            assert wait_for(lambda: probe.joint_states, 60.0)
+            assert wait_for(lambda: probe.joint_states and tf, 60.0)
+            description = late_message(probe.node, String, "robot_description")
+            assert description is not None, "no robot_description for a late subscriber"
+            urdf = ET.fromstring(description.data)
+            links = {link.get("name") for link in urdf.iter("link")}
+            settled = tf[-1].transforms
+            assert [(t.header.frame_id, t.child_frame_id) for t in settled][0] == ("world", "chassis")
+            assert {t.child_frame_id for t in settled} == links  # every link of the URDF has its frame
+            assert settled[0].transform.translation.z == pytest.approx(0.354, abs=0.03)  # standing
             push = WrenchStamped()
             push.wrench.force.x = 5000.0
             probe.wrench.publish(push)
@@ -159,8 +176,43 @@ def test_wrench_push_runs_a_trial_on_the_quadruped(ros_context, tmp_path):
             outcome = probe.outcomes[-1]
             assert not outcome.recovered and outcome.reason
             assert outcome.physical[0] == pytest.approx(5000.0)
+            assert outcome.header.frame_id == f"trial_{outcome.trial_id}"
+            pushed = lambda: max(m.transforms[0].transform.translation.x for m in tf) > 0.05  # noqa: E731
+            assert wait_for(pushed, 10.0), "the base frame did not move with the push"
         finally:
             probe.close()
+    text = err.read_text()
+    assert "push_x = 5000 N is outside D: push_x in [-300, 300] N" in text, text
+    assert "pybullet build time" not in text and "argv[0]" not in text
+
+
+def late_message(node, msg_type, topic, timeout=20.0):
+    """The message a transient-local publisher holds, received by a subscriber created now."""
+    got = []
+    qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    sub = node.create_subscription(msg_type, topic, got.append, qos)
+    try:
+        wait_for(lambda: got, timeout)
+    finally:
+        node.destroy_subscription(sub)
+    return got[-1] if got else None
+
+
+def test_status_is_latched_for_a_late_subscriber(pendulum_sim):
+    assert wait_for(lambda: pendulum_sim.joint_states, 30.0)  # settled and publishing
+    status = late_message(pendulum_sim.node, SimulatorStatus, "status")
+    assert status is not None and status.state == SimulatorStatus.SETTLED and status.experiment == "pendulum"
+
+
+def test_evaluate_refuses_a_disturbance_outside_d_naming_it(pendulum_sim):
+    from robustness_ros.core.model.experiment import load_experiment
+
+    angle = load_experiment("pendulum").space.dimensions[0]
+    request = Evaluate.Request(disturbance=Disturbance(names=["angle"], values=[99.0]))
+    response = call(pendulum_sim.evaluate, request, 30.0)
+    assert not response.success
+    assert f"angle = 99 {angle.unit} is outside D: angle in [{angle.lower:.6g}, {angle.upper:.6g}]" \
+        in response.message, response.message
 
 
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])

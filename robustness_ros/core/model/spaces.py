@@ -139,6 +139,17 @@ class DisturbanceSpace:
             return np.array([_finite(values.get(n, 0.0), f"disturbance {n!r}") for n in self.names])
         return self._as_points(values, "disturbance")
 
+    def outside(self, s) -> list[str]:
+        """For a physical disturbance ``s``, one sentence per dimension outside its bounds
+        (empty when ``s`` is in D), e.g. ``angle = 99 rad is outside D: angle in [-3.142, 3.142] rad``."""
+        s = self._as_points(s, "disturbance")
+        out = []
+        for d, v in zip(self.dimensions, s.tolist(), strict=True):
+            if not d.lower <= v <= d.upper:
+                unit = f" {d.unit}" if d.unit else ""
+                out.append(f"{d.name} = {v:.6g}{unit} is outside D: {d.name} in [{d.lower:.6g}, {d.upper:.6g}]{unit}")
+        return out
+
 
 @dataclass(frozen=True)
 class Parameter:
