@@ -1,8 +1,10 @@
 """``robustness send | echo | replay``: the commands that need ROS 2 (``./run.sh -- ...``).
 
 ``send`` and ``echo`` talk to running nodes over DDS: the embedded set-up has no ``ros2``
-tool, and these are its equivalents of ``ros2 action send_goal /minrad``, ``ros2 topic pub
-/disturbance``, ``ros2 service call /evaluate`` and ``ros2 topic echo``. ``replay`` runs
+tool, and these are its equivalents of ``ros2 action send_goal /minrad`` (and ``/optimize``),
+``ros2 topic pub /disturbance``, ``ros2 service call /evaluate`` and ``ros2 topic echo``.
+Ctrl-C or SIGTERM on a sent goal cancels it by id, waits (bounded) for the server to
+acknowledge, prints one line and exits 130; on ``echo`` they end it with status 0. ``replay`` runs
 the replay node on a log. Registered by :func:`add_ros_commands`; ROS is imported only when
 one of them runs.
 """
@@ -15,11 +17,13 @@ import math
 from ..core.minrad.wording import lower_end, upper_end
 from .common import UsageError, add_command
 
-TOPICS = {  # topic -> (package.module, type name)
-    "status": ("robustness_interfaces.msg", "SimulatorStatus"),
-    "outcome": ("robustness_interfaces.msg", "TrialOutcome"),
-    "joint_states": ("sensor_msgs.msg", "JointState"),
-    "base_pose": ("geometry_msgs.msg", "PoseStamped"),
+TOPICS = {  # topic -> (package.module, type name, latched: the publisher keeps the last message)
+    "status": ("robustness_interfaces.msg", "SimulatorStatus", True),
+    "outcome": ("robustness_interfaces.msg", "TrialOutcome", False),
+    "joint_states": ("sensor_msgs.msg", "JointState", False),
+    "base_pose": ("geometry_msgs.msg", "PoseStamped", False),
+    "robot_description": ("std_msgs.msg", "String", True),
+    "tf": ("tf2_msgs.msg", "TFMessage", False),
 }
 
 
@@ -73,7 +77,7 @@ def _units(experiment: str) -> list[str]:
 
 
 def cmd_send_minrad(args) -> int:
-    from ..nodes.client import send_minrad_goal
+    from ..nodes.client import GoalInterrupted, send_minrad_goal
     from ..nodes.convert import minrad_goal
 
     params = [p.partition("=") for p in args.param or []]
@@ -88,12 +92,66 @@ def cmd_send_minrad(args) -> int:
             last[0] = key
             print(feedback_line(fb), flush=True)
 
-    result = send_minrad_goal(goal, on_feedback, timeout=args.timeout)
+    try:
+        result = send_minrad_goal(goal, on_feedback, timeout=args.timeout)
+    except GoalInterrupted as stop:
+        partial = stop.result
+        bracket = (f"; partial R* in [{partial.radius_lower:.4g}, {partial.radius_upper:.4g}] after "
+                   f"{partial.simulations} simulations") if partial is not None else ""
+        return _interrupted(stop, bracket)
     if args.json:
         fields = result.get_fields_and_field_types()
         print(json.dumps({k: _plain(getattr(result, k)) for k in fields}, indent=2))
     elif result.success:
         print("\n".join(result_lines(args.experiment, result, _units(args.experiment))))
+    else:
+        print(f"[result] {result.message}")
+    return 0 if result.success else 1
+
+
+def _interrupted(stop, detail: str = "") -> int:
+    """The one line a signal ends a sent goal with; exit status 130 (as for Ctrl-C)."""
+    import signal
+
+    state = "cancelled (the server acknowledged)" if stop.acknowledged else \
+        "cancel requested (no acknowledgement within 10 s)"
+    print(f"[interrupted] {signal.Signals(stop.signum).name}: goal {stop.goal_id} {state}{detail}", flush=True)
+    return 130
+
+
+def cmd_send_optimize(args) -> int:
+    from robustness_interfaces.action import Optimize
+
+    from ..nodes.client import GoalInterrupted, send_goal
+
+    goal = Optimize.Goal(experiment=args.experiment or "", resume=args.resume or "")
+    for name in ("method", "budget", "popsize", "samples", "iterations", "seed", "max_generations"):
+        value = getattr(args, name)
+        if value is not None:
+            setattr(goal, name, value)
+
+    def on_feedback(fb):
+        if not args.json:
+            best = ", ".join(f"{v:.4g}" for v in fb.best_parameters)
+            print(f"[feedback] generation {fb.generation}  evaluations {fb.evaluations}/{fb.budget}  "
+                  f"best R* {fb.best_radius:.4g} at ({best})  sigma {fb.sigma:.3g}", flush=True)
+
+    try:
+        result = send_goal(Optimize, args.action, goal, on_feedback, timeout=args.timeout)
+    except GoalInterrupted as stop:
+        partial = stop.result
+        detail = (f"; best R* so far {partial.best_radius_lower:.4g} after {partial.evaluations} evaluations"
+                  if partial is not None and partial.evaluations else "")
+        return _interrupted(stop, detail)
+    if args.json:
+        fields = result.get_fields_and_field_types()
+        print(json.dumps({k: _plain(getattr(result, k)) for k in fields}, indent=2))
+    elif result.success:
+        best = ", ".join(f"{n} = {v:.5g}" for n, v in zip(result.parameter_names, result.best_parameters,
+                                                          strict=True))
+        print(f"[result] best {best}: R* in [{result.best_radius_lower:.5g}, {result.best_radius_upper:.5g}] "
+              f"after {result.evaluations} evaluations in {result.generations} generations ({result.message})")
+        print(f"[result] report {result.report_path}")
     else:
         print(f"[result] {result.message}")
     return 0 if result.success else 1
@@ -139,12 +197,16 @@ def cmd_echo(args) -> int:
 
     if args.topic not in TOPICS:
         raise ValueError(f"topic {args.topic!r}: one of {sorted(TOPICS)}")
-    module, name = TOPICS[args.topic]
+    module, name, latched = TOPICS[args.topic]
     msg_type = getattr(importlib.import_module(module), name)
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
     from ..nodes.client import echo
 
-    n = echo(args.topic, msg_type, lambda m: print(m, flush=True), count=args.count, timeout=args.timeout)
-    return 0 if n or not args.count else 1
+    # as `ros2 topic echo` matches a transient-local publisher: a late start still gets the current state
+    qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL) if latched else 10
+    n = echo(args.topic, msg_type, lambda m: print(m, flush=True), count=args.count, timeout=args.timeout, qos=qos)
+    return 0 if n or not args.count else 1  # ended by Ctrl-C or SIGTERM: 0
 
 
 def cmd_replay(args) -> int:
@@ -179,6 +241,21 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--log-mode", choices=("off", "trials", "failures", "all"))
     p.add_argument("--timeout", type=float, default=3600.0, help="cancel the goal after this many seconds")
     p.add_argument("--json", action="store_true", help="print the result message as JSON")
+    p = kinds.add_parser("optimize", help="an Optimize goal to optimizer_node; prints feedback per generation "
+                         "and the result")
+    p.set_defaults(func=cmd_send_optimize)
+    p.add_argument("experiment", nargs="?", help="experiment (omit with --resume)")
+    p.add_argument("--method", choices=("cmaes", "grid"))
+    p.add_argument("--budget", type=int)
+    p.add_argument("--popsize", type=int)
+    p.add_argument("--samples", type=int)
+    p.add_argument("--iterations", type=int)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--generations", dest="max_generations", type=int)
+    p.add_argument("--resume", metavar="DIR", help="run directory of an interrupted optimisation to continue")
+    p.add_argument("--action", default="optimize", help="the Optimize action's name")
+    p.add_argument("--timeout", type=float, default=86400.0, help="cancel the goal after this many seconds")
+    p.add_argument("--json", action="store_true", help="print the result message as JSON")
     p = kinds.add_parser("disturbance", help="publish a Disturbance for simulator_node")
     p.set_defaults(func=cmd_send_disturbance)
     p.add_argument("values", nargs="+", metavar="NAME=VALUE", help="physical values, e.g. push_x=150")
@@ -188,10 +265,10 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("values", nargs="+", metavar="NAME=VALUE")
     p.add_argument("--service", default="evaluate")
     p = subparsers.add_parser("echo", help="print messages a node publishes (status, outcome, joint_states, "
-                              "base_pose)")
+                              "base_pose, robot_description, tf)")
     p.set_defaults(func=cmd_echo)
     p.add_argument("topic", help=f"one of {', '.join(sorted(TOPICS))}")
-    p.add_argument("--count", type=int, default=0, help="stop after N messages (0 = until Ctrl-C)")
+    p.add_argument("--count", type=int, default=0, help="stop after N messages (0 = until Ctrl-C or SIGTERM)")
     p.add_argument("--timeout", type=float, default=0.0, help="stop after S seconds (0 = no limit)")
     p = add_command(subparsers, "replay", cmd_replay, "republish logged trials on joint_states over ROS 2 (replay_node)")
     p.add_argument("log", help="MCAP log of a run")

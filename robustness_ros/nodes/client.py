@@ -1,28 +1,64 @@
-"""Client side of the project's nodes: send a MinRad goal, a disturbance, an Evaluate request,
-or echo a topic. Used by the demo and by ``robustness send`` / ``robustness echo`` (the
+"""Client side of the project's nodes: send a MinRad or Optimize goal, a disturbance, an
+Evaluate request, or echo a topic; SIGINT and SIGTERM end each cleanly (a goal is cancelled
+by id first). Used by the demo and by ``robustness send`` / ``robustness echo`` (the
 embedded set-up's stand-ins for ``ros2 action send_goal`` / ``ros2 topic pub`` /
 ``ros2 service call`` / ``ros2 topic echo``).
 """
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+import uuid
 from collections.abc import Callable
 
 import rclpy
+from action_msgs.srv import CancelGoal
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from .goals import GoalClient, ResultRetry, expired
 
 
+class StopSignals:
+    """While inside, SIGINT and SIGTERM only set :attr:`caught` (the signal's number), so a
+    client loop can end its work through a still-working ROS context (cancel its goal)
+    instead of dying mid-call. Installed from the main thread only; the previous handlers
+    come back on leaving."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.caught: int | None = None
+        self._previous: dict = {}
+
+    def __call__(self) -> bool:
+        return self.caught is not None
+
+    def _handle(self, signum, _frame) -> None:
+        self.caught = signum
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
 class ClientNode:
-    """A short-lived node with its own executor, spun by the calling thread only."""
+    """A short-lived node with its own executor, spun by the calling thread only. The context
+    it starts has no rclpy signal handlers (a signal must not shut ROS down under a goal
+    that still has to be cancelled): the caller decides what a signal does (:class:`StopSignals`)."""
 
     def __init__(self, name: str):
         self._owns_context = not rclpy.ok()
         if self._owns_context:
-            rclpy.init()
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node(name)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -30,6 +66,13 @@ class ClientNode:
     def spin_until(self, future, timeout: float):
         self.executor.spin_until_future_complete(future, timeout_sec=timeout)
         return future.result() if future.done() else None
+
+    def spin_while(self, busy: Callable[[], bool], timeout: float, step: float = 0.1) -> bool:
+        """Spin while ``busy()`` is true, at most ``timeout`` s; True when it turned false."""
+        deadline = time.monotonic() + timeout
+        while busy() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=step)
+        return not busy()
 
     def close(self):
         self.executor.shutdown()
@@ -44,42 +87,76 @@ class ClientNode:
         self.close()
 
 
-def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str = "minrad",
-                     discovery_timeout: float = 60.0, timeout: float = 3600.0):
-    """Send a ``MinRad`` goal and wait for its result (cancelling it on timeout or Ctrl-C).
-    Returns the result message; raises ``TimeoutError`` / ``RuntimeError`` with a reason."""
-    from robustness_interfaces.action import MinRad
+class GoalInterrupted(Exception):
+    """A signal stopped a goal: it was cancelled by id. ``acknowledged`` tells whether the
+    server confirmed the cancel within the bound; ``result`` is the goal's (partial) result
+    message when it arrived, else None."""
 
-    with ClientNode("robustness_minrad_client") as client:
-        action_client = GoalClient(client.node, MinRad, action)
+    def __init__(self, signum: int, goal_id: str, acknowledged: bool, result=None):
+        self.signum, self.goal_id, self.acknowledged, self.result = signum, goal_id, acknowledged, result
+        super().__init__(f"{signal.Signals(signum).name}: goal {goal_id} "
+                         + ("cancelled" if acknowledged else "cancel requested, not acknowledged"))
+
+
+CANCEL_TIMEOUT = 10.0  # s to wait for the server to acknowledge a cancel, and again for the result
+
+
+def send_goal(action_type, action: str, goal, on_feedback: Callable | None = None, *,
+              discovery_timeout: float = 60.0, timeout: float = 3600.0):
+    """Send a goal to ``action`` and wait for its result; returns the result message.
+
+    SIGINT or SIGTERM while waiting cancel the goal by its id, wait (at most
+    :data:`CANCEL_TIMEOUT` s each) for the server to acknowledge the cancel and for the
+    partial result, and raise :class:`GoalInterrupted`. A timeout cancels the goal too and
+    raises ``TimeoutError``; other failures raise ``RuntimeError`` with a reason."""
+    with StopSignals() as stop, ClientNode("robustness_goal_client") as client:
+        action_client = GoalClient(client.node, action_type, action)
         try:
-            if not action_client.wait_for_server(timeout_sec=discovery_timeout):
+            if not client.spin_while(lambda: not action_client.server_is_ready() and not stop(), discovery_timeout):
                 raise TimeoutError(f"no {action} action server found over DDS within {discovery_timeout:g} s")
+            if stop():
+                raise GoalInterrupted(stop.caught, "(not sent)", True)
             feedback = (lambda msg: on_feedback(msg.feedback)) if on_feedback else None
-            handle = action_client.send(goal, feedback_callback=feedback, wait=client.spin_until, timeout=timeout)
+            handle = action_client.send(goal, feedback_callback=feedback, wait=client.spin_until, timeout=timeout,
+                                        should_stop=stop)
+            if handle is None:  # a signal before the acceptance: GoalClient cancels it by id if it runs
+                raise GoalInterrupted(stop.caught, "(not accepted yet)", False)
             if not handle.accepted:
                 raise RuntimeError("the goal was not accepted")
             answers = []
             handle.get_result_async().add_done_callback(answers.append)
             overdue = ResultRetry(action_client)  # a lost result answer is asked for again
             deadline = time.monotonic() + timeout
-            try:
-                while not answers and time.monotonic() < deadline:
-                    client.executor.spin_once(timeout_sec=0.1)
-                    overdue.poll(handle, answers.append)
-            except KeyboardInterrupt:
-                pass
+
+            def waiting() -> bool:
+                overdue.poll(handle, answers.append)
+                return not answers and not stop()
+
+            client.spin_while(waiting, timeout)
             response = answers[0].result() if answers else None
-            if response is None:
-                client.spin_until(handle.cancel_goal_async(), 10.0)
-                response = client.spin_until(handle.get_result_async(), 10.0)
-                if response is None:
+            if response is None:  # a signal or the timeout: cancel by id, bounded waits
+                goal_id = uuid.UUID(bytes=bytes(handle.goal_id.uuid)).hex
+                cancel = client.spin_until(handle.cancel_goal_async(), CANCEL_TIMEOUT)
+                acknowledged = cancel is not None and cancel.return_code in (CancelGoal.Response.ERROR_NONE,
+                                                                             CancelGoal.Response.ERROR_GOAL_TERMINATED)
+                client.spin_while(lambda: not answers, CANCEL_TIMEOUT)
+                result = answers[0].result().result if answers else None
+                if stop():
+                    raise GoalInterrupted(stop.caught, goal_id, acknowledged, result)
+                if time.monotonic() >= deadline:
                     raise TimeoutError(f"no result within {timeout:g} s; the goal was cancelled")
             if expired(response):
                 raise RuntimeError("the result expired at the server before it was fetched (its result_timeout)")
             return response.result
         finally:
             action_client.destroy()
+
+
+def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str = "minrad", **kwargs):
+    """Send a ``MinRad`` goal (see :func:`send_goal`)."""
+    from robustness_interfaces.action import MinRad
+
+    return send_goal(MinRad, action, goal, on_feedback, **kwargs)
 
 
 def publish_once(topic: str, message, *, wait_for_subscriber: float = 10.0) -> bool:
@@ -115,21 +192,18 @@ def call_service(srv_type, name: str, request, *, timeout: float = 600.0, attemp
         raise TimeoutError(f"service {name} did not answer within {timeout:g} s")
 
 
-def echo(topic: str, msg_type, on_message: Callable, *, count: int = 0, timeout: float = 0.0) -> int:
-    """Call ``on_message`` for messages on ``topic`` until ``count`` arrived (0 = forever) or
-    ``timeout`` seconds passed (0 = no limit); returns how many arrived."""
+def echo(topic: str, msg_type, on_message: Callable, *, count: int = 0, timeout: float = 0.0, qos=10) -> int:
+    """Call ``on_message`` for messages on ``topic`` until ``count`` arrived (0 = forever),
+    ``timeout`` seconds passed (0 = no limit) or SIGINT/SIGTERM came; returns how many arrived."""
     received = [0]
 
     def callback(msg):
         received[0] += 1
         on_message(msg)
 
-    with ClientNode("robustness_echo") as client:
-        client.node.create_subscription(msg_type, topic, callback, 10)
+    with StopSignals() as stop, ClientNode("robustness_echo") as client:
+        client.node.create_subscription(msg_type, topic, callback, qos)
         deadline = time.monotonic() + timeout if timeout > 0 else float("inf")
-        try:
-            while (count == 0 or received[0] < count) and time.monotonic() < deadline:
-                client.executor.spin_once(timeout_sec=0.1)
-        except KeyboardInterrupt:
-            pass
+        while (count == 0 or received[0] < count) and time.monotonic() < deadline and not stop():
+            client.executor.spin_once(timeout_sec=0.1)
     return received[0]
