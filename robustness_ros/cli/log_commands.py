@@ -40,6 +40,8 @@ def add_log_commands(subparsers) -> None:
     p.add_argument("--trial", type=int, required=True, metavar="K", help="trial id (see `robustness inspect --trials`)")
     p.add_argument("--out", metavar="PNG", help="output image (default: <log>-trial<K>.png next to the log)")
     p.add_argument("--velocity", action="store_true", help="plot velocities instead of positions")
+    p.add_argument("--robot", action="store_true", help="draw the robot at a few instants from its logged link "
+                   "frames (/tf) instead")
     p.set_defaults(func=cmd_plot)
 
     p = subparsers.add_parser("recover", help="rebuild a truncated run log (e.g. after a crash)",
@@ -194,12 +196,29 @@ def plot_trial(log, trial_id: int, out: Path, velocity: bool = False) -> Path:
     return out
 
 
+def plot_robot_trial(log, trial_id: int, out: Path) -> Path:
+    """Draw the robot of one trial from the log's link frames (:mod:`...core.analysis.robot_view`)."""
+    from ..core.analysis.robot_view import plot_robot
+
+    info = log.trial(trial_id)
+    traj = log.trajectory(trial_id)
+    if traj.link_transforms is None:
+        raise LogReadError(f"{log.path}: trial {trial_id} has no link frames (/tf): only the pybullet robots "
+                           "log them, in logs written since format 2")
+    dist = ", ".join(f"{n}={v:.3g}" for n, v in zip(info.names, info.physical, strict=False))
+    return plot_robot(traj, out, title=f"{log.run_info.experiment} trial {info.trial_id}: {dist}; {info.outcome} "
+                                       f"after {info.sim_duration:.2f} s (from the log's /tf)")
+
+
 def cmd_plot(args) -> int:
     path = Path(args.log)
     out = Path(args.out) if args.out else path.with_name(f"{path.stem}-trial{args.trial}.png")
     try:
         with open_log(path) as log:
-            plot_trial(log, args.trial, out, velocity=args.velocity)
+            if args.robot:
+                plot_robot_trial(log, args.trial, out)
+            else:
+                plot_trial(log, args.trial, out, velocity=args.velocity)
     except LogReadError as exc:
         return _fail("plot", str(exc))
     except OSError as exc:

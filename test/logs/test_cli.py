@@ -79,3 +79,34 @@ def test_recover_cli(log_path, tmp_path, capsys):
     assert out.startswith(f"{fixed}: ") and "complete trials" in out and "torn tail" in out
     assert run(["inspect", str(fixed)]) == 0
     assert "experiment: synthetic_push" in capsys.readouterr().out
+
+
+def test_plot_robot_draws_a_real_laikago_trial_from_its_tf(tmp_path, capsys):
+    """`robustness plot LOG --trial K --robot` on a real log: the link frames the log holds,
+    composed to world poses, are a standing quadruped at t = 0 (trunk ~0.35 m up, toes on the
+    ground); the picture is written. A log without link frames is a one-line error."""
+    import numpy as np
+
+    from robustness_ros.core.analysis.robot_view import robot_snapshots
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.logs.reader import open_log
+    from robustness_ros.core.minrad.run import MinRadRun
+
+    with SerialPool() as pool:
+        result = MinRadRun.from_request("laikago_push", samples=2, iterations=1, seed=0,
+                                        log_directory=str(tmp_path)).execute(pool)
+    with open_log(result.log_path) as log:
+        failed = next(t.trial_id for t in log.trials if not t.recovered)
+        traj = log.trajectory(failed)
+    _, world = robot_snapshots(traj)
+    toes = [i for i, name in enumerate(traj.links) if name.startswith("toe")]
+    assert 0.3 < world[0, 0, 2] < 0.4
+    assert np.all(np.abs(world[0, toes, 2]) < 0.05)
+    out = tmp_path / "robot.png"
+    assert run(["plot", result.log_path, "--trial", str(failed), "--robot", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000 and out.read_bytes()[:4] == b"\x89PNG"
+    with SerialPool() as pool:  # an ODE system draws no robot: its log has no link frames
+        ode = MinRadRun.from_request("pendulum", samples=2, iterations=1, seed=0,
+                                     log_directory=str(tmp_path / "ode")).execute(pool)
+    assert run(["plot", ode.log_path, "--trial", "1", "--robot", "--out", str(tmp_path / "x.png")]) == 2
+    assert "has no link frames (/tf)" in capsys.readouterr().err

@@ -18,11 +18,11 @@ import numpy as np
 
 from ...dynamics.attractors import Attractor, ConvergenceMonitor, FixedPointDetector, check_expected
 from ...model.experiment import Experiment, ExperimentError
+from ...model.frames import to_parent_frames
 from ...model.options import Option, read_options
 from ...model.system import Trajectory, TrialResult
 from .description import robot_description
 from .disturbances import Disturbance, check_kinds
-from .frames import to_parent_frames
 from .world import BulletWorld, resolve_urdf
 
 POLISH = 1e-4   # a settled fixed point is stepped on until rms(velocity, acceleration) < POLISH * eps
