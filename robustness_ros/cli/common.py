@@ -72,12 +72,12 @@ def add_command(subparsers, name: str, func: Callable, help: str) -> argparse.Ar
     return p
 
 
-def progress(total: int | None, desc: str, quiet: bool, unit: str = "sim"):
-    """A progress bar on stderr, drawn only on a terminal (never with ``--quiet``)."""
-    from tqdm import tqdm
+def progress(total: float | None, desc: str, quiet: bool, unit: str = "sim"):
+    """Progress on stderr with the time left (:class:`.progress.Progress`): a bar on a
+    terminal, a line every 10 s elsewhere, nothing with ``--quiet``."""
+    from .progress import Progress
 
-    return tqdm(total=total, desc=desc, file=sys.stderr, disable=True if quiet else None, leave=False, unit=unit,
-                dynamic_ncols=True)
+    return Progress(total, desc, quiet, unit)
 
 
 @contextlib.contextmanager

@@ -22,6 +22,7 @@ from pathlib import Path
 from ..core.evaluation import make_pool
 from ..core.optimize.result import OptimizationResult
 from ..core.optimize.run import Optimization
+from ..core.optimize.search import default_popsize
 from ..core.optimize.settings import resolve_optimize
 from ..core.optimize.variance import radius_spread
 from .common import UsageError, add_command, experiment_args, load_experiment_arg, parameter_values, progress
@@ -88,7 +89,8 @@ def cmd_optimize(args) -> int:
             raise UsageError(f"--landscape {args.landscape}: not a grid result.json ({exc})") from None
     s = opt.settings
     with make_pool(args.workers or s.experiment.minrad.workers) as pool, \
-            progress(s.budget, f"optimize {s.experiment.name} ({s.method})", args.quiet, "eval") as bar:
+            progress(planned_evaluations(opt), f"optimize {s.experiment.name} ({s.method})", args.quiet,
+                     "eval") as bar:
         bar.update(opt.state.evaluations)
         sims = [opt.state.simulations]
 
@@ -109,6 +111,18 @@ def cmd_optimize(args) -> int:
     else:
         print(optimize_summary(result))
     return 0
+
+
+def planned_evaluations(opt) -> int:
+    """The evaluations the run will make if no other limit stops it first: the budget, or
+    fewer when a generation limit comes first (the progress estimate's total)."""
+    s = opt.settings
+    total = s.budget
+    if s.max_generations is not None:  # counted over the whole run, resumed or not
+        popsize = s.popsize or default_popsize(s.experiment.parameters.dim)
+        left = max(0, s.max_generations - opt.state.generations)
+        total = min(total, opt.state.evaluations + left * popsize)
+    return total
 
 
 def _postfix(rec, sims: int) -> str:
@@ -145,10 +159,11 @@ def cmd_variance(args) -> int:
     """Spread of R* over seeds against samples per radius (to choose n_s)."""
     experiment, params = _experiment(args, starts_as_defaults=False)
     samples = _ints(args.samples, "--samples")
+    # a run's cost grows with its samples per radius: count work in samples, so the estimate holds
     with make_pool(args.workers or experiment.minrad.workers) as pool, \
-            progress(len(samples) * args.repeats, f"variance {experiment.name}", args.quiet, "run") as bar:
+            progress(sum(samples) * args.repeats, f"variance {experiment.name}", args.quiet, "samples") as bar:
         study = radius_spread(experiment, pool, samples, args.repeats, parameters=params, iterations=args.iterations,
-                              seed=args.seed, on_run=lambda *_: bar.update(1))
+                              seed=args.seed, on_run=lambda n, *_: bar.update(n))
     plot = None
     if args.plot:
         from ..core.optimize.plots import plot_variance
