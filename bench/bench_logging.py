@@ -47,7 +47,16 @@ def synthetic_trial(rng, seconds: float, decimation: int) -> Trajectory:
     yaw = 0.05 * t
     pose = np.column_stack([0.1 * t, 0.02 * t, 0.45 + 0.01 * np.sin(5 * t), np.zeros(n), np.zeros(n),
                             np.sin(yaw / 2), np.cos(yaw / 2)]) + rng.normal(0, 1e-5, (n, 7))
-    return Trajectory(t=t, names=JOINTS, position=q, velocity=qd, base_pose=pose, effort=tau)
+    # the link frames a pybullet Laikago records: the base in world, 12 moving links, 4 fixed toes
+    links = ["chassis"] + [f"{leg}_{part}" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "upper", "lower", "toe")]
+    parents = ["world"] + [links[0] if k % 4 == 0 else links[k] for k in range(16)]
+    angle = np.concatenate([np.column_stack([q[:, 3 * leg:3 * leg + 3], np.zeros(n)]) for leg in range(4)], axis=1)
+    rel = np.zeros((n, 17, 7))
+    rel[:, 0] = pose
+    rel[:, 1:, 0], rel[:, 1:, 2] = 0.05, -0.2
+    rel[:, 1:, 4], rel[:, 1:, 6] = np.sin(angle / 2), np.cos(angle / 2)
+    return Trajectory(t=t, names=JOINTS, position=q, velocity=qd, base_pose=pose, effort=tau, links=links,
+                      link_parents=parents, link_transforms=rel)
 
 
 def bench_synthetic(trials: int, seconds: float, decimation: int, tmp: Path) -> dict:
@@ -126,7 +135,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a few seconds: fewer trials")
     parser.add_argument("--no-laikago", action="store_true", help="skip the real Laikago part")
+    parser.add_argument("--plot", metavar="PNG", help="save the real Laikago measurement as a figure")
     args = parser.parse_args(argv)
+    measured = []
     trials, seconds, pairs = (20, 2.0, 6) if args.quick else (100, 3.0, 24)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -163,7 +174,44 @@ def main(argv=None) -> int:
                   f"(log write alone {write / off:.1%}; the rest is the system recording its states)")
             print(f"    log size: {lk['bytes'] / 1024:.0f} KiB for {lk['sim_s']:.1f} simulated s = "
                   f"{lk['bytes'] / lk['sim_s'] / 1024:.1f} KiB per simulated second")
+            measured.append(lk)
+    if args.plot and measured:
+        print(f"\nfigure: {plot(measured, args.plot)}")
     return 0
+
+
+def plot(measured: list[dict], out: str) -> str:
+    """Wall time per trial with logging off and with everything logged, per decimation, and the
+    log size per simulated second."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, size) = plt.subplots(1, 2, figsize=(8.4, 3.2), gridspec_kw={"width_ratios": [2, 1]})
+    labels = [f"decimation {lk['decimation']}" for lk in measured]
+    x = np.arange(len(measured))
+    off = [1e3 * sum(lk["off"]) / lk["pairs"] for lk in measured]
+    write = [1e3 * sum(lk["write"]) / lk["pairs"] for lk in measured]
+    record = [1e3 * (sum(lk["on"]) - sum(lk["write"])) / lk["pairs"] for lk in measured]
+    ax.bar(x - 0.2, off, 0.38, label="log off", color="0.6")
+    ax.bar(x + 0.2, record, 0.38, label="log all: simulate + record", color="tab:blue")
+    ax.bar(x + 0.2, write, 0.38, bottom=record, label="log all: write", color="tab:orange")
+    for i, lk in enumerate(measured):
+        overhead = sum(lk["on"]) / sum(lk["off"]) - 1
+        ax.text(x[i] + 0.2, record[i] + write[i], f"{overhead:+.1%}", ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(x, labels)
+    ax.set_ylabel("wall time per trial [ms]")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(f"laikago_push, {measured[0]['pairs']} pushes, each logged off and all", fontsize=9)
+    size.bar(x, [lk["bytes"] / lk["sim_s"] / 1024 for lk in measured], 0.5, color="tab:green")
+    size.set_xticks(x, labels)
+    size.set_ylabel("log size [KiB per simulated s]")
+    size.set_title("size (joint states, base pose, /tf)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
 
 
 if __name__ == "__main__":

@@ -76,3 +76,29 @@ def test_robot_description_resolves_meshes_and_follows_the_design():
     bob = short.find("./link[@name='bob']/inertial/origin").get("xyz").split()
     assert float(bob[2]) == -0.5
     assert robot_description(load_experiment("pendulum"), {}) is None  # an ODE system draws no robot
+
+
+def test_the_base_link_frame_is_not_its_centre_of_mass(tmp_path):
+    """A base whose inertial origin is offset: its URDF frame (what /tf and a viewer use) is
+    the centre of mass pose moved back by that offset, so a fixed child sits at its joint
+    origin in it."""
+    from robustness_ros.core.systems.bullet.frames import LinkFrames
+    from robustness_ros.core.systems.bullet.world import BulletWorld
+
+    urdf = tmp_path / "offset.urdf"
+    urdf.write_text("""<?xml version="1.0"?>
+<robot name="offset">
+  <link name="base"><inertial><origin xyz="0.3 0.1 -0.2" rpy="0.4 0 0.2"/><mass value="2"/>
+    <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <link name="tip"><inertial><origin xyz="0 0 0"/><mass value="0.1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <joint name="fix" type="fixed"><parent link="base"/><child link="tip"/><origin xyz="0.5 0 0"/></joint>
+</robot>""")
+    world = BulletWorld(1 / 240)
+    body = world.load(str(urdf), (1.0, 2.0, 3.0), (0.0, 0.0, np.sin(0.3), np.cos(0.3)))
+    frames = LinkFrames(world.client, body)
+    poses = np.array(frames.world_poses())
+    assert frames.links == ["base", "tip"] and frames.parent_names == ["world", "base"]
+    np.testing.assert_allclose(poses[0, :3], [1.0, 2.0, 3.0], atol=1e-9)  # loadURDF places the URDF frame
+    assert same_pose(compose(inverse(poses[0]), poses[1]), np.array([0.5, 0, 0, 0, 0, 0, 1.0]))
+    world.close()

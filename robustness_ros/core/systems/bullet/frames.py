@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...model.frames import WORLD, compose, inverse
+from ...model.frames import WORLD, inverse
 
 
 class LinkFrames:
@@ -32,14 +32,19 @@ class LinkFrames:
         self.parent_names = [WORLD if p < 0 else self.links[p] for p in self.parents]
         self._joints = list(range(n))
         pos, orn = client.getDynamicsInfo(body, -1)[3:5]
-        self._base_from_com = inverse(np.array([*pos, *orn]))  # URDF base frame in the inertial frame
+        base = inverse(np.array([*pos, *orn]))  # the URDF base frame in the base's inertial frame
+        identity = np.allclose(base, [0, 0, 0, 0, 0, 0, 1])
+        self._base_offset = None if identity else (tuple(base[:3]), tuple(base[3:]))
 
-    def world_poses(self) -> np.ndarray:
-        """(L, 7) world poses of every link frame now."""
+    def world_poses(self) -> list[tuple]:
+        """World poses of every link frame now, one ``(x, y, z, qx, qy, qz, qw)`` tuple per
+        link (plain tuples: this runs at every recorded step, ~15 us for the Laikago)."""
         c = self.client
         pos, orn = c.getBasePositionAndOrientation(self.body)
-        rows = [compose(np.array([*pos, *orn]), self._base_from_com)]
+        if self._base_offset is not None:
+            pos, orn = c.multiplyTransforms(pos, orn, *self._base_offset)
+        rows = [pos + orn]
         if self._joints:
-            for state in c.getLinkStates(self.body, self._joints, computeForwardKinematics=True):
-                rows.append(np.array([*state[4], *state[5]]))
-        return np.array(rows)
+            rows += [state[4] + state[5]
+                     for state in c.getLinkStates(self.body, self._joints, computeForwardKinematics=True)]
+        return rows
