@@ -46,11 +46,11 @@ def inverse(a: np.ndarray) -> np.ndarray:
 
 def to_parent_frames(world: np.ndarray, parents: list[int]) -> np.ndarray:
     """(T, L, 7) world poses of links -> each link's pose in its parent's frame; ``parents``
-    holds each link's parent index (-1: the world)."""
-    out = world.copy()
-    for i, p in enumerate(parents):
-        if p >= 0:
-            out[:, i] = compose(inverse(world[:, p]), world[:, i])
+    holds each link's parent index (-1: the world). One vectorised step for all links."""
+    parents = np.asarray(parents)
+    rooted = parents < 0
+    out = compose(inverse(world[:, np.where(rooted, 0, parents)]), world)
+    out[:, rooted] = world[:, rooted]
     return out
 
 
