@@ -155,15 +155,42 @@ def optimize_summary(result: OptimizationResult) -> str:
     return "\n".join(lines)
 
 
+class SimulationPlan:
+    """The simulations a variance study will run, for its time estimate: at first
+    ``2 n_s n_i`` a run (the critical strategy's budget, plus a few checks it does not count);
+    once all runs of a samples value finished, the groups still to come are scaled by what
+    the last group took against that (larger ``n_s`` use less of it, so the estimate errs
+    long)."""
+
+    def __init__(self, samples: list[int], repeats: int, iterations: int):
+        self.repeats, self.iterations = repeats, iterations
+        self.caps = {n: 2 * n * iterations * repeats for n in samples}
+        self.used: dict[int, int] = {}     # simulations of the groups that finished
+        self.runs = dict.fromkeys(samples, 0)
+        self.scale = 1.0
+
+    def total(self) -> float:
+        return sum(self.used.get(n, cap * self.scale) for n, cap in self.caps.items())
+
+    def run_done(self, samples: int, bar) -> None:
+        self.runs[samples] += 1
+        if self.runs[samples] == self.repeats:  # the group is complete: what it really took
+            before = sum(self.used.values())
+            self.used[samples] = int(bar.n - before)
+            self.scale = self.used[samples] / self.caps[samples]
+            bar.set_total(self.total())
+
+
 def cmd_variance(args) -> int:
     """Spread of R* over seeds against samples per radius (to choose n_s)."""
     experiment, params = _experiment(args, starts_as_defaults=False)
     samples = _ints(args.samples, "--samples")
-    # a run's cost grows with its samples per radius: count work in samples, so the estimate holds
+    plan = SimulationPlan(samples, args.repeats, args.iterations or experiment.minrad.iterations)
     with make_pool(args.workers or experiment.minrad.workers) as pool, \
-            progress(sum(samples) * args.repeats, f"variance {experiment.name}", args.quiet, "samples") as bar:
+            progress(plan.total(), f"variance {experiment.name}", args.quiet, "sim") as bar:
         study = radius_spread(experiment, pool, samples, args.repeats, parameters=params, iterations=args.iterations,
-                              seed=args.seed, on_run=lambda n, *_: bar.update(n))
+                              seed=args.seed, on_trial=lambda _n: bar.update(1),
+                              on_run=lambda n, *_: plan.run_done(n, bar))
     plot = None
     if args.plot:
         from ..core.optimize.plots import plot_variance

@@ -4,8 +4,8 @@ On a terminal it is tqdm's bar (its ETA is the work left at the rate so far). El
 log file, CI, a pipe) there is no bar, so a line is printed every ``interval`` seconds
 (``ROBUSTNESS_PROGRESS_INTERVAL``, default 10; a run shorter than that prints none):
 ``optimize ellipsoid (cmaes): 12/40 eval, 10.2 s elapsed, ETA 23.8 s``. Work is counted in
-units of similar cost (evaluations; for ``variance`` a run weighs its samples per radius), so
-the estimate holds when the units differ in size.
+units of similar cost (evaluations; simulations for ``variance``, whose total is refined as
+runs finish: :meth:`Progress.set_total`), so the estimate holds when runs differ in size.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ class Progress:
         self.start = clock()
         self.interval = float(os.environ.get("ROBUSTNESS_PROGRESS_INTERVAL", 10.0)) if interval is None else interval
         self._last_line = self.start
+        self._printed = False
         tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.bar = None
         if tty and not quiet:
@@ -57,16 +58,30 @@ class Progress:
         if self.bar is not None:
             self.bar.update(n)
         if self.lines and self.clock() - self._last_line >= self.interval:
-            self._last_line = self.clock()
-            print(self.line(), file=self.stream, flush=True)
+            self._print()
+
+    def _print(self) -> None:
+        self._last_line = self.clock()
+        self._printed = True
+        print(self.line(), file=self.stream, flush=True)
+
+    def set_total(self, total: float) -> None:
+        """A better estimate of the whole work (e.g. once part of it showed its real size)."""
+        self.total = total
+        if self.bar is not None:
+            self.bar.total = total
+            self.bar.refresh()
 
     def set_postfix_str(self, text: str, refresh: bool = True) -> None:
         if self.bar is not None:
             self.bar.set_postfix_str(text, refresh=refresh)
 
     def close(self) -> None:
+        """End the bar; after progress lines, one last line with the final count."""
         if self.bar is not None:
             self.bar.close()
+        if self.lines and self._printed and self._last_line != self.clock():
+            self._print()
 
     def __enter__(self) -> Progress:
         return self

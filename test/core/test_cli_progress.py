@@ -51,7 +51,13 @@ def test_long_commands_print_their_estimate_when_not_on_a_terminal(command, tmp_
                          timeout=300, env=env)
     assert out.returncode == 0, out.stderr
     lines = out.stderr.strip().splitlines()
-    unit, total = ("samples", 36) if command[0] == "variance" else ("eval", 8)  # 2 generations of 4 < budget 12
-    assert lines and all(f"/{total} {unit}, " in line and ", ETA " in line for line in lines), out.stderr
-    assert lines[-1].startswith(f"{command[0]} ellipsoid") and f"{total}/{total} {unit}" in lines[-1]
-    assert "ETA 0.0 s" in lines[-1]
+    assert lines and all(line.startswith(f"{command[0]} ellipsoid") and ", ETA " in line for line in lines), \
+        out.stderr
+    done, total = (float(v) for v in lines[-1].split(": ")[1].split()[0].split("/"))
+    if command[0] == "optimize":  # 2 generations of 4, fewer than the budget of 12
+        assert (done, total) == (8, 8) and " eval, " in lines[-1] and "ETA 0.0 s" in lines[-1]
+    else:  # simulations, the total at first the runs' caps (2 n_s n_i each), then what the groups took
+        totals = [float(line.split("/")[1].split()[0]) for line in lines]
+        assert totals[0] == 3 * 2 * (4 + 8) * 4 and " sim, " in lines[-1]
+        assert len(set(totals)) >= 2  # refined when the runs of n_s = 4 were done
+        assert done == total and "ETA 0.0 s" in lines[-1], lines

@@ -63,10 +63,11 @@ class VarianceStudy:
 def radius_spread(experiment, pool: EvaluationPool, samples: Sequence[int], repeats: int, *,
                   parameters: Mapping[str, float] | None = None, iterations: int | None = None, seed: int = 0,
                   on_run: Callable[[int, int, float], None] | None = None,
+                  on_trial: Callable[[int], None] | None = None,
                   should_stop: Callable[[], bool] | None = None) -> VarianceStudy:
     """R* of one design for seeds ``seed .. seed + repeats - 1`` at each ``samples`` value.
-    ``on_run(samples, seed, radius)`` is called after every run. Bad input raises
-    :class:`RequestError` naming the field."""
+    ``on_run(samples, seed, radius)`` is called after every run, ``on_trial(samples)`` after
+    every simulation (for progress). Bad input raises :class:`RequestError` naming the field."""
     if isinstance(samples, (int, np.integer)) or not samples:
         raise RequestError("samples", f"expected a non-empty list of samples per radius, got {samples!r}")
     if isinstance(repeats, bool) or not isinstance(repeats, (int, np.integer)) or repeats < 2:
@@ -80,8 +81,9 @@ def radius_spread(experiment, pool: EvaluationPool, samples: Sequence[int], repe
     t0 = time.monotonic()
     for s in settings:
         def run(k, s=s):
+            trial = None if on_trial is None else (lambda _record, n=s.samples: on_trial(n))
             result = run_experiment_minrad(exp, pool, parameters=design, settings=replace(s, seed=k),
-                                           should_stop=should_stop)
+                                           on_trial=trial, should_stop=should_stop)
             if on_run is not None:
                 on_run(s.samples, k, result.radius)
             return result
