@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import time
@@ -76,8 +77,6 @@ def test_replay_of_a_missing_log_says_so(tmp_path):
 
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 def test_looping_replay_stops_cleanly_on_a_signal(pendulum_log, sig):
-    import signal
-
     proc = subprocess.Popen([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
                              "-p", f"log:={pendulum_log}", "-p", "loop:=true", "-p", "rate:=5.0"],
                             cwd=ROOT, stderr=subprocess.PIPE, text=True)
@@ -91,3 +90,49 @@ def test_looping_replay_stops_cleanly_on_a_signal(pendulum_log, sig):
             proc.kill()
     err = proc.stderr.read()
     assert "Traceback" not in err and "terminate called" not in err, err
+
+
+def test_replay_of_a_robot_log_publishes_its_tf_and_robot_description(ros_context, tmp_path):
+    """A pybullet log replayed: /tf with the logged link frames and the log's URDF on
+    robot_description (latched: a subscriber that joins late still gets it)."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import String
+    from tf2_msgs.msg import TFMessage
+
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.logs.reader import open_log
+    from robustness_ros.core.minrad.run import MinRadRun
+
+    run = MinRadRun.from_request("bullet_pendulum", samples=2, iterations=1, seed=1, log_mode="all",
+                                 log_directory=str(tmp_path))
+    with SerialPool() as pool:
+        run.execute(pool)
+    with open_log(run.log_path) as log:
+        description = log.robot_description
+        trial = log.trials[-1].trial_id
+        expected = log.trajectory(trial)
+    node = Node("test_replay_tf", context=ros_context)
+    tf: list[TFMessage] = []
+    node.create_subscription(TFMessage, "tf", tf.append, 1000)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    proc = subprocess.Popen([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
+                             "-p", f"log:={run.log_path}", "-p", f"trial:={trial}", "-p", "loop:=true",
+                             "-p", "rate:=4.0"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        assert spin_until(executor, lambda: len(tf) > 20, timeout=60.0), "no /tf from the replay"
+        latched = []
+        qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(String, "robot_description", latched.append, qos)
+        assert spin_until(executor, lambda: latched, timeout=20.0), "no robot_description for a late subscriber"
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+        executor.shutdown()
+        node.destroy_node()
+    assert latched[0].data == description and "<robot" in description
+    m = tf[-1]
+    assert [(t.header.frame_id, t.child_frame_id) for t in m.transforms] == list(
+        zip(expected.link_parents, expected.links, strict=True))
+    bob = [t.transform.rotation for m in tf for t in m.transforms if t.child_frame_id == "bob"]
+    assert len({round(q.y, 6) for q in bob}) > 5  # the pendulum swings in the replayed frames
