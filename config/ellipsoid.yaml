@@ -37,5 +37,5 @@ optimize:
   budget: 40
   resolution: 9
 log:
-  mode: trials
+  mode: all
   decimation: 1

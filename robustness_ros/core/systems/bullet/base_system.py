@@ -22,10 +22,12 @@ from ...dynamics.attractors import Attractor, check_expected
 from ...dynamics.loop import run_until_decided, settle_fixed_point
 from ...dynamics.recovery import RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
+from ...model.frames import to_parent_frames
 from ...model.options import Option, read_options
 from ...model.system import Trajectory, TrialResult
+from .description import robot_description
 from .disturbances import Disturbance, check_kinds
-from .world import BulletWorld
+from .world import BulletWorld, resolve_urdf
 
 
 class SettleError(RuntimeError):
@@ -123,7 +125,7 @@ class BulletSystem:
 
         def keep(step: int) -> None:
             if len(rows) < self.max_record:
-                rows.append(self.record_row(step * self.dt))
+                self._record(rows, step * self.dt)
 
         trial = _Trial(self, plan)
         decision = run_until_decided(trial, self.rule, self.attractor, converge_from=plan.forcing_steps,
@@ -173,10 +175,28 @@ class BulletSystem:
         inf fail the comparison)."""
         return not sum(map(abs, x)) < limit
 
+    def _record(self, rows: list, t: float) -> None:
+        """One recorded step: :meth:`record_row` plus the world poses of the link frames."""
+        rows.append((*self.record_row(t), self.robot.frames.world_poses()))
+
     def trajectory(self, rows: list) -> Trajectory:
-        t, pos, vel, pose, effort = (np.array(col) for col in zip(*rows, strict=True))
+        t, pos, vel, pose, effort, links = (np.array(col) for col in zip(*rows, strict=True))
+        frames = self.robot.frames
         return Trajectory(t=t, names=self.joint_names(), position=pos, velocity=vel,
-                          base_pose=pose if pose.ndim == 2 and pose.shape[1] == 7 else None, effort=effort)
+                          base_pose=pose if pose.ndim == 2 and pose.shape[1] == 7 else None, effort=effort,
+                          links=list(frames.links), link_parents=list(frames.parent_names),
+                          link_transforms=to_parent_frames(links, frames.parents))
+
+    @classmethod
+    def describe(cls, experiment: Experiment, parameters: Mapping[str, float]) -> str:
+        """The ``robot_description`` (URDF text) of this system for ``parameters``, without a
+        world (the log of a run is opened where no system is built)."""
+        settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
+        return robot_description(resolve_urdf(settings["urdf"]))
+
+    def robot_description(self) -> str:
+        """The ``robot_description`` of the robot as it is now (the simulator node publishes it)."""
+        return self.describe(self.experiment, self.parameters)
 
     def close(self) -> None:
         self.world.close()
