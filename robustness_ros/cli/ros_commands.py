@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 
-from ..core.minrad.wording import lower_end, upper_end
+from ..core.minrad.wording import brief, lower_end, upper_end
 from .common import UsageError, add_command
 
 TOPICS = {  # topic -> (package.module, type name, latched: the publisher keeps the last message)
@@ -96,7 +96,7 @@ def cmd_send_minrad(args) -> int:
         result = send_minrad_goal(goal, on_feedback, timeout=args.timeout)
     except GoalInterrupted as stop:
         partial = stop.result
-        bracket = (f"; partial R* in [{partial.radius_lower:.4g}, {partial.radius_upper:.4g}] after "
+        bracket = (f"; partial result {brief(partial.radius_lower, partial.radius_upper)} after "
                    f"{partial.simulations} simulations") if partial is not None else ""
         return _interrupted(stop, bracket)
     if args.json:
@@ -149,7 +149,7 @@ def cmd_send_optimize(args) -> int:
     elif result.success:
         best = ", ".join(f"{n} = {v:.5g}" for n, v in zip(result.parameter_names, result.best_parameters,
                                                           strict=True))
-        print(f"[result] best {best}: R* in [{result.best_radius_lower:.5g}, {result.best_radius_upper:.5g}] "
+        print(f"[result] best {best}: {brief(result.best_radius_lower, result.best_radius_upper)} "
               f"after {result.evaluations} evaluations in {result.generations} generations ({result.message})")
         print(f"[result] report {result.report_path}")
     else:

@@ -23,6 +23,7 @@ from pathlib import Path
 from robustness_interfaces.action import MinRad, Optimize
 
 from ..core.minrad.settings import MinRadSettings, RequestError
+from ..core.minrad.wording import brief
 from ..core.model.experiment import LOG_MODES
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
@@ -204,8 +205,8 @@ class OptimizerNode(GoalServer):
             return self.fail(goal_handle, "optimisation failed", exc, report_path=convert.absolute(opt.run_dir))
         msg = self.finish(goal_handle, convert.optimize_result(result), result.cancelled,
                           "the result is the best so far")
-        log.info(f"Optimize {settings.experiment.name}: best R* in [{msg.best_radius_lower:.4f}, "
-                 f"{msg.best_radius_upper:.4f}] after {result.evaluations} evaluations ({msg.message})")
+        log.info(f"Optimize {settings.experiment.name}: best {brief(msg.best_radius_lower, msg.best_radius_upper)} "
+                 f"after {result.evaluations} evaluations ({msg.message})")
         return msg
 
     def _claim(self, run_dir) -> str:

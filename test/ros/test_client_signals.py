@@ -108,7 +108,7 @@ def test_send_minrad_cancels_its_goal_on_a_signal(ros_context, server, sig):
         assert "Traceback" not in err and "Exception" not in err, err
         assert sum(line.startswith("[interrupted]") for line in lines) == 1
         goal = interrupted_goal(lines, sig)
-        assert "partial R* in [" in lines[-1]
+        assert "partial result R* <= " in lines[-1] and "(certified)" in lines[-1]
         assert wait_for(lambda: statuses.by_action["minrad"].get(goal) == GoalStatus.STATUS_CANCELED, 10.0), \
             statuses.by_action
         assert_idle(server.pid)

@@ -36,6 +36,12 @@ def lower_end(radius_lower: float, samples: int, bound: float | None, confidence
             f"that sphere is below {bound:.3g} with {confidence:.0%} confidence")
 
 
+def brief(radius_lower: float, radius_upper: float) -> str:
+    """Both ends in one phrase, for a line that has no room for the disturbance:
+    ``R* <= 0.7188 (certified), no failure sampled at 0.6875``."""
+    return f"R* <= {radius_upper:.5g} (certified), no failure sampled at {radius_lower:.5g}"
+
+
 def result_lines(result, units: Sequence[str] = ()) -> list[str]:
     """Both statements for a :class:`~.result.MinRadResult`."""
     closest = [] if result.closest_failure is None else list(result.closest_failure)
