@@ -126,8 +126,10 @@ def test_the_caller_keeps_cheap_jobs_and_a_last_task_nothing_else_waits_for():
     unknown = job(16, key="new")
     assert s.is_local(unknown, [unknown])         # never measured: its first trial measures it here
     s.learn("new-batch", True)
-    unknown_batch = job(16, key="new-batch")
-    assert not s.is_local(unknown_batch, [unknown_batch])  # a batch's cost is not its trials' sum
+    sphere = job(16, key="new-batch")
+    assert s.is_local(sphere, [sphere])  # a small first batch measures the BatchSystem here
+    grid = job(1000, key="new-batch")
+    assert not s.is_local(grid, [grid])  # a large one is split at once (its cost is not its trials' sum)
     s.learn("costly", True)
     batch = job(40, key="costly")
     assert s.tasks_left(batch) == 2 and not s.is_local(batch, [batch])

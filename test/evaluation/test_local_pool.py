@@ -51,8 +51,9 @@ def test_make_pool_gives_a_run_a_local_pool_unless_it_needs_trial_timeouts():
         ProcessPool(2, local=True, trial_timeout=1.0)
 
 
-def test_cheap_jobs_stay_in_the_caller_and_no_worker_is_started():
-    factory = ExperimentSystemFactory.from_experiment(load_experiment("analytic_ball", {"system.settings.batch": False}))
+@pytest.mark.parametrize("batch", [False, True])
+def test_cheap_jobs_stay_in_the_caller_and_no_worker_is_started(batch):
+    factory = ExperimentSystemFactory.from_experiment(load_experiment("analytic_ball", {"system.settings.batch": batch}))
     points = np.random.default_rng(0).uniform(-1, 1, (30, 2)) * np.array([200.0, 100.0])
     with ProcessPool(2, local=True) as pool, SerialPool() as serial:
         for _ in range(3):

@@ -15,8 +15,10 @@ tasks if fewer and no other job waits), so the caller keeps a job when
   spheres, ~30 % promised, ran 0.78x), or
 - it *cannot be split*: one task left and no other job waiting for workers (a minRad ray's one
   point), where a worker would only add the overhead, or
-- it is *not measured yet* and not a BatchSystem: its first trial runs in the caller to measure
-  the cost (a BatchSystem's first job goes to workers: one batch says nothing of ``a`` and ``b``).
+- it is *not measured yet*: a system's first trial runs in the caller to measure the cost, and
+  so does a BatchSystem's first job of at most ``FIRST_LOCAL`` trials (a minRad sphere: one
+  compiled batch of it takes milliseconds, less than forking the workers would; a larger first
+  job, a grid, goes to workers at once: one batch says nothing of ``a`` and ``b``).
 
 A system whose trial ever killed its worker never runs in the caller again.
 """
@@ -32,6 +34,7 @@ OVERHEAD = 0.5e-3    # s, per remote task before one is measured
 LOCAL_FACTOR = 4.0   # a split must save more than this many overheads
 SPLIT_GAIN = 0.4     # ... and this fraction of the job's cost (two workers save 0.5 at most)
 ALPHA = 0.3          # weight of a new measurement of the overhead
+FIRST_LOCAL = 64     # trials of a never-measured BatchSystem's job the caller runs to measure it
 HISTORY = 32         # recent (size, wall time) tasks a system's cost is fitted to
 
 
@@ -78,7 +81,7 @@ class Costs:
             return True
         fit = self._fit.get(key)
         if fit is None:
-            return not batch
+            return not batch or trials <= FIRST_LOCAL
         a, b = fit
         k = workers if others else max(1, min(workers, tasks))  # others keep the other workers busy
         saving = b * trials * (1.0 - 1.0 / k)
