@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 from ..core.evaluation import make_pool
+from ..core.minrad.wording import brief
 from ..core.optimize.result import OptimizationResult
 from ..core.optimize.run import Optimization
 from ..core.optimize.search import default_popsize
@@ -136,8 +137,8 @@ def optimize_summary(result: OptimizationResult) -> str:
     lines = [f"experiment      {result.experiment} ({result.method}, seed {result.settings.seed})"]
     if result.best is not None:
         b = result.best
-        lines.append(f"best            {_fmt_params(b.parameters)}: R* <= {b.radius_upper:.5g} (certified), no "
-                     f"failure in the samples at {b.radius:.5g} (candidate {b.index}, generation {b.generation})")
+        lines.append(f"best            {_fmt_params(b.parameters)}: {brief(b.radius, b.radius_upper)} "
+                     f"(candidate {b.index}, generation {b.generation})")
     if result.mean is not None:
         lines.append(f"CMA-ES mean     {_fmt_params(result.mean.parameters)} (sigma {result.mean.sigma:.3g})")
     lines.append(f"evaluations     {result.evaluations} in {result.generations} generations, "

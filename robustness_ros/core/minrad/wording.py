@@ -38,7 +38,9 @@ def lower_end(radius_lower: float, samples: int, bound: float | None, confidence
 
 def brief(radius_lower: float, radius_upper: float) -> str:
     """Both ends in one phrase, for a line that has no room for the disturbance:
-    ``R* <= 0.7188 (certified), no failure sampled at 0.6875``."""
+    ``R* <= 0.7188 (certified), no failure sampled at 0.6875``; equal ends mean nothing failed."""
+    if radius_lower >= radius_upper:
+        return f"no failure found up to |u| = {radius_upper:.5g} (R* may be larger)"
     return f"R* <= {radius_upper:.5g} (certified), no failure sampled at {radius_lower:.5g}"
 
 
