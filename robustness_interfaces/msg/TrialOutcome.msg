@@ -11,3 +11,4 @@ string reason              # why it failed ("" when it recovered), e.g. "base_he
 float64 sim_duration       # simulated seconds until the outcome was decided
 float64 wall_duration      # wall-clock seconds the trial took
 string phase               # the step that simulated it (origin, bisection, probe; critical: search, ray, ..., verify)
+bool counted               # false: it ran past its batch's deciding failure and is in no count or radius

@@ -106,6 +106,10 @@ def cmd_inspect(args) -> int:
             n_rec = sum(t.recovered for t in log.trials)
             print(f"trials: {len(log.trials)} ({n_rec} recovered, {len(log.trials) - n_rec} failed)   "
                   f"trajectories: {with_traj} ({sum(steps.values())} steps)")
+            uncounted = sum(not t.counted for t in log.trials)
+            if uncounted:
+                print(f"not counted: {uncounted} of the trials ran past the failure that decided their batch "
+                      "(or ahead of need, never asked for); they are in no count or radius")
             outcomes = log.outcomes_by_reason()
             if outcomes:
                 print("outcomes: " + ", ".join(f"{k} {v}" for k, v in outcomes.most_common()))
@@ -128,11 +132,12 @@ def cmd_inspect(args) -> int:
                       f"statistical lower end {_fmt(last.radius_lower)} (the run did not finish)")
             if args.trials:
                 print("trials:")
-                print(f"  {'id':>5} {'it':>3} {'radius':>8} {'outcome':>14} {'sim s':>7} {'steps':>6}  disturbance")
+                print(f"  {'id':>5} {'it':>3} {'radius':>8} {'outcome':>14} {'counted':>7} {'sim s':>7} {'steps':>6}"
+                      "  disturbance")
                 for t in log.trials:
                     dist = ", ".join(f"{n}={v:.4g}" for n, v in zip(t.names, t.physical, strict=False))
                     print(f"  {t.trial_id:>5} {t.iteration:>3} {_fmt(t.radius):>8} {t.outcome:>14} "
-                          f"{t.sim_duration:>7.3f} {steps.get(t.trial_id, 0):>6}  {dist}")
+                          f"{'yes' if t.counted else 'no':>7} {t.sim_duration:>7.3f} {steps.get(t.trial_id, 0):>6}  {dist}")
     except LogReadError as exc:
         return _fail("inspect", str(exc))
     except OSError as exc:

@@ -249,7 +249,7 @@ def trial_outcome(trial_id: int, space: DisturbanceSpace, disturbance: np.ndarra
     outcome = TrialOutcome(trial_id=trial_id, names=list(space.names), normalized=normalized,
                         physical=[float(v) for v in disturbance], recovered=bool(result.recovered),
                         reason=result.reason, sim_duration=float(result.sim_duration), wall_duration=wall_duration,
-                        radius=float(np.linalg.norm(normalized)))
+                        radius=float(np.linalg.norm(normalized)), counted=True)
     outcome.header.frame_id = f"trial_{trial_id}"  # as in the logs: not a pose, so the trial's id
     return outcome
 

@@ -144,6 +144,35 @@ def test_trials_after_the_deciding_failure_are_not_run(pool):
 
 
 @pytest.mark.parametrize("pool", ALL, indirect=True)
+@pytest.mark.parametrize("batch", [False, True])
+def test_trials_run_past_the_deciding_failure_are_delivered_as_extra(pool, reference, batch):
+    """With on_extra every trial that ran comes back: the decided prefix as before, the rest
+    (run before the failure was known, or in its vectorised batch) as extra, each with its
+    true outcome, in index order in the calling thread, after the prefix."""
+    factory = ball(**{"system.settings.batch": batch})
+    want = truth(PHYSICAL)
+    first = want.index(False)
+    calls, threads = [], set()
+
+    def on(kind):
+        return lambda i, r: (calls.append((kind, i, r.recovered)), threads.add(threading.get_ident()))
+
+    for _ in range(2):  # the second time a BatchSystem's trials go in chunks
+        calls.clear()
+        ev = pool.evaluate(factory, PHYSICAL, on_result=on("result"), on_extra=on("extra"))
+        assert flags(ev) == want[: first + 1] == flags(reference.evaluate(factory, PHYSICAL))
+        extra = [(i, ok) for kind, i, ok in calls if kind == "extra"]
+        assert calls[: first + 1] == [("result", i, want[i]) for i in range(first + 1)]
+        assert calls[first + 1:] == [("extra", i, ok) for i, ok in extra]
+        assert [i for i, _ in extra] == sorted(ev.extra) and all(i > first for i, _ in extra)
+        assert all(ok == want[i] for i, ok in extra)
+        assert ev.executed == first + 1 + len(extra), "a trial that ran is missing"
+    assert threads == {threading.get_ident()}
+    if batch and isinstance(pool, SerialPool):  # one vectorised call ran them all
+        assert sorted(ev.extra) == list(range(first + 1, len(PHYSICAL)))
+
+
+@pytest.mark.parametrize("pool", ALL, indirect=True)
 def test_empty_and_malformed_batches(pool):
     factory = ball()
     ev = pool.evaluate(factory, np.zeros((0, 2)))

@@ -1,14 +1,19 @@
 """What every evaluation pool promises its callers, whatever runs the trials.
 
 ``pool.evaluate(factory, disturbances (n, d) physical, *, parameters=None, record=False,
-stop_on_failure=True, should_stop=None, on_result=None) -> Evaluation``:
+stop_on_failure=True, should_stop=None, on_result=None, on_extra=None) -> Evaluation``:
 
 - the trials run on the system ``factory`` builds, with the design ``parameters`` applied;
 - with ``stop_on_failure`` (minRad's rule) the results are the prefix up to and including
-  the lowest-index failure: later trials are not dispatched and running ones are discarded,
-  so the results never depend on the number of workers or on timing;
+  the lowest-index failure: later trials are not dispatched, so the results never depend on
+  the number of workers or on timing;
 - ``on_result(index, result)`` is called in the calling thread, in index order, for every
   decided trial; ``should_stop`` (a callable or a ``threading.Event``) cancels the call;
+- trials past the deciding failure that ran anyway (dispatched before it was known, or run
+  in one vectorised batch with it) are *extra*: not counted, but real simulations a log may
+  keep. With ``on_extra`` the call waits for the ones still running and then calls
+  ``on_extra(index, result)`` in the calling thread, in index order, for each; without it
+  running ones are abandoned. Either way ``Evaluation.extra`` has those that came back;
 - several threads may evaluate through one pool at once;
 - faults are failed trials with a reason (``exception: ...``, ``nan``, ``invalid_result``,
   ``worker_died``, ``timeout_wall``); a system that cannot be built raises in the caller.
@@ -39,11 +44,14 @@ class Evaluation:
     and including the first failure (all of them when every trial recovered), otherwise all.
     ``executed`` counts every simulation started for this call, including discarded ones and
     retries; ``cancelled`` says ``should_stop`` ended it early (``results`` is then partial).
+    ``extra`` maps the index of each trial past the deciding failure that came back to its
+    result (not counted; see the module docstring).
     """
 
     results: list[TrialResult] = field(default_factory=list)
     executed: int = 0
     cancelled: bool = False
+    extra: dict[int, TrialResult] = field(default_factory=dict)
 
     @property
     def first_failure(self) -> int | None:
@@ -57,10 +65,11 @@ class EvaluationPool:
 
     def evaluate(self, factory, disturbances, *, parameters: Mapping[str, float] | None = None,
                  record: bool = False, stop_on_failure: bool = True, should_stop: ShouldStop | None = None,
-                 on_result: OnResult | None = None) -> Evaluation:
+                 on_result: OnResult | None = None, on_extra: OnResult | None = None) -> Evaluation:
         """Run ``disturbances`` (physical, shape ``(n, d)``) on the system ``factory`` builds
         with ``parameters`` applied. ``on_result(index, result)`` is called in the calling
-        thread, in index order, for every decided trial."""
+        thread, in index order, for every decided trial, ``on_extra`` likewise for the trials
+        run past the deciding failure."""
         raise NotImplementedError
 
     def idle_workers(self) -> int:

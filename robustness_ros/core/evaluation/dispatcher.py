@@ -74,7 +74,7 @@ class DispatchedPool(EvaluationPool):
     # -- public -------------------------------------------------------------
 
     def evaluate(self, factory, disturbances, *, parameters=None, record=False, stop_on_failure=True,
-                 should_stop=None, on_result=None) -> Evaluation:
+                 should_stop=None, on_result=None, on_extra=None) -> Evaluation:
         disturbances = as_disturbances(disturbances)
         should_stop = as_should_stop(should_stop)
         out = Evaluation()
@@ -119,12 +119,18 @@ class DispatchedPool(EvaluationPool):
                     raise PoolError("the pool was closed during an evaluation")
                 if self._thread is not None and not self._thread.is_alive():
                     raise self._broken or PoolError("the evaluation pool's dispatcher stopped")
+            if on_extra is not None and job.stopped:
+                self._drain(job, should_stop)
         finally:
             with self._cond:
                 job.closed = True  # running tasks of it are discarded when they come back
                 out.executed = job.executed
+                out.extra = job.extra()
                 if job in self._jobs:
                     self._jobs.remove(job)
+        if on_extra is not None:
+            for i, r in out.extra.items():
+                on_extra(i, r)
         return out
 
     @property
@@ -195,7 +201,28 @@ class DispatchedPool(EvaluationPool):
                 if not job.decided():  # (another caller's local task ending notifies too)
                     self._cond.wait(POLL_INTERVAL)
             return
-        if job.decided() or not self._wheel.acquire(timeout=POLL_INTERVAL):
+        if not job.decided():
+            self._drive()
+
+    def _drain(self, job: Job, should_stop) -> None:
+        """Wait until the tasks of a job decided by its failure come back (their trials past
+        the failure are extra), unless the call is stopped or the pool fails meanwhile."""
+        while True:
+            with self._cond:
+                if job.running == 0 or job.error is not None or self._closing or self._broken is not None:
+                    return
+                if self._thread is not None:
+                    self._cond.wait(POLL_INTERVAL)
+            if self._thread is None:
+                self._drive()
+            elif not self._thread.is_alive():
+                return
+            if should_stop is not None and should_stop():
+                return
+
+    def _drive(self) -> None:
+        """Run one dispatch step in this caller's thread (backends that run tasks in the caller)."""
+        if not self._wheel.acquire(timeout=POLL_INTERVAL):
             return
         try:
             self._step(wait=False)

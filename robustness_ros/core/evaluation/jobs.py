@@ -2,8 +2,8 @@
 decided (the stop rule), and what happens to trials whose worker died.
 
 With ``stop_on_failure`` a job is decided by its lowest-index failure: nothing after it is
-dispatched, and results after it are ignored, so the decided prefix is the same whatever
-order the workers finish in.
+dispatched, and results after it are extra (kept apart, never counted), so the decided
+prefix is the same whatever order the workers finish in.
 """
 
 from __future__ import annotations
@@ -95,6 +95,13 @@ class Job:
         if self.error is None:
             self.error = error
         self.closed = True
+
+    def extra(self) -> dict[int, TrialResult]:
+        """Results past the deciding failure (stop_on_failure), by index in order: trials
+        that ran although they no longer count."""
+        if not self.stopped:
+            return {}
+        return {i: self.results[i] for i in sorted(self.results) if i >= self.decided_count}
 
     def decided(self) -> bool:
         return self.error is not None or self.stopped or self.decided_count == self.n

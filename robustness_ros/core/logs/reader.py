@@ -69,6 +69,7 @@ class TrialInfo:
     start_ns: int  # the trial's time origin on the log timeline (header.stamp)
     end_ns: int    # log time of the outcome, the trial's last instant
     phase: str = ""  # the step of the run that simulated it (empty in logs written before phases)
+    counted: bool = True  # False: run past its batch's deciding failure, in no count or radius (format 3)
 
     @property
     def outcome(self) -> str:
@@ -197,7 +198,8 @@ class LogFile:
                     normalized=np.asarray(m.normalized, dtype=float), physical=np.asarray(m.physical, dtype=float),
                     recovered=bool(m.recovered), reason=m.reason, sim_duration=float(m.sim_duration),
                     wall_duration=float(m.wall_duration), start_ns=stamp.sec * 1_000_000_000 + stamp.nanosec,
-                    end_ns=message.log_time, phase=str(getattr(m, "phase", ""))))
+                    end_ns=message.log_time, phase=str(getattr(m, "phase", "")),
+                    counted=bool(getattr(m, "counted", True))))
             elif channel.topic == "/iteration":
                 self.iterations.append(IterationInfo(
                     iteration=int(m.iteration), radius=float(m.radius), radius_lower=float(m.radius_lower),

@@ -62,7 +62,7 @@ from .topics import TOPICS, WORLD, channel_metadata
 log = logging.getLogger(__name__)
 
 MODES = ("off", "trials", "failures", "all")
-FORMAT_VERSION = "2"  # 2: /tf, /robot_description, /base_pose in frame world
+FORMAT_VERSION = "3"  # 2: /tf, /robot_description, /base_pose in frame world; 3: /trial counted
 LIBRARY = "robustness_ros mcap_log"
 DEFAULT_CHUNK_SIZE = 256 * 1024
 
@@ -90,6 +90,7 @@ atexit.register(_close_all)
 @dataclass
 class LogStats:
     trials: int = 0
+    uncounted: int = 0  # of them, trials that ran past a deciding failure (TrialOutcome.counted false)
     trajectories: int = 0
     steps: int = 0
     iterations: int = 0
@@ -215,7 +216,8 @@ class RunLog:
 
     def trial(self, record: TrialRecord) -> None:
         """Log one finished trial: its disturbance, its trajectory (when the mode wants it and
-        the result has one) and its outcome."""
+        the result has one) and its outcome, with ``counted`` from the record (False for a
+        trial that ran past its batch's deciding failure)."""
         if not self.enabled:
             return
         trial_id, result = int(record.trial_id), record.result
@@ -264,9 +266,10 @@ class RunLog:
                     "radius": float(record.radius), "names": self.names, "normalized": normalized,
                     "physical": physical, "recovered": bool(result.recovered), "reason": str(result.reason),
                     "sim_duration": float(result.sim_duration), "wall_duration": float(result.wall_duration),
-                    "phase": str(record.phase)}))
+                    "phase": str(record.phase), "counted": bool(record.counted)}))
                 self._cursor = end + (self.trial_gap_ns if steps is not None else 1_000_000)
                 self.stats.trials += 1
+                self.stats.uncounted += not record.counted
                 self._maybe_flush()
             except OSError as exc:
                 self._failed(exc)

@@ -48,6 +48,7 @@ def minimal_radius(
     should_stop: Callable[[], bool] | threading.Event | None = None,
     check: AttractorCheck | None = None,
     idle_workers: Callable[[], int] | None = None,
+    on_extra: Callable[[TrialRecord], None] | None = None,
 ) -> MinRadResult:
     """Run minRad with ``settings``. ``evaluate(physical (n, d), on_result=, should_stop=) -> Evaluation``
     simulates a batch with minRad's stop-on-first-failure rule (e.g. a partial
@@ -56,12 +57,15 @@ def minimal_radius(
     The ``critical`` strategy has its own run (:func:`~.critical.critical_radius`), which may
     use the pool's ``idle_workers()`` to simulate ray points ahead of need. With an
     attractor ``check`` (:mod:`.attractor_check`) its origin trial is the run's and its
-    trials are counted; without one the origin is simulated here."""
+    trials are counted; without one the origin is simulated here. ``on_extra`` receives the
+    trials that ran past a batch's deciding failure (``counted`` False, in no count or
+    radius; they take trial ids after the batch's counted ones)."""
     if settings.strategy == "critical":
         from .critical import critical_radius
 
         return critical_radius(evaluate, space, settings, on_trial=on_trial, on_iteration=on_iteration,
-                               should_stop=should_stop, check=check, idle_workers=idle_workers)
+                               should_stop=should_stop, check=check, idle_workers=idle_workers,
+                               on_extra=on_extra)
     should_stop = as_should_stop(should_stop)
     max_radius, iterations, confidence = settings.max_radius, settings.iterations, settings.confidence
     d = space.dim
@@ -83,9 +87,17 @@ def minimal_radius(
                 on_trial(TrialRecord(counts["trial_id"] + i, iteration, radius, normalized[i].copy(),
                                      physical[i].copy(), result, phase))
 
-        ev = evaluate(physical, on_result=on_result, should_stop=should_stop, stop_on_failure=stop_on_failure)
+        extras: list[tuple[int, TrialResult]] = []
+        extra = {"on_extra": lambda i, r: extras.append((i, r))} if on_extra is not None and stop_on_failure else {}
+        ev = evaluate(physical, on_result=on_result, should_stop=should_stop, stop_on_failure=stop_on_failure,
+                      **extra)
         seen.extend(ev.results)
         counts["trial_id"] += len(ev.results)
+        if extra:
+            for i, r in extras:
+                on_extra(TrialRecord(counts["trial_id"], iteration, radius, normalized[i].copy(), physical[i].copy(),
+                                     r, phase, counted=False))
+                counts["trial_id"] += 1
         counts["counted"] += len(ev.results)
         counts["total"] += ev.executed
         return ev

@@ -72,6 +72,7 @@ def run_experiment_minrad(
     on_iteration: OnIteration | None = None,
     should_stop: ShouldStop | None = None,
     factory=None,
+    on_extra: OnTrial | None = None,
     **fields,
 ) -> MinRadResult:
     """minRad on ``experiment``'s system through ``pool``, without a log.
@@ -79,7 +80,8 @@ def run_experiment_minrad(
     ``settings`` (or the ``fields`` of :meth:`MinRadSettings.for_experiment`: what is not
     given takes the experiment's ``minrad`` defaults); ``parameters`` are design parameters
     in physical units (unknown or out-of-bounds names raise a ``RequestError`` naming
-    ``parameters``); ``record`` asks systems for trajectories (they reach ``on_trial``)."""
+    ``parameters``); ``record`` asks systems for trajectories (they reach ``on_trial``);
+    ``on_extra`` gets the trials that ran but are not counted (a log keeps them)."""
     settings = settings if settings is not None else MinRadSettings.for_experiment(experiment, **fields)
     values = design_parameters(experiment, parameters)
     factory = factory or ExperimentSystemFactory.from_experiment(experiment)
@@ -88,7 +90,7 @@ def run_experiment_minrad(
     refuse_unstable(experiment, check)
     return minimal_radius(evaluate, experiment.space, settings, on_trial=on_trial, on_iteration=on_iteration,
                           should_stop=should_stop, check=check,
-                          idle_workers=getattr(pool, "idle_workers", None))
+                          idle_workers=getattr(pool, "idle_workers", None), on_extra=on_extra)
 
 
 def attractor_check(experiment: Experiment, evaluate, settings: MinRadSettings, *, on_trial: OnTrial | None = None,

@@ -60,16 +60,18 @@ def critical_radius(evaluate: Callable, space: DisturbanceSpace, settings: MinRa
                     on_iteration: Callable[[IterationRecord], None] | None = None,
                     should_stop: Callable[[], bool] | threading.Event | None = None,
                     check: AttractorCheck | None = None,
-                    idle_workers: Callable[[], int] | None = None) -> MinRadResult:
+                    idle_workers: Callable[[], int] | None = None,
+                    on_extra: Callable[[TrialRecord], None] | None = None) -> MinRadResult:
     """Run the critical strategy (see the module docstring) with ``settings``.
     ``evaluate(physical (n, d), on_result=, should_stop=, stop_on_failure=) -> Evaluation``;
     ``idle_workers()`` (the pool's) lets rays run points ahead of need (:mod:`.lookahead`).
-    With an attractor ``check`` its origin trial is the run's (counted, not simulated again)."""
+    With an attractor ``check`` its origin trial is the run's (counted, not simulated again).
+    ``on_extra`` receives the trials that ran but count for nothing (:mod:`.session`)."""
     s = settings
     d, r_max, h = space.dim, s.max_radius, s.resolution
     session = Session(evaluate, space, total=2 * s.samples * s.iterations, max_radius=r_max,
                       confidence=s.confidence, should_stop=as_should_stop(should_stop), on_trial=on_trial,
-                      on_iteration=on_iteration, idle_workers=idle_workers)
+                      on_iteration=on_iteration, idle_workers=idle_workers, on_extra=on_extra)
     rng = np.random.default_rng(s.seed)
     refine_budget = Budget(s.refine_budget if s.refine_budget is not None else s.samples * s.iterations)
     verify_samples = s.verify_samples if s.verify_samples is not None else 4 * s.samples
@@ -139,6 +141,7 @@ def critical_radius(evaluate: Callable, space: DisturbanceSpace, settings: MinRa
         state["cancelled"] = True
     except (OutOfBudget, _Done):
         pass
+    session.finish()
     return _result(session, settings, state, warnings)
 
 

@@ -49,6 +49,11 @@ class Lookahead:
         for p, r in zip(points, results, strict=False):
             self._kept[p.tobytes()] = r
 
+    def drain(self) -> list[tuple[np.ndarray, TrialResult]]:
+        """Every kept (point, result) never asked for, in the order they ran (then forgotten)."""
+        kept, self._kept = self._kept, {}
+        return [(np.frombuffer(k, dtype=float).copy(), r) for k, r in kept.items()]
+
     def take(self, points: np.ndarray) -> list[TrialResult] | None:
         """The kept results of every one of ``points`` (then forgotten), or ``None`` if any is missing."""
         keys = [p.tobytes() for p in points]

@@ -2,8 +2,9 @@
 
 ``MinRadRun.from_request`` validates a request (the experiment, the design and the
 :class:`~.settings.MinRadSettings`; errors name the field) before any log exists;
-``execute(pool, ...)`` runs minRad through the caller's pool, writes every trial and
-iteration to the log and always closes it, so a cancelled or failed run leaves a readable
+``execute(pool, ...)`` runs minRad through the caller's pool, writes every trial (the
+ones that ran past a deciding failure too, marked not counted) and iteration to the log
+and always closes it, so a cancelled or failed run leaves a readable
 file.
 """
 
@@ -85,7 +86,8 @@ class MinRadRun:
                 trial(rec)
             refuse_unstable(exp, check)  # the log keeps the trials that showed it
             result = minimal_radius(evaluate, exp.space, s, on_trial=trial, on_iteration=iteration,
-                                    should_stop=should_stop, check=check)
+                                    should_stop=should_stop, check=check,
+                                    on_extra=log.trial if log.enabled else None)
             log.summary(result.summary_fields(exp.name))
         result.log_path = self.log_path
         return result

@@ -6,6 +6,10 @@ trial there), checks ``should_stop`` and the budgets before sending, maps the po
 physical units, reports every decided trial (:class:`TrialRecord`) and every batch
 (:class:`IterationRecord`, its ``phase`` says which step sent it), keeps the closest failure
 seen (the certified upper end) and the uniform spheres (the profile and the lower end).
+With ``on_extra`` it also reports the trials that ran but count for nothing (``counted``
+False): those past a batch's deciding failure, and, at :meth:`Session.finish`, points run
+ahead that the run never asked for. Trial ids number every reported trial, so a log holds
+each simulation once.
 
 A batch's points are chosen before it is sent, from the run's generator and earlier results
 only, and the pool decides a stop-at-first-failure batch by its lowest-index failure, so the
@@ -50,7 +54,8 @@ class Session:
                  confidence: float, should_stop: Callable[[], bool] | None = None,
                  on_trial: Callable[[TrialRecord], None] | None = None,
                  on_iteration: Callable[[IterationRecord], None] | None = None,
-                 idle_workers: Callable[[], int] | None = None):
+                 idle_workers: Callable[[], int] | None = None,
+                 on_extra: Callable[[TrialRecord], None] | None = None):
         self.evaluate, self.space, self.d = evaluate, space, space.dim
         self.ahead = Lookahead(idle_workers)
         self.mask = np.array([dim.one_sided for dim in space.dimensions], dtype=bool)
@@ -59,6 +64,8 @@ class Session:
         self.total = Budget(total)
         self.max_radius, self.confidence = max_radius, confidence
         self.should_stop, self.on_trial, self.on_iteration = should_stop, on_trial, on_iteration
+        self.on_extra = on_extra
+        self._ahead_meta: dict[bytes, tuple[int, str]] = {}  # point run ahead -> (iteration, phase) of its batch
         self.simulations = 0          # decided (counted) trials
         self.executed = 0             # every trial started, discarded ones too
         self.phase_simulations: dict[str, int] = {}
@@ -121,11 +128,15 @@ class Session:
                 self.on_trial(TrialRecord(first_id + i, trial_iteration, float(np.linalg.norm(points[i])),
                                           points[i].copy(), physical[i].copy(), result, phase))
 
-        results, executed, cancelled = self._simulate(points, stop_on_failure, on_result, ahead)
+        extra: list[tuple[int, TrialResult]] = []
+        results, executed, cancelled = self._simulate(points, stop_on_failure, on_result, ahead, trial_iteration,
+                                                      phase, lambda i, r: extra.append((i, r)))
         flags = [bool(r.recovered) for r in results]
         self.results.extend(results)
         n = len(flags)
         self._trial_id += n
+        for i, r in extra:  # after the counted ones, in index order
+            self._report_extra(trial_iteration, points[i], physical[i], r, phase)
         self.simulations += n
         self.executed += executed
         self.phase_simulations[phase] = self.phase_simulations.get(phase, 0) + n
@@ -143,9 +154,26 @@ class Session:
             raise Cancelled
         return flags
 
-    def _simulate(self, points: np.ndarray, stop_on_failure: bool, on_result, ahead) -> tuple[list, int, bool]:
+    def _report_extra(self, iteration: int, point: np.ndarray, physical: np.ndarray, result: TrialResult,
+                      phase: str) -> None:
+        """Report a trial that ran but counts for nothing (it takes a trial id all the same)."""
+        if self.on_extra is None:
+            return
+        self.on_extra(TrialRecord(self._trial_id, iteration, float(np.linalg.norm(point)), point.copy(),
+                                  np.asarray(physical, dtype=float).copy(), result, phase, counted=False))
+        self._trial_id += 1
+
+    def finish(self) -> None:
+        """Report the points run ahead that the run never asked for (at its end, also a cancelled one)."""
+        for point, result in self.ahead.drain():
+            iteration, phase = self._ahead_meta.get(point.tobytes(), (len(self.history), "ahead"))
+            self._report_extra(iteration, point, self.space.to_physical(point[None])[0], result, phase)
+
+    def _simulate(self, points: np.ndarray, stop_on_failure: bool, on_result, ahead, iteration: int = 0,
+                  phase: str = "", on_extra=None) -> tuple[list, int, bool]:
         """(decided results of ``points``, trials started, cancelled): kept ones if all of
-        them were run ahead, else a pool batch carrying the ``ahead`` points too."""
+        them were run ahead, else a pool batch carrying the ``ahead`` points too. Trials
+        past the deciding failure go to ``on_extra(index, result)`` when a caller wants them."""
         kept = self.ahead.take(points)
         if kept is not None:
             for i, r in enumerate(kept):
@@ -161,10 +189,13 @@ class Session:
             if i < n:
                 on_result(i, result)
 
+        extra = {"on_extra": on_extra} if self.on_extra is not None and on_extra is not None else {}
         ev = self.evaluate(self.space.to_physical(batch), on_result=report, should_stop=self.should_stop,
-                           stop_on_failure=stop_on_failure)
+                           stop_on_failure=stop_on_failure, **extra)
         self.ahead.observe(ev.results)
         self.ahead.keep(batch[n:], ev.results[n:])
+        for p in batch[n:len(ev.results)]:
+            self._ahead_meta[p.tobytes()] = (iteration, phase)
         return ev.results[:n], ev.executed, ev.cancelled
 
     def uniform(self, radius: float, n: int, rng: np.random.Generator, phase: str, budget: Budget | None = None,

@@ -15,8 +15,9 @@ from .system import TrialResult
 
 @dataclass
 class TrialRecord:
-    """One finished (decided) trial, passed to ``on_trial``: the MCAP log and ROS feedback
-    hook in here. ``iteration`` is -1 for the zero-disturbance check."""
+    """One finished trial, passed to ``on_trial`` (decided, counted) or ``on_extra`` (run
+    past its batch's deciding failure: ``counted`` False, in no count or radius): the MCAP
+    log and ROS feedback hook in here. ``iteration`` is -1 for the zero-disturbance check."""
 
     trial_id: int
     iteration: int
@@ -25,6 +26,7 @@ class TrialRecord:
     disturbance: np.ndarray
     result: TrialResult
     phase: str = ""   # which step of the run simulated it (origin, search, ray, normal, step, es, verify)
+    counted: bool = True  # False: it ran past the deciding failure of its batch and decides nothing
 
 
 @dataclass

@@ -133,10 +133,11 @@ class PoolEvaluator:
                 run_log.iteration(rec)
 
         record = run_log is not None and run_log.record_trajectories
+        extra = run_log.trial if run_log is not None and run_log.enabled else None  # logged, not counted
         try:
             result = run_experiment_minrad(
                 self.experiment, self.pool, parameters=c.parameters, settings=replace(self.minrad, seed=c.seed),
-                record=record, on_trial=on_trial,
+                record=record, on_trial=on_trial, on_extra=extra,
                 on_iteration=on_iteration, should_stop=should_stop)
         except Exception as exc:  # a design the system cannot run is a bad design, not a crashed optimisation
             message = f"candidate {c.index}: {type(exc).__name__}: {exc}"[:500]
