@@ -3,6 +3,7 @@
 #
 #   ./run.sh demo     set up, then run the main job (MinRad demo over DDS on the default experiment)
 #   ./run.sh test     set up, then run the whole test suite
+#   ./run.sh test-under-load [ARGS]  the same with every core kept busy (what a loaded CI machine does)
 #   ./run.sh setup    only set up (idempotent: a second run with nothing changed takes seconds)
 #   ./run.sh lock     after changing requirements.in: install it and re-pin requirements.lock
 #   ./run.sh shell    a shell with the environment sourced
@@ -121,13 +122,40 @@ PY
   log "wrote requirements.lock ($(grep -vc '^#' "$ROOT/requirements.lock") packages)"
 }
 
+# Under load: one CPU hog per core at normal priority (it competes with the tests, as another
+# job on a shared machine would). Each hog is a shell loop of builtins that ends by itself when
+# this script is gone or after LOAD_MAX_SECONDS (default 5400, CI's limit), whichever comes first;
+# the script also ends them when the tests end. LOAD_PROCS overrides the number (default: cores).
+HOGS=()
+hogs_start() {
+  local n=${LOAD_PROCS:-$(nproc)} max=${LOAD_MAX_SECONDS:-5400}
+  for _ in $(seq "$n"); do
+    timeout "$max" sh -c 'while kill -0 "$1" 2>/dev/null; do :; done' hog "$$" &
+    HOGS+=($!)
+  done
+  log "under load: $n CPU hogs at normal priority (pids ${HOGS[*]}; each stops after ${max} s at most)"
+}
+hogs_stop() {
+  [ ${#HOGS[@]} -gt 0 ] && kill "${HOGS[@]}" 2>/dev/null; wait "${HOGS[@]}" 2>/dev/null; HOGS=()
+}
+test_under_load() {
+  setup; cd "$ROOT"
+  trap hogs_stop EXIT; trap 'exit 130' INT; trap 'exit 143' TERM
+  hogs_start
+  local rc=0
+  "$VENV/bin/python" -m pytest "$@" || rc=$?
+  hogs_stop
+  return "$rc"
+}
+
 cmd=${1:-demo}; shift || true
 case "$cmd" in
   setup) setup ;;
   lock) pip_install requirements.in -r "$ROOT/requirements.in" && freeze_lock ;;
   demo) setup; exec "$VENV/bin/python" -m robustness_ros.demo "$@" ;;
   test) setup; cd "$ROOT"; exec "$VENV/bin/python" -m pytest "$@" ;;
+  test-under-load) test_under_load "$@" ;;
   shell) setup; exec bash --rcfile <(echo "source '$ROOT/env.sh'; PS1='(robustness_ros) \w\$ '") -i ;;
   --) setup; exec "$@" ;;
-  *) sed -n '2,12p' "$0"; exit 2 ;;
+  *) sed -n '2,13p' "$0"; exit 2 ;;
 esac
