@@ -9,6 +9,11 @@ of a minRad sphere (the batch a run sends most), with where the rule sends each.
 
     python bench/bench_pool.py [--quick] [--workers 2] [--trials 120] [--cpu-ms 20]
     python bench/bench_pool.py --overhead [--repeats 200]
+    python bench/bench_pool.py --cancel [--repeats 20]
+
+``--cancel``: how promptly ``should_stop`` ends an evaluation (the test suite only checks
+that it does): from the stop, set at a random moment of a batch of 50 ms trials, to the
+call's return, serial and process pool side by side.
 """
 
 from __future__ import annotations
@@ -78,6 +83,28 @@ def overhead(repeats: int) -> None:
                   f"{b * 1e3:.3f} | {where} |")
 
 
+def cancel_latency(repeats: int, workers: int) -> None:
+    """Seconds from should_stop turning true to evaluate returning, per pool (median, max)."""
+    print("load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    exp = load_experiment("analytic_ball", {"system.settings.batch": False, "system.settings.sleep": 0.05})
+    factory = ExperimentSystemFactory.from_experiment(exp)
+    points = np.zeros((200, 2))
+    rng = np.random.default_rng(0)
+    with SerialPool() as serial, ProcessPool(workers) as pool:
+        rows = {}
+        for name, p in (("serial", serial), (f"{workers}-process", pool)):
+            p.evaluate(factory, points[:workers], stop_on_failure=False)  # warm up
+            lat = []
+            for _ in range(repeats):
+                at = time.perf_counter() + rng.uniform(0.1, 0.4)
+                p.evaluate(factory, points, stop_on_failure=False, should_stop=lambda at=at: time.perf_counter() >= at)
+                lat.append(time.perf_counter() - at)
+            rows[name] = lat
+        print("| pool | cancel latency median ms | max ms | (trial: 50 ms) |")
+        for name, lat in rows.items():
+            print(f"| {name} | {statistics.median(lat) * 1e3:.1f} | {max(lat) * 1e3:.1f} | |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--overhead", action="store_true", help="the per-task overhead and trial costs (see above)")
@@ -86,7 +113,11 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--trials", type=int, default=None)
     ap.add_argument("--cpu-ms", type=float, default=20.0)
+    ap.add_argument("--cancel", action="store_true", help="should_stop latency (see above)")
     args = ap.parse_args()
+    if args.cancel:
+        cancel_latency(min(args.repeats, 50), args.workers)
+        return
     if args.overhead:
         overhead(args.repeats)
         return

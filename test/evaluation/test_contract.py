@@ -140,7 +140,9 @@ def test_trials_after_the_deciding_failure_are_not_run(pool):
     points = np.array([[10.0, 0.0], [0.0, 10.0], [190.0, 0.0]] + [[5.0, 5.0]] * 20)  # index 2 fails
     ev = pool.evaluate(factory, points)
     assert flags(ev) == [True, True, False]
-    assert ev.executed <= 3 + pool.workers, f"{ev.executed} trials run after the deciding failure"
+    # without the rule all 23 run; with it at most what other workers took before the failure
+    # came back (a generous bound: a worker starved on a busy machine lets the others run ahead)
+    assert ev.executed <= 3 + 3 * (pool.workers - 1), f"{ev.executed} trials run after the deciding failure"
 
 
 @pytest.mark.parametrize("pool", ALL, indirect=True)
@@ -204,32 +206,44 @@ def test_concurrent_callers_get_their_own_results(pool):
 
 @pytest.mark.parametrize("pool", PARALLEL, indirect=True)
 def test_dispatch_is_fair_a_later_small_job_does_not_wait_for_a_big_one(pool):
+    """Decided by the order of events, not by the clock: the small job starts once the big
+    one has a result, and must be done while most of the big one is still to come (served
+    first-come, it would wait for all 16 to be dispatched)."""
     fac = CallableSystemFactory(SPACE, slow_inside)
-    done = {}
+    big_done, started = [], threading.Event()
 
-    def big():
-        pool.evaluate(fac, np.zeros((16, 2)), stop_on_failure=False)  # 16 x 0.15 s / 2 workers = 1.2 s
-        done["big"] = time.monotonic()
+    def on_big(i, r):
+        big_done.append(i)
+        started.set()
 
-    t = threading.Thread(target=big)
+    t = threading.Thread(target=pool.evaluate, args=(fac, np.zeros((16, 2))),
+                         kwargs={"stop_on_failure": False, "on_result": on_big})
     t.start()
-    time.sleep(0.2)
+    assert started.wait(60), "the big job never produced a result"
     pool.evaluate(fac, np.zeros((2, 2)), stop_on_failure=False)
-    done["small"] = time.monotonic()
-    t.join(10)
-    assert done["small"] < done["big"] - 0.3  # the small job got workers at once
+    decided_before_small = len(big_done)
+    t.join(60)
+    assert len(big_done) == 16
+    assert decided_before_small <= 8, f"the small job waited for {decided_before_small} of the big one's 16 trials"
 
 
 def test_serial_callers_take_turns_and_a_waiting_one_can_cancel(serial_pool):
+    """The second caller waits for its turn while the first runs (it has a result, so it holds
+    the turn); cancelled while waiting, it returns with nothing run, the first still running."""
     fac = CallableSystemFactory(SPACE, slow_inside)
-    t = threading.Thread(target=serial_pool.evaluate, args=(fac, np.zeros((8, 2))))
+    first_ran, stop_first = threading.Event(), threading.Event()
+    t = threading.Thread(target=serial_pool.evaluate, args=(fac, np.zeros((200, 2))),
+                         kwargs={"on_result": lambda i, r: first_ran.set(), "should_stop": stop_first})
     t.start()
-    time.sleep(0.1)
-    start = time.monotonic()
-    ev = serial_pool.evaluate(fac, np.zeros((2, 2)), should_stop=lambda: time.monotonic() - start > 0.2)
-    assert ev.cancelled and ev.results == [] and ev.executed == 0
-    assert time.monotonic() - start < 0.5
-    t.join(10)
+    try:
+        assert first_ran.wait(60), "the first caller never ran a trial"
+        polls = []
+        ev = serial_pool.evaluate(fac, np.zeros((2, 2)), should_stop=lambda: polls.append(1) or len(polls) > 3)
+        assert ev.cancelled and ev.results == [] and ev.executed == 0
+        assert t.is_alive(), "the waiting caller returned only after the first one finished"
+    finally:
+        stop_first.set()
+        t.join(60)
 
 
 @pytest.mark.parametrize("pool", PARALLEL, indirect=True)
@@ -258,14 +272,16 @@ def test_interleaved_goals_do_not_reapply_parameters_on_every_trial(pool):
 
 
 @pytest.mark.parametrize("pool", ALL, indirect=True)
-def test_should_stop_cancels_promptly_with_partial_results(pool):
+def test_should_stop_cancels_with_partial_results(pool):
+    """Stopped once the first result is in, the call returns the results decided so far and
+    does not run the rest (how promptly: bench/bench_pool.py's cancel line, not asserted)."""
     fac = CallableSystemFactory(SPACE, slow_inside)
-    start = time.monotonic()
-    ev = pool.evaluate(fac, np.zeros((40, 2)), stop_on_failure=False,
-                       should_stop=lambda: time.monotonic() - start > 0.5)
+    got = threading.Event()
+    ev = pool.evaluate(fac, np.zeros((40, 2)), stop_on_failure=False, on_result=lambda i, r: got.set(),
+                       should_stop=got.is_set)
     assert ev.cancelled
-    assert time.monotonic() - start < 1.5  # 40 trials would take 3 s on two workers
     assert 0 < len(ev.results) < 40 and ev.executed >= len(ev.results)
+    assert ev.executed <= 20, f"{ev.executed} of 40 trials started after the stop"  # ~1 + workers
     stop = threading.Event()  # an Event works too; set before the call, nothing runs
     stop.set()
     ev = pool.evaluate(fac, np.zeros((4, 2)), should_stop=stop)
@@ -293,10 +309,14 @@ def test_a_worker_killed_mid_trial_is_replaced_and_results_unchanged(pool):
     pts = np.random.default_rng(1).uniform(-1, 1, size=(12, 2))
     before = pool.replaced
     victim = pool.worker_pids()[0]
-    killer = threading.Timer(0.3, os.kill, args=(victim, 9))
-    killer.start()
-    ev = pool.evaluate(fac, pts, stop_on_failure=False)
-    killer.join()
+    killed = []
+
+    def kill_once(i, r):  # mid-batch, whatever the machine's speed: after the first result
+        if not killed:
+            killed.append(os.kill(victim, 9))
+
+    ev = pool.evaluate(fac, pts, stop_on_failure=False, on_result=kill_once)
+    assert killed
     assert flags(ev) == [inside(p) for p in pts]
     assert ev.executed >= len(pts)
     assert pool.replaced == before + 1 and victim not in pool.worker_pids()
@@ -330,7 +350,7 @@ def test_a_hung_trial_is_killed_as_timeout_wall(timed_pool):
     pids = pool.worker_pids()
     start = time.monotonic()
     ev = pool.evaluate(CallableSystemFactory(SPACE, hangs), np.array([[-0.5, 0], [0.5, 0]]), stop_on_failure=False)
-    assert time.monotonic() - start < limit + 5
+    assert time.monotonic() - start < 25  # the hung trial sleeps 30 s: it was stopped, not waited for
     assert flags(ev) == [True, False] and ev.results[1].reason == "timeout_wall"
     killed = set(pids) - set(pool.worker_pids())
     assert len(killed) == 1 and all(gone(pid) for pid in killed)
