@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
-import time
 
 import pytest
 
@@ -48,14 +46,15 @@ def decided(result) -> dict:
     return out
 
 
-def run(pool, experiment, overrides=None, **request):
-    """minRad through ``pool``; returns the result and every decided trial's reason."""
+def run(pool, experiment, overrides=None, then=None, **request):
+    """minRad through ``pool``; returns the result and every decided trial's reason
+    (``then(record)`` is called after each decided trial)."""
     reasons = []
     from robustness_ros.core.model.experiment import load_experiment
 
     exp = load_experiment(experiment, overrides)
     result = MinRadRun.from_request(exp, log_mode="off", **request).execute(
-        pool, on_trial=lambda rec: reasons.append(rec.result.reason))
+        pool, on_trial=lambda rec: (reasons.append(rec.result.reason), then and then(rec)))
     return result, reasons
 
 
@@ -68,13 +67,13 @@ def test_worker_sigkilled_mid_trial_is_replaced_and_the_result_is_unchanged(pool
     victim = pool.worker_pids()[0]
     before = pool.replaced
     fired = []
-    killer = threading.Timer(0.4, lambda: (os.kill(victim, signal.SIGKILL), fired.append(time.monotonic())))
-    start = time.monotonic()
-    killer.start()
-    result, _ = run(pool, "analytic_ball", slow, **request)
-    end = time.monotonic()
-    killer.join()
-    assert fired and start < fired[0] < end, "the kill did not land during the run"
+
+    def kill_after_the_fifth(rec):  # during the run whatever the machine's speed
+        if len(fired) == 0 and rec.trial_id >= 5:
+            fired.append(os.kill(victim, signal.SIGKILL))
+
+    result, _ = run(pool, "analytic_ball", slow, then=kill_after_the_fifth, **request)
+    assert fired, "the run ended before its fifth trial"
     assert pool.replaced == before + 1
     assert victim not in pool.worker_pids()
     assert decided(result) == decided(reference)
@@ -103,9 +102,7 @@ def test_a_fault_is_a_failure_with_its_reason_and_the_result_is_the_reference(po
     with SerialPool() as serial:
         reference, ref_reasons = run(serial, str(write_faulty(tmp_path, "fail")), **request)
     assert "injected_fault" in ref_reasons
-    start = time.monotonic()
-    result, reasons = run(pool, str(write_faulty(tmp_path, fault)), **request)
-    assert time.monotonic() - start < 40
+    result, reasons = run(pool, str(write_faulty(tmp_path, fault)), **request)  # a hang is pytest-timeout's
     failures = [r for r in reasons if r]
     assert failures and all(r.startswith(EXPECTED_REASON[fault]) for r in failures), failures
     assert decided(result) == decided(reference)
