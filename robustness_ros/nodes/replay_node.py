@@ -5,7 +5,9 @@ trial that has a trajectory (``trial:=-1``, in order, ``gap`` seconds apart) on
 ``joint_states`` (sensor_msgs/JointState), ``base_pose`` (geometry_msgs/PoseStamped) and
 ``tf`` (the logged link frames), with the log's ``robot_description`` (transient local), so
 RViz or Foxglove show the robot. ``rate`` scales time (2.0 = twice as fast); ``loop`` repeats;
-without it the node exits when the replay is done.
+without it the node exits when the replay is done, after its subscribers acknowledged every
+message (5 s at most). ``wait_for_subscribers:=N`` holds the replay until N subscriptions of
+``joint_states`` are matched, so a subscriber that is still being discovered misses nothing.
 
     ros2 run robustness_ros replay_node --ros-args -p log:=logs/run.mcap -p trial:=3
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 import time
 
 from geometry_msgs.msg import PoseStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
@@ -67,6 +70,9 @@ class ReplayNode(Node):
         params.declare("loop", False, "start again when the replay ends", apply=lambda v: setattr(self, "loop", v))
         gap = params.declare("gap", 0.5, "seconds between trials (lays out the timeline at start)",
                              float_range=(0.0, 60.0), read_only=True)
+        self.wait_for = int(params.declare("wait_for_subscribers", 0, "start once this many joint_states "
+                                           "subscriptions are matched (0 = at once)", read_only=True,
+                                           check=lambda v: "" if v >= 0 else f"must be >= 0, got {v}"))
         if not path:
             raise ValueError("parameter log: give the MCAP log to replay (-p log:=PATH)")
         try:
@@ -83,10 +89,12 @@ class ReplayNode(Node):
         self.published = 0
         self._next = 0
         self._start = time.monotonic()
+        self._waiting = self.wait_for > 0
         self.timer = self.create_timer(0.002, self._tick)
         trials = sorted({trial_id for trial_id, _ in self.frames})
+        waiting = f", once {self.wait_for} subscriber(s) match" if self._waiting else ""
         self.get_logger().info(f"replaying {len(self.frames)} steps of trial(s) {trials} from {path} "
-                               f"at {self.speed}x")
+                               f"at {self.speed}x{waiting}")
 
     def _set_speed(self, speed: float) -> None:
         """Keep the playback position where it is and go on at ``speed``."""
@@ -96,6 +104,12 @@ class ReplayNode(Node):
         self._start = now - position / self.speed
 
     def _tick(self):
+        if self._waiting:
+            if self.joint_pub.get_subscription_count() < self.wait_for:
+                return
+            self._waiting = False
+            self._start = time.monotonic()
+            self.get_logger().info(f"{self.joint_pub.get_subscription_count()} subscriber(s) matched: starting")
         elapsed = (time.monotonic() - self._start) * self.speed
         while self._next < len(self.frames) and self.frames[self._next][1].t <= elapsed:
             self._publish(*self.frames[self._next])
@@ -104,8 +118,11 @@ class ReplayNode(Node):
             if self.loop:
                 self._next, self._start = 0, time.monotonic()
             elif not self.done.done():
-                self.get_logger().info(f"replay finished ({self.published} messages)")
                 self.timer.cancel()
+                acked = all(pub.wait_for_all_acked(Duration(seconds=5.0))
+                            for pub in (self.joint_pub, self.pose_pub, self.tf_pub) if pub is not None)
+                self.get_logger().info(f"replay finished ({self.published} messages"
+                                       f"{'' if acked else '; not every subscriber acknowledged them'})")
                 self.done.set_result(True)
 
     def _publish(self, trial_id: int, frame: convert.Frame):

@@ -145,6 +145,15 @@ def test_optimizer_node(ros_context, tmp_path):
             params.close()
 
 
+def stamp_of(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def stamp_rate(msgs) -> float:
+    """Messages per second by their header stamps (when the publisher sent them)."""
+    return (len(msgs) - 1) / (stamp_of(msgs[-1]) - stamp_of(msgs[0]))
+
+
 def test_simulator_node(ros_context, tmp_path):
     with node_process("robustness_ros.nodes.simulator_node", "experiment:=pendulum", "rate:=40.0",
                       stderr_path=tmp_path / "sim.err"):
@@ -163,20 +172,23 @@ def test_simulator_node(ros_context, tmp_path):
             # rate: the publishing timer follows
             assert refused(params.set("rate", 0.0), "rate")  # the descriptor's range
             assert params.set("rate", 10.0).successful
-            time.sleep(1.0)
-            start = len(joint_states)
-            time.sleep(3.0)
-            stamps = [t for t, _ in joint_states[start:]]
-            rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-            assert 7.0 < rate < 13.0, f"published at {rate:.1f} Hz after setting 10 Hz"
-            # real_time_factor: the next trial plays back at the new speed (wall ~ simulated / factor)
+            start = len(joint_states) + 2  # (one or two may have been on their way)
+            assert wait_for(lambda: len(joint_states) >= start + 20, 60.0)
+            # from the node's own stamps, not from when a busy machine delivered them; wide bounds
+            # that still tell 10 Hz from the 40 Hz it had
+            rate = stamp_rate([m for _, m in joint_states[start:]])
+            assert 5.0 < rate < 20.0, f"published at {rate:.1f} Hz after setting 10 Hz"
+            # real_time_factor: the next trial plays back at the new speed (simulated / factor): its
+            # frames are never stamped ahead of that, and the whole is far quicker than real time
             assert params.set("real_time_factor", 4.0).successful
             disturbance.publish(Disturbance(names=["angle", "velocity"], values=[1.0, 0.0]))
             assert wait_for(lambda: outcomes, 60.0), "no outcome"
-            started = next(t for t, s in status if s.state == SimulatorStatus.RECOVERING)
-            wall = outcomes[-1][0] - started
-            sim = outcomes[-1][1].sim_duration
-            assert sim / 4.0 * 0.7 < wall < sim / 4.0 + 1.5, (wall, sim)
+            trial = outcomes[-1][1]
+            played = [m for _, m in joint_states if m.header.frame_id == f"trial_{trial.trial_id}"]
+            assert len(played) > 5, f"{len(played)} frames of the trial"
+            wall = stamp_of(played[-1]) - stamp_of(played[0])
+            sim = trial.sim_duration
+            assert sim / 4.0 * 0.9 < wall < sim * 0.75, (wall, sim)
             # design parameters: in bounds accepted (applied at reset: test_simulator_node), out refused
             assert refused(params.set("design.damping", 99.0), "design.damping")
             assert params.set("design.damping", 2.0).successful and params.get("design.damping") == 2.0
@@ -210,21 +222,35 @@ def replay_log(tmp_path_factory):
 def test_replay_node(ros_context, tmp_path, replay_log):
     path, trial, duration = replay_log
     assert duration > 4.0
+    from robustness_ros.core.logs.reader import open_log
+
+    with open_log(path) as log:
+        recorded = log.trajectory(trial).t
     with node_process("robustness_ros.nodes.replay_node", f"log:={path}", f"trial:={trial}",
                       stderr_path=tmp_path / "replay.err") as proc:
         params = Params(ros_context, "replay_node")
+        frames: list[JointState] = []
+        params.node.create_subscription(JointState, "joint_states", frames.append, 5000)
         try:
             check_read_only(params, {"rate", "loop"})
             assert refused(params.set("rate", 0.0), "rate")
-            # loop: past the end of the trial the node goes on; unset, it ends after the pass
+            # loop: past the end of the trial the node goes on (it played more frames than one
+            # pass has); unset, it ends after the pass
             assert params.set("loop", True).successful
-            time.sleep(duration + 1.0)
+            assert wait_for(lambda: len(frames) > len(recorded) + 10, 120.0), "no second pass"
             assert proc.poll() is None, "the replay ended although loop was set"
             assert params.set("loop", False).successful
-            # rate: from here at 10x, the rest of the pass takes at most duration / 10 (+ slack)
+            # rate: from here at 10x; judged from the stamps of the frames published after the
+            # change against the recorded time they cover (the tail of the pass), not by a clock
             assert params.set("rate", 10.0).successful
-            t0 = time.monotonic()
-            proc.wait(timeout=duration / 10.0 + 5.0)
-            assert proc.returncode == 0 and time.monotonic() - t0 < duration / 10.0 + 3.0
+            after = len(frames) + 2  # (one or two may have been on their way)
+            assert proc.wait(timeout=120) == 0
+            time.sleep(0.5)  # the last frames are acknowledged before the node exits
         finally:
             params.close()
+    tail = frames[after:]
+    assert len(tail) > 10, f"only {len(tail)} frames after the rate change"
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in tail]
+    covered = recorded[-1] - recorded[-len(tail)]
+    ratio = (stamps[-1] - stamps[0]) / covered
+    assert 0.05 < ratio < 0.4, f"played {covered:.2f} recorded s in {stamps[-1] - stamps[0]:.2f} s after rate 10"

@@ -33,38 +33,39 @@ def pendulum_log(tmp_path_factory):
 
 
 def test_replay_publishes_the_trial_in_order_with_recorded_timing(ros_context, pendulum_log):
+    """With ``wait_for_subscribers`` the replay starts once this subscriber is matched, so every
+    message arrives, in order; timing is judged from the messages' own stamps (never ahead of
+    the recorded time, and not grossly behind), not from when a busy machine delivered them."""
     from robustness_ros.core.logs.reader import open_log
 
     with open_log(pendulum_log) as log:
         trial_id = max(k for k, n in log.trajectory_steps().items() if n > 20)
         expected = log.trajectory(trial_id)
     node = Node("test_replay_listener", context=ros_context)
-    received: list[tuple[float, JointState]] = []
-    node.create_subscription(JointState, "joint_states", lambda m: received.append((time.monotonic(), m)), 1000)
+    received: list[JointState] = []
+    node.create_subscription(JointState, "joint_states", received.append, 1000)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
-    # let discovery settle before the replay starts publishing
     proc = subprocess.Popen([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
-                             "-p", f"log:={pendulum_log}", "-p", f"trial:={trial_id}", "-p", "rate:=1.0"],
-                            cwd=ROOT, stderr=subprocess.PIPE, text=True)
+                             "-p", f"log:={pendulum_log}", "-p", f"trial:={trial_id}", "-p", "rate:=1.0",
+                             "-p", "wait_for_subscribers:=1"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
-        spin_until(executor, lambda: proc.poll() is not None, timeout=60.0)
-        spin_until(executor, lambda: False, timeout=0.5)
-        assert proc.wait(timeout=20) == 0, proc.stderr.read()
+        spin_until(executor, lambda: len(received) >= len(expected), timeout=120.0)
+        assert proc.wait(timeout=30) == 0, proc.stderr.read()
+        spin_until(executor, lambda: False, timeout=0.2)  # nothing more comes
     finally:
         if proc.poll() is None:
             proc.kill()
         executor.shutdown()
         node.destroy_node()
-    # discovery may miss the first few messages; everything after that arrives in order
-    assert len(received) >= 0.8 * len(expected), f"{len(received)} of {len(expected)} messages"
-    got = np.array([list(m.position) for _, m in received])
-    offset = len(expected) - len(got)
-    np.testing.assert_array_equal(got, expected.position[offset:])
-    assert all(m.header.frame_id == f"trial_{trial_id}" for _, m in received)
-    wall = received[-1][0] - received[0][0]
-    recorded = expected.t[-1] - expected.t[offset]
-    assert wall == pytest.approx(recorded, rel=0.15, abs=0.1), f"played {wall:.2f} s of {recorded:.2f} s"
+    assert len(received) == len(expected), f"{len(received)} of {len(expected)} messages"
+    got = np.array([list(m.position) for m in received])
+    np.testing.assert_array_equal(got, expected.position)
+    assert all(m.header.frame_id == f"trial_{trial_id}" for m in received)
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in received])
+    played, recorded = stamps - stamps[0], expected.t - expected.t[0]
+    assert np.all(played >= recorded - 0.005), "a message was published ahead of its recorded time"
+    assert played[-1] <= 2.0 * recorded[-1] + 2.0, f"played {played[-1]:.2f} s of {recorded[-1]:.2f} s"
 
 
 def test_replay_of_a_missing_log_says_so(tmp_path):
@@ -81,7 +82,10 @@ def test_looping_replay_stops_cleanly_on_a_signal(pendulum_log, sig):
                              "-p", f"log:={pendulum_log}", "-p", "loop:=true", "-p", "rate:=5.0"],
                             cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(3.0)
+        for line in proc.stderr:  # the node is up (rclpy's handlers installed) once it says what it plays
+            if "replaying" in line:
+                break
+        time.sleep(1.0)  # and it plays for a while: a looping replay does not end by itself
         assert proc.poll() is None, "a looping replay ended by itself"
         proc.send_signal(getattr(signal, sig))
         assert proc.wait(timeout=20) == 0

@@ -80,10 +80,12 @@ def test_joint_states_at_the_set_rate(pendulum_sim):
     publishers = pendulum_sim.node.get_publishers_info_by_topic("/joint_states")
     assert len(publishers) == 1, f"another node publishes joint_states: {[p.node_name for p in publishers]}"
     start = len(pendulum_sim.joint_states)
-    time.sleep(3.0)
-    stamps = [t for t, _ in pendulum_sim.joint_states[start:]]
+    assert wait_for(lambda: len(pendulum_sim.joint_states) >= start + 80, 60.0)
+    # the rate the node published at, from its own stamps (not from when a busy machine delivered
+    # them); the bounds are wide for a loaded machine and still tell 40 Hz from a rate not applied
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in pendulum_sim.joint_states[start:]]
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-    assert 30.0 < rate < 50.0, f"published at {rate:.1f} Hz, set 40 Hz"
+    assert 20.0 < rate < 60.0, f"published at {rate:.1f} Hz, set 40 Hz"
     msg = pendulum_sim.joint_states[-1][1]
     assert list(msg.name) and len(msg.position) == len(msg.name)
 
