@@ -64,8 +64,13 @@ def test_replay_publishes_the_trial_in_order_with_recorded_timing(ros_context, p
     assert all(m.header.frame_id == f"trial_{trial_id}" for m in received)
     stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in received])
     played, recorded = stamps - stamps[0], expected.t - expected.t[0]
-    assert np.all(played >= recorded - 0.005), "a message was published ahead of its recorded time"
-    assert played[-1] <= 2.0 * recorded[-1] + 2.0, f"played {played[-1]:.2f} s of {recorded[-1]:.2f} s"
+    # paced by the recorded time: a frame is never sent before its time, so relative to the first
+    # one (itself maybe late on a busy machine, hence the slack) none is early, and the whole is
+    # not grossly late; a replay at the wrong speed is off by half the trial or more
+    assert recorded[-1] > 2.0, "the trial is too short to tell the playback speed"
+    early = float(np.max(recorded - played))
+    assert early < 0.5, f"a message went out {early:.3f} s ahead of its recorded time"
+    assert played[-1] <= 1.5 * recorded[-1] + 1.0, f"played {played[-1]:.2f} s of {recorded[-1]:.2f} s"
 
 
 def test_replay_of_a_missing_log_says_so(tmp_path):
