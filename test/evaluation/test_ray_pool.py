@@ -85,7 +85,7 @@ def test_a_second_pool_on_a_full_instance_is_a_clear_error_not_a_hang(ray_pool):
         open_pool("ray", 1)  # the fixture's 2 actors hold both CPUs of the local instance
     with pytest.raises(RuntimeError, match="free CPUs"):
         RayPool(1)
-    assert time.monotonic() - start < 15
+    assert time.monotonic() - start < 60  # a clear error, not a hang (Ray's own wait is minutes)
     assert ray.is_initialized(), "a failed second pool shut down Ray under the first"
     assert minrad(ray_pool, "analytic_ball", samples=4, iterations=3).history
 

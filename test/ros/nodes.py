@@ -53,6 +53,18 @@ def cpu_ticks(pids) -> int:
     return total
 
 
+def go_idle(pids, timeout: float = 30.0) -> bool:
+    """The processes settle to under 20 % of a core over some one-second window within
+    ``timeout`` s: idle once their last trials end, however slowly a busy machine runs them
+    (a worker still burning CPU after a cancel never passes)."""
+    def one_idle_second() -> bool:
+        before = cpu_ticks(pids)
+        time.sleep(1.0)
+        return cpu_ticks(pids) - before < 20
+
+    return wait_for(one_idle_second, timeout, interval=0.0)
+
+
 def alive(pid: int) -> bool:
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()

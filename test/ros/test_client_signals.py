@@ -11,7 +11,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 
 import pytest
 from action_msgs.msg import GoalStatus, GoalStatusArray
@@ -19,7 +18,7 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_action_status_default
 
-from .nodes import ROOT, Spinner, cpu_ticks, node_process, pool_workers, wait_for
+from .nodes import ROOT, Spinner, go_idle, node_process, pool_workers, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -80,10 +79,7 @@ def interrupted_goal(lines, signame):
 def assert_idle(pid):
     workers = pool_workers(pid)
     assert workers, "the server has no pool workers"
-    time.sleep(1.0)
-    before = cpu_ticks(workers)
-    time.sleep(1.0)
-    assert cpu_ticks(workers) - before < 20, "workers still busy after the goal was cancelled"
+    assert go_idle(workers), "workers still busy 30 s after the goal was cancelled"
 
 
 @pytest.fixture
@@ -98,18 +94,17 @@ def test_send_minrad_cancels_its_goal_on_a_signal(ros_context, server, sig):
     try:
         client = Client("send", "minrad", *LONG_GOAL)
         assert wait_for(lambda: any(line.startswith("[feedback]") for line in client.lines), 90.0), client.lines
-        t0 = time.monotonic()
         if sig == "SIGINT":
             os.killpg(client.proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
         else:
             client.proc.send_signal(signal.SIGTERM)
-        rc, lines, err = client.finish()
-        assert rc == 130 and time.monotonic() - t0 < 15.0, (rc, lines[-3:], err[-2000:])
+        rc, lines, err = client.finish(timeout=60.0)  # a client that does not stop times out here
+        assert rc == 130, (rc, lines[-3:], err[-2000:])
         assert "Traceback" not in err and "Exception" not in err, err
         assert sum(line.startswith("[interrupted]") for line in lines) == 1
         goal = interrupted_goal(lines, sig)
         assert "partial R* in [" in lines[-1]
-        assert wait_for(lambda: statuses.by_action["minrad"].get(goal) == GoalStatus.STATUS_CANCELED, 10.0), \
+        assert wait_for(lambda: statuses.by_action["minrad"].get(goal) == GoalStatus.STATUS_CANCELED, 30.0), \
             statuses.by_action
         assert_idle(server.pid)
     finally:

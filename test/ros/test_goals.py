@@ -74,9 +74,9 @@ def test_a_slow_acceptance_is_waited_for_and_the_goal_sent_once(slow_server):
 
 def test_a_stop_while_waiting_returns_none_and_cancels_the_goal_later(slow_server):
     client, received, _ = slow_server
-    stop_at = time.monotonic() + 1.0
+    # stopped once the server has the goal, which it takes ACCEPT_DELAY to accept: mid-wait
     handle = client.send(MinRad.Goal(experiment="x", seed=8), attempt=0.5, step=0.25,
-                         should_stop=lambda: time.monotonic() > stop_at)
+                         should_stop=lambda: bool(received))
     assert handle is None and received == [8]
     # once the server accepts it, the client asks to cancel it (the server then says CANCELING)
     canceling = (GoalStatus.STATUS_CANCELING, GoalStatus.STATUS_CANCELED)

@@ -19,7 +19,7 @@ from .nodes import (
     Spinner,
     alive,
     children_of,
-    cpu_ticks,
+    go_idle,
     goal_client,
     node_process,
     pool_workers,
@@ -167,12 +167,7 @@ def test_cancel_is_prompt_and_leaves_no_busy_worker(client, server):
     workers = children_of(server.pid)
     assert len(workers) <= 3  # 2 workers (+ the multiprocessing resource tracker)
 
-    def idle_for_a_second() -> bool:
-        before = cpu_ticks(workers)
-        time.sleep(1.0)
-        return cpu_ticks(workers) - before < 20  # < 20 % of a core over that second
-
-    assert wait_for(idle_for_a_second, 30.0), "workers still busy 30 s after the goal was cancelled"
+    assert go_idle(workers), "workers still busy 30 s after the goal was cancelled"
 
 
 def test_two_concurrent_goals_both_correct(client):

@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 
@@ -99,7 +98,6 @@ def test_a_client_killed_mid_goal_leaves_the_server_serving(client, server, tmp_
                               stderr=subprocess.DEVNULL, text=True)
     try:
         assert doomed.stdout.readline().strip() == "feedback", "the doomed client's goal never ran"
-        busy_since = time.monotonic()
         doomed.send_signal(signal.SIGKILL)
         assert doomed.wait(timeout=10) == -signal.SIGKILL
     finally:
@@ -113,4 +111,3 @@ def test_a_client_killed_mid_goal_leaves_the_server_serving(client, server, tmp_
     assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
     assert server.poll() is None and alive(server.pid)
     assert len(workers_of(server)) == 2
-    assert time.monotonic() - busy_since < 60

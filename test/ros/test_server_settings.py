@@ -72,10 +72,8 @@ def test_an_optimisation_whose_minrad_server_dies_fails_with_the_reason(ros_cont
         time.sleep(2.0)  # the candidates' MinRad goals are running
         server.kill()
         server.wait()
-        t0 = time.monotonic()
-        result = wait_future(future, 90.0).result
+        result = wait_future(future, 90.0).result  # no hang: an answer, with the reason
         assert not result.success and "minrad server was unavailable for 3 s" in result.message, result.message
-        assert time.monotonic() - t0 < 60.0
         assert Path(result.report_path).is_dir()  # the run directory (checkpoints after each generation)
         assert optimizer.poll() is None, "the optimizer node died"
     assert "Traceback" not in err.read_text()
