@@ -29,7 +29,8 @@ class FakePool:
     def idle_workers(self) -> int:
         return self.idle
 
-    def evaluate(self, physical, on_result=None, should_stop=None, stop_on_failure=True) -> Evaluation:
+    def evaluate(self, physical, on_result=None, should_stop=None, stop_on_failure=True,
+                 on_extra=None) -> Evaluation:  # stops at the failure: nothing past it ever runs
         self.calls += 1
         out = Evaluation()
         for i, u in enumerate(SPACE.to_normalized(physical)):
@@ -61,6 +62,25 @@ def test_a_ray_bisected_with_points_run_ahead_is_the_same_ray_in_fewer_rounds(id
     assert ahead_records == records and ahead_session.simulations == session.simulations
     assert [h.phase for h in ahead_session.history] == [h.phase for h in session.history]
     assert ahead_pool.calls < pool.calls and ahead_session.executed > session.executed
+
+
+def test_points_run_ahead_and_never_asked_for_are_reported_as_not_counted_at_the_end():
+    """With on_extra, every trial the ray started is reported once: the asked-for ones counted
+    (the same records as without looking ahead), the rest not counted at finish()."""
+    _, plain_records, _, _ = bisect(1)
+    pool, counted, extra = FakePool(3), [], []
+    session = Session(pool.evaluate, SPACE, total=1000, max_radius=1.0, confidence=0.95, on_trial=counted.append,
+                      idle_workers=pool.idle_workers, on_extra=extra.append)
+    session.run(np.zeros((1, 2)), True, "origin")
+    run_rays(session, [Ray(np.array([0.6, 0.8]), 1e-3, 1.0, hi=1.0)], "ray", None)
+    session.finish()
+    assert [(r.trial_id, r.iteration, r.normalized.tolist(), r.result.recovered) for r in counted] == plain_records
+    assert extra and all(not r.counted for r in extra) and all(r.counted for r in counted)
+    assert len(counted) + len(extra) == session.executed, "a trial that ran was not reported"
+    ids = [r.trial_id for r in counted + extra]
+    assert sorted(ids) == list(range(len(ids)))
+    for r in extra:  # its outcome is the point's true one
+        assert r.result.recovered == (np.linalg.norm(r.normalized) < R_STAR)
 
 
 def test_nothing_runs_ahead_for_cheap_trials_or_without_idle_workers():
