@@ -204,12 +204,15 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--samples", type=int, default=8)
     p.add_argument("--iterations", type=int, default=6)
-    p.add_argument("--max-time", type=float, default=600.0, help="stop after this many seconds (default 600)")
+    p.add_argument("--max-time", type=float, default=None,
+                   help="stop after this many seconds (default 600, 90 with --quick)")
     p.add_argument("--result-timeout", type=int, help="the server's result_timeout in s (default: its 900)")
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout (tables go to stderr)")
     args = p.parse_args(argv)
     if args.quick:
-        args.rounds, args.goals, args.max_time = 3, 8, min(args.max_time, 90.0)
+        args.rounds, args.goals = 3, 8
+    if args.max_time is None:
+        args.max_time = 90.0 if args.quick else 600.0
     if min(args.rounds, args.goals, args.workers, args.samples, args.iterations) < 1 or not args.max_time > 0:
         p.error("--rounds, --goals, --workers, --samples, --iterations and --max-time must be positive")
 
