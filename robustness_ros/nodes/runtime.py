@@ -34,10 +34,7 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
     try:
         node = make_node()
         executor.add_node(node)
-        if until is None:
-            executor.spin()
-        else:
-            executor.spin_until_future_complete(until(node))
+        _spin(executor, None if until is None else until(node))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:  # rclpy's RCLError when a signal shuts the context down mid-wait
@@ -57,6 +54,22 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
         executor.shutdown(timeout_sec=5.0)
         rclpy.try_shutdown()
     return 0
+
+
+WAKE = 0.5  # s, longest a wait lasts before the loop looks at the context again
+
+
+def _spin(executor, future: Future | None) -> None:
+    """``executor.spin()`` (or until ``future``), but no wait lasts longer than :data:`WAKE`.
+    rclpy's SIGTERM handling shuts the context down from its own thread and wakes the
+    executor with a guard condition; when the wake comes before the shutdown the executor
+    finds the context still fine and waits again, forever (seen as a rare minrad_server that
+    ignored SIGTERM, its main thread in the wait). A bounded wait sees the shutdown next round."""
+    while executor.context.ok() and (future is None or not future.done()):
+        if future is None:
+            executor.spin_once(timeout_sec=WAKE)
+        else:
+            executor.spin_until_future_complete(future, timeout_sec=WAKE)
 
 
 def _wait_for_callbacks(executor, timeout: float) -> None:
