@@ -11,7 +11,9 @@ MIN_WINDOW_STEPS steps and a driven period at least MIN_PERIOD_STEPS, so "stays 
 the window" and the phase-aligned cycle are sampled, not guessed. A label is "recovered" or the
 failure reason. A node whose outcome is late in both runs (a timeout, or recovered within the
 last attractor.window before t_max) is left out of the comparison: whether it makes the
-horizon is decided by a hair in any run, not by the time step (slow cycles, mu = 0.2). So is a
+horizon is decided by a hair in any run, not by the time step (slow cycles, mu = 0.2); so is a
+node that times out in one run and fails in the other (neither recovers; whether the upright
+cloth's chaotic flutter topples it before t_max is decided by a hair too). So is a
 node the finest candidate (2 x the reference dt) already labels differently from the
 reference: the reference has not resolved it (a peak that grazes a failure threshold), and it
 is left out too. Chosen:
@@ -34,8 +36,8 @@ from robustness_ros.core.analysis.brute_force import grid_axes
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment
 from robustness_ros.core.systems import build_system
 
-EXPERIMENTS = ["pendulum", "forced_pendulum", "van_der_pol", "mass_spring", "ellipsoid", "cloth"]
-CANDIDATES = [0.002, 0.0025, 0.004, 0.005, 0.008, 0.01, 0.0125, 0.02, 0.025, 0.04, 0.05, 0.0625, 0.1, 0.125, 0.2,
+EXPERIMENTS = ["pendulum", "forced_pendulum", "van_der_pol", "van_der_pol_workspace", "mass_spring", "ellipsoid", "cloth"]
+CANDIDATES = [0.000625, 0.00125, 0.002, 0.0025, 0.004, 0.005, 0.008, 0.01, 0.0125, 0.02, 0.025, 0.04, 0.05, 0.0625, 0.1, 0.125, 0.2,
               0.25]
 MIN_WINDOW_STEPS = 10
 MIN_PERIOD_STEPS = 20
@@ -50,7 +52,7 @@ def admissible(experiment, dt: float) -> bool:
     times = [experiment.system.t_max, att.window, att.settle_time]
     if att.type == "limit_cycle":
         times.append(att.period)           # the experiment checks it, nominal or not
-        driven = experiment.system.type != "van_der_pol"
+        driven = experiment.system.type != "van_der_pol"  # autonomous: no forcing period to sample
         if driven and att.period / dt < MIN_PERIOD_STEPS - 1e-9:
             return False
     return all(whole(t, dt) for t in times) and att.window / dt >= MIN_WINDOW_STEPS - 1e-9
@@ -78,13 +80,20 @@ def labels(name: str, dt: float, point: dict, nodes: np.ndarray, base: dict) -> 
     return np.array([r.reason or "recovered" for r in results]), late
 
 
+def horizon_decided(a: np.ndarray, b: np.ndarray, late_a: np.ndarray, late_b: np.ndarray) -> np.ndarray:
+    """Nodes whose labels may differ by the horizon alone: late in both runs, or a timeout in
+    one and a failure in the other."""
+    return (late_a & late_b) | ((a == "timeout") & (b != "recovered")) | ((b == "timeout") & (a != "recovered"))
+
+
 def differences(got, ref) -> int | str:
     """Nodes labelled differently, leaving out those late in both runs and those the reference
     has not resolved."""
     if isinstance(got, str):
         return got
     (labels_got, late_got), (labels_ref, late_ref, unresolved) = got, ref
-    return int(((labels_got != labels_ref) & ~(late_got & late_ref) & ~unresolved).sum())
+    return int(((labels_got != labels_ref) & ~horizon_decided(labels_got, labels_ref, late_got, late_ref)
+                & ~unresolved).sum())
 
 
 def study(name: str, res: int, ref_dt: float, base: dict) -> dict:
@@ -103,7 +112,7 @@ def study(name: str, res: int, ref_dt: float, base: dict) -> dict:
     for p, (ref_labels, ref_late) in zip(points, reference, strict=True):
         got = labels(name, 2 * ref_dt, p, nodes, base)   # a reference that is not resolved there
         unresolved.append(np.zeros(len(nodes), bool) if isinstance(got, str) else
-                          (got[0] != ref_labels) & ~(got[1] & ref_late))
+                          (got[0] != ref_labels) & ~horizon_decided(got[0], ref_labels, got[1], ref_late))
     reference = [(ref_labels, ref_late, u) for (ref_labels, ref_late), u in zip(reference, unresolved, strict=True)]
     print(f"{name}: {len(nodes)} nodes x {len(points)} parameter points, reference dt {ref_dt} "
           f"({time.perf_counter() - t0:.0f} s), configured dt {experiment.system.dt}; nodes the reference has not "

@@ -1,31 +1,35 @@
 name: van_der_pol
 description: >
-  Van der Pol oscillator (autonomous limit cycle), disturbed by position and velocity offsets
-  at phase 0 (a return to the section x = 0, x' > 0). Convergence is the set distance to the
-  cycle (a disturbance shifts the phase for good). Failure: leaving the workspace |x| > 2.5,
-  or not returning within t_max (states pushed next to the unstable origin).
+  Time-reversed Van der Pol oscillator, x'' = -mu (1 - x^2) x' - x: the origin is a stable
+  focus whose basin is bounded by an unstable limit cycle (the Van der Pol cycle mirrored
+  x' -> -x'). Disturbed by position and velocity offsets of the origin; robust = back at the
+  origin; pushed past the cycle, the state runs away (diverged: |x| or |x'| > 10). R* is the
+  distance from the origin to the cycle in normalised units (0.5106 at mu = 1, from the
+  forward oscillator's cycle). The forward oscillator, whose R* is a workspace radius, is
+  van_der_pol_workspace.
 system:
-  type: van_der_pol
-  dt: 0.01   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
-             # the corners of P (0.02 changes labels at mu = 0.2; bench/dt_study.py, docs/ode_systems.md);
-             # tighten it with system.refine: n (dt / n)
-  t_max: 20.0
+  type: van_der_pol_reversed
+  dt: 0.1    # measured: every candidate from 0.00125 to 0.1 gives the labels of a dt 0.001 reference at the
+             # defaults and the corners of P (bench/dt_study.py, docs/ode_systems.md); tighten it with
+             # system.refine: n (dt / n)
+  t_max: 40.0     # s: slow enough for the least damped origin (mu 0.5: decay rate 0.25 / s)
   settings:
     mu: 1.0
+    initial_position: 0.0
 attractor:
-  type: limit_cycle
-  period: 6.66      # s, nominal (the period measured on the Poincare section is used)
-  coordinates: [x, x_dot]
+  type: fixed_point
   eps: 0.02
   window: 1.0
-  settle_time: 60.0
+  settle_time: 10.0
+  expected: [0.0, 0.0]
+  expected_tolerance: 0.01
 failure:
-  max_position: 2.5
+  divergence: 10.0
 disturbances:
   - {name: position, kind: initial_position, lower: -3.0, upper: 3.0}
   - {name: velocity, kind: initial_velocity, lower: -3.0, upper: 3.0}
 parameters:
-  - {name: mu, lower: 0.2, upper: 3.0, default: 1.0}
+  - {name: mu, lower: 0.5, upper: 3.0, default: 1.0}
 minrad:
   samples: 32
   iterations: 8
@@ -37,4 +41,4 @@ optimize:
   resolution: 8
 log:
   mode: all
-  decimation: 5
+  decimation: 1

@@ -43,3 +43,47 @@ def decay_rhs(t, y, p, out):
 @njit
 def no_predicates(t, y, p):
     return 0
+
+
+@njit
+def driven_relaxation_rhs(t, y, p, out):
+    """x' = -k (x - c - A cos(w t)), y' = -k y."""
+    out[0] = -p[0] * (y[0] - p[1] - p[2] * np.cos(p[3] * t))
+    out[1] = -p[0] * y[1]
+
+
+@njit
+def barrier_predicates(t, y, p):
+    return 1 if abs(y[0]) > p[4] else 0
+
+
+class DrivenRelaxation(OdeSystem):
+    """x relaxes at rate k towards a driven target c + A cos(w t), w = 2 pi / attractor.period;
+    y relaxes to 0. Its cycle is x_c(t) = c + A k / sqrt(k^2 + w^2) cos(w t - atan(w / k)), and
+    |x| > barrier b fails. With the target inside the barriers (|c| + A < b) a state inside
+    them never crosses them (x' points inward there), so an offset d of x at phase t fails iff
+    |x_c(t) + d| > b: R*(t) = (b - |x_c(t)|) / (bound of d), which depends on the phase."""
+
+    type_name = "driven_relaxation"
+    settings_spec = {"rate": Option(5.0, positive=True), "bias": Option(-0.3), "amplitude": Option(1.0),
+                     "barrier": Option(1.5, positive=True)}
+    offset_kinds = {"offset_x": "x", "offset_y": "y"}
+    state_names = ["x", "y"]
+    position_names = ["x", "y"]
+    rhs = staticmethod(driven_relaxation_rhs)
+    predicates = staticmethod(barrier_predicates)
+    reasons = ("over_barrier",)
+
+    def attractor_kind(self):
+        return "limit_cycle"
+
+    def pack(self):
+        v = self.values
+        return np.array([v["rate"], v["bias"], v["amplitude"], 2 * np.pi / self.experiment.attractor.period,
+                         v["barrier"]])
+
+    def cycle_x(self, phase: float) -> float:
+        """x on the cycle at ``phase`` (a fraction of the period), in closed form."""
+        v, w = self.values, 2 * np.pi / self.experiment.attractor.period
+        k = v["rate"]
+        return v["bias"] + v["amplitude"] * k / np.hypot(k, w) * np.cos(2 * np.pi * phase - np.arctan2(w, k))

@@ -77,3 +77,26 @@ def test_a_candidate_on_another_attractor_is_invalid_and_scored_zero(tmp_path):
     assert len(measured) >= 3 and all(c.invalid and c.score == 0 and c.radius > 0 for c in measured)
     for c in measured:  # each design's own settling is reported, not another design's
         assert f"damping={c.parameters['damping']:.4g}, length={c.parameters['length']:.4g}" in c.invalid
+
+
+# ---------------------------------------------------------------- the cloth held up by vibration (Kapitza)
+
+
+def cloth_run(overrides):
+    with SerialPool() as pool:
+        return MinRadRun.from_request(load_experiment("cloth", overrides), samples=4, iterations=3,
+                                      log_mode="off").execute(pool)
+
+
+@pytest.mark.parametrize("drive", [0.0, 0.012])
+def test_the_upright_cloth_without_its_stabilising_drive_is_refused(drive):
+    """Undriven, the upright cloth is an equilibrium that any push topples; over-driven (12 mm)
+    the upright cycle is unstable too (parametric flutter). Both are refused."""
+    with pytest.raises(AttractorError, match=r"not an attractor"):
+        cloth_run({"system.settings.drive_vertical": drive, "parameters": None})
+
+
+def test_the_shipped_cloth_is_an_attractor_and_minrad_runs_on_it():
+    result = cloth_run({})
+    assert result.phase_simulations["attractor"] == 9 and not result.attractor_warnings
+    assert 0 < result.radius <= result.radius_upper < 1.0 and result.certified

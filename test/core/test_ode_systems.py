@@ -12,7 +12,8 @@ from robustness_ros.core.systems import build_system
 from robustness_ros.core.systems.ode.compiled import kernels_for
 from test.ode_toys import decay_rhs, no_predicates
 
-ODE_EXPERIMENTS = ["mass_spring", "pendulum", "forced_pendulum", "van_der_pol", "ellipsoid", "cloth"]
+ODE_EXPERIMENTS = ["mass_spring", "pendulum", "forced_pendulum", "van_der_pol", "van_der_pol_workspace", "ellipsoid",
+                   "cloth"]
 _BUILT = {}
 
 
@@ -57,8 +58,11 @@ def test_undisturbed_recovers_and_huge_disturbance_fails_early(name):
     assert calm.recovered and calm.reason == ""
     assert calm.sim_duration == pytest.approx((s.window_steps - 1) * s.dt)
     huge = s.run_trial(s.space.to_physical(np.ones(s.space.dim)))
-    assert not huge.recovered and huge.reason not in ("", "timeout")
-    assert huge.sim_duration < 0.5 * s.t_max
+    if name == "cloth":  # the upright cloth is not toppled by D's largest push: it ends in a sustained flutter
+        assert not huge.recovered and huge.reason == "timeout" and huge.sim_duration == pytest.approx(s.t_max)
+    else:
+        assert not huge.recovered and huge.reason not in ("", "timeout")
+        assert huge.sim_duration < 0.5 * s.t_max
 
 
 @pytest.mark.parametrize("name", ODE_EXPERIMENTS)
@@ -210,7 +214,7 @@ def test_mass_spring_energy_below_the_barrier_always_recovers():
 
 
 def test_van_der_pol_cycle_has_the_known_period_and_ignores_phase():
-    s = system("van_der_pol")
+    s = system("van_der_pol_workspace")
     att = s.attractor
     assert att.phase_free
     assert att.info["period"] == pytest.approx(6.66329, abs=2e-3)   # mu = 1
@@ -222,9 +226,54 @@ def test_van_der_pol_cycle_has_the_known_period_and_ignores_phase():
 
 
 def test_van_der_pol_states_near_the_origin_time_out():
-    s = system("van_der_pol")
+    s = system("van_der_pol_workspace")
     r = s.run_trial(-s.start_state)                  # lands on the unstable origin
     assert not r.recovered and r.reason == "timeout" and r.sim_duration == pytest.approx(s.t_max)
+
+
+def forward_cycle(mu, dt=2e-3, periods=12):
+    """The forward Van der Pol cycle, numpy RK4 from (2, 0) (independent of the compiled
+    kernel): the states of its last 2 pi x 3 seconds."""
+    def f(y):
+        return np.array([y[1], mu * (1.0 - y[0] ** 2) * y[1] - y[0]])
+
+    y, n, keep, out = np.array([2.0, 0.0]), int(periods * 2 * np.pi / dt), int(3 * 2 * np.pi / dt), []
+    for k in range(n):
+        k1 = f(y)
+        k2 = f(y + 0.5 * dt * k1)
+        k3 = f(y + 0.5 * dt * k2)
+        y = y + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + f(y + dt * k3))
+        if k >= n - keep:
+            out.append(y)
+    return np.array(out)
+
+
+def test_reversed_van_der_pol_basin_is_bounded_by_the_mirrored_cycle():
+    """Inside the forward cycle mirrored x' -> -x' the time-reversed oscillator returns to the
+    origin; just outside it runs away (diverged), never the workspace or the horizon."""
+    s = system("van_der_pol")
+    assert s.attractor.kind == "fixed_point" and np.allclose(s.start_state, 0.0)
+    cycle = forward_cycle(1.0)[::50] * np.array([1.0, -1.0])
+    inside, outside = s.run_batch(0.97 * cycle), s.run_batch(1.03 * cycle)
+    assert all(r.recovered for r in inside)
+    assert {r.reason for r in outside} == {"diverged"}
+
+
+def test_reversed_van_der_pol_radius_is_the_distance_to_the_cycle():
+    """minRad (the experiment's defaults, seed 0) brackets the smallest normalised radius of
+    the cycle, computed from the forward oscillator, within its resolution."""
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.minrad.api import run_experiment_minrad
+
+    exp = load_experiment("van_der_pol")
+    bounds = np.array([d.upper for d in exp.space.dimensions])
+    exact = float(np.min(np.linalg.norm(forward_cycle(1.0) / bounds, axis=1)))
+    assert exact == pytest.approx(0.5106, abs=1e-3)
+    with SerialPool() as pool:
+        result = run_experiment_minrad(exp, pool)
+    assert result.certified and system("van_der_pol").run_trial(result.closest_failure).reason == "diverged"
+    assert exact - 1e-3 <= result.radius_upper <= exact + result.resolution
+    assert result.radius <= exact + 1e-3
 
 
 # ---------------------------------------------------------------- ellipsoid
@@ -271,22 +320,30 @@ def test_ellipsoid_shape_parameter_has_the_known_robust_optimum():
 # ---------------------------------------------------------------- cloth
 
 
-def test_cloth_settles_hanging_down_on_a_drive_cycle():
+def test_cloth_stands_up_on_its_vertical_drive_cycle():
     s = system("cloth")
     att = s.attractor
-    assert att.kind == "limit_cycle" and att.period_steps == round(0.5 / s.dt)
+    assert att.kind == "limit_cycle" and att.period_steps == round(0.025 / s.dt)
     z = att.states[:, 2::3]
-    assert np.all(z < -0.25)
-    # the bottom row follows the bar's horizontal drive with the drive period
-    x0 = att.states[:, 0]
-    assert x0.max() - x0.min() > 0.01
+    assert np.all(z > 0.25) and s.warnings == []
+    # the free edge follows the bar's vertical drive (9 mm) with the drive period
+    assert z[:, 0].max() - z[:, 0].min() > 0.01
 
 
-def test_cloth_settled_upright_is_flagged():
-    s = system("cloth", **{"system.settings.start": "up"})
-    assert np.all(s.attractor.states[:, 2::3] > 0.25)
+def test_undriven_upright_cloth_falls_and_the_driven_one_does_not():
+    """Kapitza: without the drive a push of 1 mm/s topples the upright cloth; with it the
+    same push dies out."""
+    push = np.array([1e-3, 0.0])
+    calm = build_system(load_experiment("cloth", {"system.settings.drive_vertical": 0.0, "parameters": None}))
+    assert calm.run_trial(push).reason == "flipped"
+    assert system("cloth").run_trial(push).recovered
+
+
+def test_cloth_settled_hanging_is_flagged():
+    s = system("cloth", **{"system.settings.start": "down"})
+    assert np.all(s.attractor.states[:, 2::3] < -0.25)
     assert len(s.warnings) == 1
-    assert "not the expected one" in s.warnings[0] and "-0.3" in s.warnings[0]
+    assert "not the expected one" in s.warnings[0] and "0.3" in s.warnings[0]
 
 
 def test_rk4_is_fourth_order():

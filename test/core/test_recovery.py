@@ -157,7 +157,7 @@ def test_window_needs_consecutive_steps_and_a_non_finite_distance_is_outside():
     assert codes([0.0, 0.0, np.nan, 0.0, 0.0, 0.0]) == [UNDECIDED] * 5 + [RECOVERED]
 
 
-@pytest.mark.parametrize("name", ["pendulum", "forced_pendulum", "van_der_pol"])
+@pytest.mark.parametrize("name", ["pendulum", "forced_pendulum", "van_der_pol", "van_der_pol_workspace"])
 def test_compiled_ode_loop_decides_as_the_python_loop(name):
     """The compiled kernel and the Python trial loop run the same rule: on one ODE system,
     integrated by a numpy RK4 of the same right-hand side in the Python loop, every outcome

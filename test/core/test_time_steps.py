@@ -15,10 +15,11 @@ from robustness_ros.core.systems import build_system
 CASES = {
     "pendulum": (21, 20, {"damping": 3.0, "length": 0.5}),
     "forced_pendulum": (21, 20, None),
-    "van_der_pol": (15, 10, {"mu": 0.2}),
+    "van_der_pol": (15, 10, {"mu": 3.0}),
+    "van_der_pol_workspace": (15, 10, {"mu": 0.2}),
     "mass_spring": (21, 20, {"stiffness": 1.0, "damping": 2.0}),
     "ellipsoid": (21, 20, None),
-    "cloth": (7, 2, {"drag": 0.08, "stiffness": 30.0}),
+    "cloth": (7, 2, {"drive_vertical": 0.010, "drag": 0.05}),
 }
 
 
@@ -41,7 +42,10 @@ def test_configured_dt_gives_the_labels_of_a_finer_step(name):
         coarse, coarse_late, dt = labels(name, 1, point, res)
         fine, fine_late, fine_dt = labels(name, refine, point, res)
         assert fine_dt == pytest.approx(dt / refine)
-        differ = (coarse != fine) & ~(coarse_late & fine_late)     # both late: decided by the horizon
+        # both late, or a timeout against a failure (neither recovers): decided by the horizon
+        horizon = (coarse_late & fine_late) | ((coarse == "timeout") & (fine != "recovered")) \
+            | ((fine == "timeout") & (coarse != "recovered"))
+        differ = (coarse != fine) & ~horizon
         assert not differ.any(), (name, point, dt, list(zip(coarse[differ], fine[differ], strict=True)))
         assert len(set(coarse)) > 1                                # the grid straddles the boundary
 

@@ -93,6 +93,8 @@ class AttractorConfig:
     stability_check: bool = True      # refuse a run whose settled state is not an attractor
     stability_radius: float = 1e-3    # normalised radius of the check's disturbances
     stability_samples: int = 8        # how many (directions), each must recover
+    phases: tuple[float, ...] = (0.0,)  # limit cycle: phases (fractions of the period) disturbed; a
+                                        # disturbance recovers only if it does at every one of them
 
 
 @dataclass(frozen=True)
@@ -189,6 +191,7 @@ def _parse_attractor(doc, dt: float) -> AttractorConfig:
             expected = tuple(float(v) for v in expected)
         except (TypeError, ValueError):
             raise ExperimentError(f"attractor.expected: expected a list of numbers, got {expected!r}") from None
+    phases = _parse_phases(read_field(doc, "phases", "attractor", list, [0.0]), kind)
     return AttractorConfig(
         type=kind,
         eps=read_field(doc, "eps", "attractor", float, 1e-3, positive=True),
@@ -201,7 +204,22 @@ def _parse_attractor(doc, dt: float) -> AttractorConfig:
         stability_check=read_field(doc, "stability_check", "attractor", bool, True),
         stability_radius=read_field(doc, "stability_radius", "attractor", float, 1e-3, positive=True),
         stability_samples=read_field(doc, "stability_samples", "attractor", int, 8, positive=True),
+        phases=phases,
     )
+
+
+def _parse_phases(items: list, kind: str) -> tuple[float, ...]:
+    """``attractor.phases``: distinct numbers in [0, 1), at least one; a fixed point has phase 0 only."""
+    try:
+        phases = tuple(float(v) for v in items)
+    except (TypeError, ValueError):
+        raise ExperimentError(f"attractor.phases: expected a list of numbers in [0, 1), got {items!r}") from None
+    if not phases or any(not 0.0 <= v < 1.0 for v in phases) or len(set(phases)) != len(phases):
+        raise ExperimentError(f"attractor.phases: expected distinct numbers in [0, 1) (fractions of the period), "
+                              f"got {list(items)!r}")
+    if kind != "limit_cycle" and phases != (0.0,):
+        raise ExperimentError(f"attractor.phases: a {kind} has no phase (only [0.0]), got {list(items)!r}")
+    return phases
 
 
 def _parse_dimensions(items, section: str, make):

@@ -21,6 +21,7 @@ SYSTEM_TYPES: dict[str, str] = {
     "pendulum": f"{_CORE}.ode.pendulum:Pendulum",
     "forced_pendulum": f"{_CORE}.ode.pendulum:ForcedPendulum",
     "van_der_pol": f"{_CORE}.ode.van_der_pol:VanDerPol",
+    "van_der_pol_reversed": f"{_CORE}.ode.van_der_pol:VanDerPolReversed",
     "cloth": f"{_CORE}.ode.cloth:Cloth",
     "ellipsoid": f"{_CORE}.ode.ellipsoid:Ellipsoid",
     "analytic_ellipsoid": f"{_CORE}.analytic:AnalyticEllipsoid",

@@ -13,11 +13,12 @@ from .cloth import Cloth
 from .ellipsoid import Ellipsoid
 from .mass_spring import MassSpring
 from .pendulum import ForcedPendulum, Pendulum
-from .van_der_pol import VanDerPol
+from .van_der_pol import VanDerPol, VanDerPolReversed
 
 ODE_SYSTEMS: dict[str, type[OdeSystem]] = {
-    cls.type_name: cls for cls in (MassSpring, Pendulum, ForcedPendulum, VanDerPol, Cloth, Ellipsoid)
+    cls.type_name: cls for cls in (MassSpring, Pendulum, ForcedPendulum, VanDerPol, VanDerPolReversed, Cloth,
+                Ellipsoid)
 }
 
 __all__ = ["ODE_SYSTEMS", "OdeSystem", "Cloth", "Ellipsoid", "MassSpring", "Pendulum", "ForcedPendulum",
-           "VanDerPol"]
+           "VanDerPol", "VanDerPolReversed"]

@@ -13,7 +13,10 @@ Attractors: a fixed point; a driven limit cycle of period ``attractor.period`` w
 is pinned to the forcing (trials start at ``t = 0 mod T``, so the forcing phase a disturbance
 meets does not move with dt, eps or the design parameters); or, with ``section`` set, an
 autonomous cycle found on the Poincare section ``state[section] = 0`` crossed upward and
-compared phase-free.
+compared phase-free. ``attractor.phases`` (fractions of the period, default [0]) lists the
+phases a cycle is disturbed at: each disturbance runs once per phase and recovers only if it
+does at every one, so minRad measures the minimum of R* over those phases (the failing set is
+the union of the phases' failing sets).
 """
 
 from __future__ import annotations
@@ -218,32 +221,58 @@ class OdeSystem:
         if ds.ndim != 2 or ds.shape[1] != self.space.dim:
             raise ValueError(f"disturbances must have shape (n, {self.space.dim}) for {self.space.names}, "
                              f"got {np.shape(disturbances)}")
-        n, s = ds.shape[0], len(self.state_names)
+        n = ds.shape[0]
         if n == 0:
             return []
-        y0 = np.repeat(self.start_state[None, :], n, axis=0)
-        self.apply_disturbance(y0, ds)
         every = self.decimation if record else 0
-        rows = min(self.max_steps // every + 2, self.max_record) if record else 0
-        rec = np.empty((n if record else 0, rows, s))
-        codes, steps, last, nrec = self.kernels.run_trials(
-            np.ascontiguousarray(y0), self.p, float(self.start_time), float(self.dt), self.ref, self.tracked_index,
-            self.angular_mask, self.phase_free, self.rule, int(every), rec)
+        runs = [self._run_phase(y, t0, ref, ds, every) for y, t0, ref in self.phase_starts]
         wall = (time.perf_counter() - start) / n
         words = [reason(c, self.reasons) for c in range(FAILED + len(self.reasons))]
         dt = self.dt
+        if len(runs) == 1:
+            codes, steps, last, nrec, rec = runs[0]
+            pick = phase = None
+        else:
+            pick, phase = self._worst_phase([r[0] for r in runs], [r[1] for r in runs])
+            codes, steps, last, nrec = (np.choose(pick, [r[j] for r in runs]) for j in range(4))
+            rec = np.stack([runs[k][4][i] for i, k in enumerate(pick)]) if record else runs[0][4]
         if not record:          # the common case, kept lean: a short trial costs about as much as this line
             with _no_gc():
-                return [TrialResult(c == RECOVERED, words[c], k * dt, wall, None,
-                                    {"distance": d, "converged_step": k if c == RECOVERED else -1})
-                        for c, k, d in zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)]
-        results = []
-        for i, (code, k, distance) in enumerate(zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)):
-            ok = code == RECOVERED
-            traj = self._trajectory(rec[i, : nrec[i]], self._recorded_steps(k, every, int(nrec[i])))
-            results.append(TrialResult(ok, words[code], k * dt, wall, traj,
+                out = [TrialResult(c == RECOVERED, words[c], k * dt, wall, None,
+                                   {"distance": d, "converged_step": k if c == RECOVERED else -1})
+                       for c, k, d in zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)]
+        else:
+            out = []
+            for i, (code, k, distance) in enumerate(zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)):
+                ok = code == RECOVERED
+                traj = self._trajectory(rec[i, : nrec[i]], self._recorded_steps(k, every, int(nrec[i])),
+                                        self.phase_starts[0 if pick is None else pick[i]][1])
+                out.append(TrialResult(ok, words[code], k * dt, wall, traj,
                                        {"distance": distance, "converged_step": k if ok else -1}))
-        return results
+        if phase is not None:
+            for r, ph in zip(out, phase.tolist(), strict=True):
+                r.info["phase"] = ph
+        return out
+
+    def _run_phase(self, start: np.ndarray, t0: float, ref: np.ndarray, ds: np.ndarray, every: int):
+        """The compiled trial loop for disturbances ``ds`` applied at one phase's start state."""
+        n, s = ds.shape[0], len(self.state_names)
+        y0 = np.repeat(start[None, :], n, axis=0)
+        self.apply_disturbance(y0, ds)
+        rows = min(self.max_steps // every + 2, self.max_record) if every else 0
+        rec = np.empty((n if every else 0, rows, s))
+        codes, steps, last, nrec = self.kernels.run_trials(
+            np.ascontiguousarray(y0), self.p, float(t0), float(self.dt), ref, self.tracked_index,
+            self.angular_mask, self.phase_free, self.rule, int(every), rec)
+        return codes, steps, last, nrec, rec
+
+    def _worst_phase(self, codes: list[np.ndarray], steps: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Per trial, the phase whose outcome is reported: the first (in ``attractor.phases``
+        order) that failed, else the slowest recovery; and that phase as a fraction of the period."""
+        codes, steps = np.stack(codes), np.stack(steps)
+        failed = codes != RECOVERED
+        pick = np.where(failed.any(axis=0), np.argmax(failed, axis=0), np.argmax(steps, axis=0))
+        return pick, np.asarray(self.phase_fractions)[pick]
 
     def derivative(self, t: float, y: np.ndarray) -> np.ndarray:
         """``y'`` of states ``y`` ``(n, s)`` at time ``t`` (the compiled ``rhs``; for checks)."""
@@ -274,9 +303,30 @@ class OdeSystem:
         cfg = self.experiment.attractor
         self.ref, self.angular_mask, self.phase_free = self.attractor.target()
         self.rule = RecoveryRule(cfg.eps, self.window_steps, self.max_steps).params()
+        self._phase_starts()
         warning = check_expected(self.attractor, cfg.expected, cfg.expected_tolerance)
         if warning:
             self.warnings.append(f"{self.experiment.name}: {warning} (parameters {self._describe_values()})")
+
+    def _phase_starts(self) -> None:
+        """``phase_starts``: per phase of ``attractor.phases`` (rounded to a whole step of the
+        period; ``phase_fractions`` the rounded values) the start state, its absolute time and
+        the reference cycle rotated to begin there. Phase 0 is ``start_state``."""
+        if self.attractor.kind != "limit_cycle":
+            self.phase_fractions, self.phase_starts = [0.0], [(self.start_state, self.start_time, self.ref)]
+            return
+        m = self.attractor.period_steps
+        offsets = [int(round(f * m)) % m for f in self.experiment.attractor.phases]
+        if len(set(offsets)) != len(offsets):
+            raise ExperimentError(f"attractor.phases: {list(self.experiment.attractor.phases)} fall on the same steps "
+                                  f"{offsets} of the {m}-step period")
+        self.phase_fractions = [k / m for k in offsets]
+        self.phase_starts = []
+        for k in offsets:
+            y = self._cycle_states[k].copy()
+            t0 = self.start_time + (0.0 if self.phase_free else k * self.dt)
+            ref = self.ref if self.phase_free else np.ascontiguousarray(np.roll(self.ref, -k, axis=0))
+            self.phase_starts.append((y, t0, ref))
 
     def _describe_values(self) -> str:
         return ", ".join(f"{p}={self.values[p]:.4g}" for p in self.experiment.parameters.names) or "defaults"
@@ -317,6 +367,7 @@ class OdeSystem:
                                    info={"reference_at": ref * self.dt})
         self.start_state = states[ref].copy()
         self.start_time = ref * self.dt
+        self._cycle_states = states[ref:ref + m]
 
     def _settle_on_section(self) -> None:
         cfg = self.experiment.attractor
@@ -334,6 +385,7 @@ class OdeSystem:
                                    angular=self._angular_mask(), info={"period": period, "nominal_period": cfg.period})
         self.start_state = start
         self.start_time = 0.0
+        self._cycle_states = cycle
 
     # ------------------------------------------------------------------ trajectories
 
@@ -345,11 +397,11 @@ class OdeSystem:
             kept = np.append(kept, steps)
         return kept[:rows]
 
-    def _trajectory(self, states: np.ndarray, steps: np.ndarray) -> Trajectory:
+    def _trajectory(self, states: np.ndarray, steps: np.ndarray, start_time: float) -> Trajectory:
         t = steps * self.dt
         pos_idx = [self.state_names.index(n) for n in self.position_names]
         if self.velocity_names is not None:
             vel = states[:, [self.state_names.index(n) for n in self.velocity_names]]
         else:
-            vel = self.kernels.rates(self.p, self.start_time + t, np.ascontiguousarray(states))[:, pos_idx]
+            vel = self.kernels.rates(self.p, start_time + t, np.ascontiguousarray(states))[:, pos_idx]
         return Trajectory(t=t, names=list(self.position_names), position=states[:, pos_idx].copy(), velocity=vel)
