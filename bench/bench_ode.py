@@ -35,7 +35,7 @@ from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.systems import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
-SYSTEMS = ["pendulum", "forced_pendulum", "van_der_pol", "mass_spring", "ellipsoid", "cloth"]
+SYSTEMS = ["pendulum", "forced_pendulum", "van_der_pol_workspace", "mass_spring", "ellipsoid", "cloth"]
 PYBASIN = "pybasin==0.2.0"
 
 
@@ -53,7 +53,7 @@ def reference_kernel(s, y0: np.ndarray):
         return lambda: ref.ellipsoid(y0, p[1:].copy(), p[0], dt, n, r[0].copy(), eps, window)
     v, f = s.values, s.failure
     constants = (v["node_mass"], v["stiffness"], v["spring_damping"], v["drag"], v["gravity"], v["drive_amplitude"],
-                 2 * np.pi / s.experiment.attractor.period)
+                 2 * np.pi / s.experiment.attractor.period, v["drive_vertical"], -1.0 if v["start"] == "up" else 1.0)
     args = (y0, t0, dt, n, r, s.tracked_index, eps, window, s.cols, s.spring_i.astype(np.int64),
             s.spring_j.astype(np.int64), s.rest, s.grid[: s.cols, 0].copy(), constants, f["flip_height"],
             f["max_strain"])
@@ -82,7 +82,7 @@ def interleaved(fns, repeat: int, seconds: float = 1.0) -> list[float]:
 
 def bench_system(name: str, n: int, n_single: int, repeat: int) -> dict:
     t = time.perf_counter()
-    s = build_system(load_experiment(name))
+    s = build_system(load_experiment(name, {"attractor.phases": [0.0]}))  # the reference runs one phase
     d = disturbances(s, n)
     y0 = np.repeat(s.start_state[None, :], n, axis=0)
     s.apply_disturbance(y0, d)

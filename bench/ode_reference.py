@@ -213,17 +213,19 @@ def ellipsoid(y0, inv_a2, divergence, dt, max_steps, x_ref, eps, window):
 
 
 @njit(cache=True)
-def _cloth_rhs(t, y, out, cols, si, sj, rest, bar_x, mass, stiffness, spring_damping, drag, gravity, amplitude, w):
+def _cloth_rhs(t, y, out, cols, si, sj, rest, bar_x, mass, stiffness, spring_damping, drag, gravity, amplitude, w,
+               vertical):
     nf = y.shape[0] // 2
     dx, vx = amplitude * np.sin(w * t), amplitude * w * np.cos(w * t)
+    dz, vz = vertical * np.sin(w * t), vertical * w * np.cos(w * t)
     for k in range(nf):
         out[k] = y[nf + k]
         out[nf + k] = 0.0
     for s in range(si.shape[0]):
         i, bj = si[s], 3 * (sj[s] - cols)
         if i < cols:
-            d0, d1, d2 = y[bj] - (bar_x[i] + dx), y[bj + 1] - 0.0, y[bj + 2] - 0.0
-            r0, r1, r2 = y[nf + bj] - vx, y[nf + bj + 1], y[nf + bj + 2]
+            d0, d1, d2 = y[bj] - (bar_x[i] + dx), y[bj + 1] - 0.0, y[bj + 2] - dz
+            r0, r1, r2 = y[nf + bj] - vx, y[nf + bj + 1], y[nf + bj + 2] - vz
         else:
             bi = 3 * (i - cols)
             d0, d1, d2 = y[bj] - y[bi], y[bj + 1] - y[bi + 1], y[bj + 2] - y[bi + 2]
@@ -248,10 +250,11 @@ def _cloth_rhs(t, y, out, cols, si, sj, rest, bar_x, mass, stiffness, spring_dam
 
 @njit(cache=True)
 def cloth(y0, t0, dt, max_steps, ref, tracked, eps, window, cols, si, sj, rest, bar_x, constants, flip, strain):
-    """constants = (node mass, stiffness, spring damping, drag, gravity, drive amplitude, drive w)."""
+    """constants = (node mass, stiffness, spring damping, drag, gravity, drive amplitude x, drive w,
+    drive amplitude z, side: +1 hanging, -1 upright)."""
     n, s = y0.shape
     m, kt = ref.shape
-    mass, stiffness, spring_damping, drag, gravity, amplitude, w = constants
+    mass, stiffness, spring_damping, drag, gravity, amplitude, w, vertical, side = constants
     codes, steps = np.empty(n, np.int64), np.empty(n, np.int64)
     y, tmp, k1, k2, k3, k4 = np.empty(s), np.empty(s), np.empty(s), np.empty(s), np.empty(s), np.empty(s)
     free = s // 6
@@ -267,8 +270,9 @@ def cloth(y0, t0, dt, max_steps, ref, tracked, eps, window, cols, si, sj, rest, 
                 if not np.isfinite(y[j]):
                     code = 1
             if code < 0:
+                dz = vertical * np.sin(w * t)
                 for node in range(free - cols, free):
-                    if y[3 * node + 2] > flip:
+                    if side * (y[3 * node + 2] - dz) > flip:
                         code = 4
                         break
             if code < 0:
@@ -277,7 +281,8 @@ def cloth(y0, t0, dt, max_steps, ref, tracked, eps, window, cols, si, sj, rest, 
                     a, bj = si[sp], 3 * (sj[sp] - cols)
                     acc = 0.0
                     for ax in range(3):
-                        pa = (bar_x[a] + dx if ax == 0 else 0.0) if a < cols else y[3 * (a - cols) + ax]
+                        bar = bar_x[a] + dx if ax == 0 else (dz if ax == 2 else 0.0)
+                        pa = bar if a < cols else y[3 * (a - cols) + ax]
                         e = y[bj + ax] - pa
                         acc += e * e
                     if abs(np.sqrt(acc) / rest[sp] - 1.0) > strain:
@@ -292,7 +297,7 @@ def cloth(y0, t0, dt, max_steps, ref, tracked, eps, window, cols, si, sj, rest, 
                 code = 0 if inside >= window else (2 if k >= max_steps else -1)
             if code >= 0:
                 break
-            args = (cols, si, sj, rest, bar_x, mass, stiffness, spring_damping, drag, gravity, amplitude, w)
+            args = (cols, si, sj, rest, bar_x, mass, stiffness, spring_damping, drag, gravity, amplitude, w, vertical)
             _cloth_rhs(t, y, k1, *args)
             for j in range(s):
                 tmp[j] = y[j] + h * k1[j]

@@ -1,19 +1,20 @@
 name: cloth
 description: >
-  A 4 x 4 mass-spring cloth standing upside down on a bar that is shaken vertically (10 mm at
+  A 4 x 4 mass-spring cloth standing upside down on a bar that is shaken vertically (9 mm at
   40 Hz): the inverted cloth is held up by the vibration alone (Kapitza), a limit cycle that
   is a genuine attractor; without the drive (drive_vertical: 0, or below about 6 mm) it falls,
   and above about 10.5 mm the upright cycle turns unstable (both refused by the attractor
-  check). Pushed by a velocity given to every free node (out of plane y, vertical z); robust =
-  back on the quiet upright cycle (top row, phase-aligned). Failures: falling below the bar
-  (flipped), over-stretching a spring (torn), or a cloth still wobbling around upright at
-  t_max (timeout: a second, non-settling motion the strong pushes end in).
+  check). Pushed by a velocity given to every free node (out of plane y, vertical z) at four
+  phases of the drive (R* is the minimum over them); robust = back on the quiet upright cycle
+  (top row, phase-aligned). Failures: falling below the bar (flipped), over-stretching a
+  spring (torn), or still fluttering around upright at t_max (timeout: the chaotic flutter,
+  with a subharmonic at half the drive frequency, that strong pushes end in).
 system:
   type: cloth
   dt: 0.000625 # measured: the largest dt keeping every label of a dt 0.0003125 reference at the defaults and
                # the corners of P (0.00125 changes 2 and 4 of 400 labels at drag 0.05; bench/dt_study.py,
                # docs/ode_systems.md); tighten it with system.refine: n
-  t_max: 10.0
+  t_max: 5.0     # s: recoveries take at most 3.4 s (on a 9 x 9 grid at the defaults and the slowest corner)
   settings:
     rows: 4
     cols: 4
@@ -36,6 +37,7 @@ attractor:
   # mean top-row positions over a period when standing up (0.3 m above the bar)
   expected: [0.0, 0.0, 0.3, 0.1, 0.0, 0.3, 0.2, 0.0, 0.3, 0.3, 0.0, 0.3]
   expected_tolerance: 0.03
+  phases: [0.0, 0.25, 0.5, 0.75]   # disturbed at each; R* is the minimum over them
 failure:
   flip_height: 0.0
   max_strain: 0.5

@@ -1,8 +1,10 @@
 name: forced_pendulum
 description: >
   Damped pendulum driven by a periodic joint torque A cos(2 pi t / T): a small limit cycle
-  around hanging. Disturbed by an angle offset and an angular velocity offset at the cycle's
-  phase 0; robust = back on the cycle (phase-aligned); over the top fails.
+  around hanging. Disturbed by an angle offset and an angular velocity offset at four phases
+  of the cycle (0, T/4, T/2, 3T/4 after the forcing's phase 0): a disturbance is recoverable
+  only if it is at every one, so R* is the minimum over those phases; robust = back on the
+  cycle (phase-aligned); over the top fails.
 system:
   type: forced_pendulum
   dt: 0.05   # measured: the largest dt keeping every label of a dt 0.001 reference at the defaults and
@@ -23,6 +25,7 @@ attractor:
   window: 1.0
   settle_time: 60.0
   expected: [0.0, 0.0]      # mean state over one period: oscillating around hanging
+  phases: [0.0, 0.25, 0.5, 0.75]   # disturbed at each; R* is the minimum over them
   expected_tolerance: 0.05
 failure:
   max_angle: 3.141592653589793

@@ -87,9 +87,10 @@ def test_recorded_trajectory_is_the_integration(name, decimation):
     steps = round(r.sim_duration / s.dt)
     expected_steps = list(range(0, steps + 1, decimation)) + ([steps] if steps % decimation else [])
     np.testing.assert_allclose(traj.t, np.array(expected_steps) * s.dt)      # every e-th step and the deciding one
-    y0 = s.start_state.copy()[None, :]
+    start, t0, _ = s.phase_starts[s.phase_fractions.index(r.info.get("phase", 0.0))]  # the phase reported
+    y0 = start.copy()[None, :]
     s.apply_disturbance(y0, d[None, :])
-    states = integrate(s.derivative, s.start_time, y0, s.dt, steps)[expected_steps, 0]
+    states = integrate(s.derivative, t0, y0, s.dt, steps)[expected_steps, 0]
     pos = [s.state_names.index(n) for n in s.position_names]
     np.testing.assert_allclose(traj.position, states[:, pos], rtol=0, atol=1e-12)
     if s.velocity_names is not None:

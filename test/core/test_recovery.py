@@ -162,7 +162,7 @@ def test_compiled_ode_loop_decides_as_the_python_loop(name):
     """The compiled kernel and the Python trial loop run the same rule: on one ODE system,
     integrated by a numpy RK4 of the same right-hand side in the Python loop, every outcome
     and deciding step is the same."""
-    s = build_system(load_experiment(name))
+    s = build_system(load_experiment(name, {"attractor.phases": [0.0]}))  # the Python loop starts at phase 0
     u = np.random.default_rng(1).uniform(-1, 1, (16, s.space.dim))
     d = s.space.to_physical(u)
     compiled = s.run_batch(d)
