@@ -128,13 +128,27 @@ class BulletSystem:
                 self._record(rows, step * self.dt)
 
         trial = _Trial(self, plan)
-        decision = run_until_decided(trial, self.rule, self.attractor, converge_from=plan.forcing_steps,
+        target, rule = self.recovery()
+        decision = run_until_decided(trial, rule, target, converge_from=plan.forcing_steps,
                                      record=keep if record else None, record_every=self.decimation)
         recovered = decision.code == RECOVERED
+        distance = decision.distance
+        if not np.isfinite(distance):   # decided before the distance counted (a fall during the forcing)
+            distance = float(target.distance(0, trial.last_finite)) if trial.last_finite is not None else distance
         return TrialResult(recovered=recovered, reason=reason(decision.code, self.reasons),
                            sim_duration=decision.steps * self.dt, wall_duration=time.perf_counter() - wall0,
                            trajectory=self.trajectory(rows) if record else None,
-                           info={"distance": decision.distance, "converged_step": decision.steps if recovered else -1})
+                           info={"distance": distance, "converged_step": decision.steps if recovered else -1})
+
+    def recovery(self) -> tuple[Attractor, RecoveryRule]:
+        """What a trial must return to, and the rule: the settled attractor within
+        ``attractor.eps`` (a subclass may compare :meth:`trial_state` with another target)."""
+        return self.attractor, self.rule
+
+    def trial_state(self) -> np.ndarray:
+        """What the trial loop compares with :meth:`recovery`'s target (also reads what
+        :meth:`finite` and :meth:`predicates` need)."""
+        return self.tracked_state()
 
     # ---- settling -------------------------------------------------------------------
 
@@ -261,11 +275,14 @@ class _Trial:
     def __init__(self, system: BulletSystem, plan: Disturbance):
         self.system = system
         self.plan = plan
+        self.last_finite: np.ndarray | None = None   # the last finite observation (a distance for every trial)
 
     def observe(self) -> tuple[np.ndarray, bool, int]:
         s = self.system
-        x = s.tracked_state()
+        x = s.trial_state()
         finite = s.finite()
+        if finite:
+            self.last_finite = x
         return x, finite, s.predicates() if finite else 0
 
     def advance(self, step: int) -> None:

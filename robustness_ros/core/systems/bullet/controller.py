@@ -3,13 +3,15 @@ in the predefined state".
 
 Two ways to run it (``control_mode``):
 
-- ``position``: pybullet's POSITION_CONTROL motors with ``positionGain = kp``,
-  ``velocityGain = kd`` (pybullet's dimensionless constraint gains) and a force limit.
-  The motor is solved implicitly inside the constraint solver: stable at dt = 1/240 and
-  set once per restore, so a step costs nothing extra. The default.
-- ``torque``: explicit ``tau = kp (q* - q) - kd qd`` (N m/rad, N m s/rad), clipped to the
-  force limit, sent every step with TORQUE_CONTROL after disabling the default velocity
-  motors. Physically plain, but explicit: it needs a smaller dt for high gains.
+- ``torque`` (the default): explicit ``tau = kp (q* - q) - kd qd`` with ``kp`` in N m/rad and
+  ``kd`` in N m s/rad, clipped to ``max_force`` (N m), sent every step with TORQUE_CONTROL
+  after disabling pybullet's default velocity motors. The gains are physical design
+  parameters (a joint under a static load ``T`` deflects by ``T / kp``); being explicit, high
+  gains need a small enough step (docs/bullet.md: the Laikago experiments run at 1/500 s).
+- ``position`` (legacy): pybullet's POSITION_CONTROL motors with ``positionGain =
+  position_gain``, ``velocityGain = velocity_gain`` (pybullet's dimensionless constraint
+  gains, no physical unit) and the force limit. Solved implicitly inside the constraint
+  solver and set once per restore.
 
 Extra joint torques (a disturbance) are added to tau in torque mode and applied as an
 equal-and-opposite external torque pair on the joint's child and parent link in position
@@ -23,13 +25,14 @@ import pybullet
 
 from .robot import Robot
 
-CONTROL_MODES = ("position", "torque")
+CONTROL_MODES = ("torque", "position")
 
 
 class PDController:
     """Holds ``target`` (joint positions, rad) on the actuated joints of ``robot``."""
 
-    def __init__(self, robot: Robot, target, kp: float, kd: float, max_force: float, mode: str = "position"):
+    def __init__(self, robot: Robot, target, kp: float, kd: float, max_force: float, mode: str = "torque",
+                 position_gain: float = 0.3, velocity_gain: float = 1.0):
         if mode not in CONTROL_MODES:
             raise ValueError(f"control mode {mode!r} is not one of {list(CONTROL_MODES)}")
         self.robot = robot
@@ -38,7 +41,8 @@ class PDController:
         self.target = np.asarray(target, dtype=float)
         if self.target.shape != (len(robot.joints),):
             raise ValueError(f"target has {self.target.size} values, the robot {len(robot.joints)} joints")
-        self.kp, self.kd, self.max_force = float(kp), float(kd), float(max_force)
+        self.kp, self.kd, self.max_force = float(kp), float(kd), float(max_force)   # N m/rad, N m s/rad, N m
+        self.position_gain, self.velocity_gain = float(position_gain), float(velocity_gain)  # position mode
         self.extra_torque: np.ndarray | None = None
         self.last_torque = np.zeros(len(robot.joints))
         n = len(robot.joints)
@@ -53,8 +57,8 @@ class PDController:
         if self.mode == "position":
             c.setJointMotorControlArray(r.body, r.joints, pybullet.POSITION_CONTROL,
                                         targetPositions=list(self.target), targetVelocities=self._zeros,
-                                        forces=[self.max_force] * n, positionGains=[self.kp] * n,
-                                        velocityGains=[self.kd] * n)
+                                        forces=[self.max_force] * n, positionGains=[self.position_gain] * n,
+                                        velocityGains=[self.velocity_gain] * n)
         else:
             c.setJointMotorControlArray(r.body, r.joints, pybullet.VELOCITY_CONTROL, forces=self._zeros)
         self.last_torque = np.zeros(n)

@@ -24,6 +24,7 @@ KINDS: dict[str, str] = {
     "push_z": "N, force on the base along world z for push_duration s",
     "drop_height": "m, extra initial height of the settled robot above its standing height",
     "drop_velocity": "m/s, initial downward base velocity (negative: upward)",
+    "drop_pitch": "rad, initial trunk pitch about world y (positive: nose down), lowest point kept, then dropped",
     "shake_amplitude": "m, amplitude of a sinusoidal ground motion along shake_axis for shake_duration s",
     "shake_frequency": "Hz, frequency of that ground motion",
     "joint_torque": "N m, extra torque on the torque_joints for torque_duration s",
@@ -50,6 +51,7 @@ class Disturbance:
     push_steps: int = 0
     drop_height: float = 0.0
     drop_velocity: float = 0.0
+    drop_pitch: float = 0.0
     shake_amplitude: float = 0.0
     shake_frequency: float = 0.0
     shake_steps: int = 0
@@ -76,6 +78,7 @@ class Disturbance:
             d.push_steps = steps("push_duration")
         d.drop_height = by_kind.get("drop_height", 0.0)
         d.drop_velocity = by_kind.get("drop_velocity", 0.0)
+        d.drop_pitch = by_kind.get("drop_pitch", 0.0)
         if "shake_amplitude" in by_kind or "shake_frequency" in by_kind:
             d.shake_amplitude = by_kind.get("shake_amplitude", settings.get("shake_amplitude", 0.0))
             d.shake_frequency = by_kind.get("shake_frequency", settings.get("shake_frequency", 0.0))

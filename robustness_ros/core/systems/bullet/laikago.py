@@ -3,16 +3,27 @@
 
 The robot (``pybullet_data``'s z-up ``laikago/laikago_toes_zup.urdf``) is placed on the
 plane in its standing pose and left to settle; the attractor is the standing fixed point
-of the base coordinates (``base_z``, ``roll``, ``pitch`` and the base's linear velocity by default:
-translation and yaw are free after a push, but a robot sliding away has not recovered). A trial fails when the base is too low, rolls or pitches too far,
-touches the ground with anything but the toes, or the state blows up.
+of the base coordinates (``base_z``, ``roll``, ``pitch`` and the base's linear velocity by default).
+
+A trial fails when the robot tips over: the base is too low, rolls or pitches too far, touches
+the ground with anything but the toes, or the state blows up. It *recovers* (``recovery:
+upright``, the default) when it stands upright and at rest again, wherever its feet ended up:
+base height, roll and pitch within the ``upright_*`` tolerances of the settled values and the
+base and joint speeds below the ``rest_*`` ones, for ``attractor.window`` s. The distance the
+trial loop sees is the largest of those deviations over its tolerance (dimensionless, < 1
+inside), so it is finite for every trial. ``recovery: attractor`` is the shared rule instead:
+within ``attractor.eps`` (RMSE) of the settled ``attractor.coordinates``.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pybullet
 
+from ...dynamics.attractors import Attractor
+from ...dynamics.recovery import RecoveryRule
 from ...model.experiment import ExperimentError
 from ...model.options import Option
 from .base_system import BulletSystem
@@ -25,10 +36,19 @@ BASE_COORDINATES = ("base_x", "base_y", "base_z", "roll", "pitch", "yaw",
 
 SETTINGS = {
     "urdf": Option("laikago/laikago_toes_zup.urdf", str, doc="robot URDF (pybullet_data or urdf/)"),
-    "control_mode": Option("position", str, choices=CONTROL_MODES, doc="PD through pybullet motors or torques"),
-    "kp": Option(0.3, float, positive=True, doc="position gain (position mode: pybullet positionGain; torque: N m/rad)"),
-    "kd": Option(1.0, float, nonneg=True, doc="velocity gain (position mode: velocityGain; torque: N m s/rad)"),
+    "control_mode": Option("torque", str, choices=CONTROL_MODES, doc="PD torques (SI gains) or legacy pybullet motors"),
+    "kp": Option(300.0, float, positive=True, doc="N m/rad, PD stiffness (torque mode)"),
+    "kd": Option(8.0, float, nonneg=True, doc="N m s/rad, PD damping (torque mode)"),
+    "position_gain": Option(0.3, float, positive=True, doc="pybullet positionGain, dimensionless (position mode)"),
+    "velocity_gain": Option(1.0, float, nonneg=True, doc="pybullet velocityGain, dimensionless (position mode)"),
     "max_force": Option(40.0, float, positive=True, doc="N m, motor torque limit"),
+    "recovery": Option("upright", str, choices=("upright", "attractor"),
+                       doc="upright: upright and at rest in any stance; attractor: within attractor.eps of the settled state"),
+    "upright_height_tolerance": Option(0.03, float, positive=True, doc="m, |base_z - settled base_z| to count as upright"),
+    "upright_tilt_tolerance": Option(0.1, float, positive=True, doc="rad, |roll|, |pitch| minus the settled ones"),
+    "rest_speed": Option(0.03, float, positive=True, doc="m/s, base linear speed to count as at rest"),
+    "rest_angular_speed": Option(0.2, float, positive=True, doc="rad/s, base angular speed to count as at rest"),
+    "rest_joint_speed": Option(0.2, float, positive=True, doc="rad/s, every joint's speed to count as at rest"),
     "abduction_angle": Option(0.0, float, doc="rad, standing pose of the hip abduction joints"),
     "hip_angle": Option(0.67, float, doc="rad, standing pose of the upper-leg (hip pitch) joints"),
     "knee_angle": Option(-1.25, float, doc="rad, standing pose of the knee joints"),
@@ -56,7 +76,7 @@ FAILURE = {
     "state_limit": Option(1e3, float, positive=True, doc="|coordinate| beyond this (or NaN) is 'nan'"),
 }
 
-TUNABLE = ("kp", "kd", "max_force", "abduction_angle", "hip_angle", "knee_angle", "base_mass", "mass_scale",
+TUNABLE = ("kp", "kd", "position_gain", "velocity_gain", "max_force", "abduction_angle", "hip_angle", "knee_angle", "base_mass", "mass_scale",
            "foot_friction", "joint_damping")
 
 
@@ -64,8 +84,8 @@ class LaikagoSystem(BulletSystem):
     """Laikago standing under PD control; see the module docstring."""
 
     type_name = "laikago"
-    kinds = {k: KINDS[k] for k in ("push_x", "push_y", "push_z", "drop_height", "drop_velocity", "shake_amplitude",
-                                   "shake_frequency", "joint_torque")}
+    kinds = {k: KINDS[k] for k in ("push_x", "push_y", "push_z", "drop_height", "drop_velocity", "drop_pitch",
+                                   "shake_amplitude", "shake_frequency", "joint_torque")}
     reasons = ("base_height", "roll", "pitch", "non_foot_contact")
     default_coordinates = ("base_z", "roll", "pitch", "base_vx", "base_vy", "base_vz")
     tunable = TUNABLE
@@ -96,8 +116,17 @@ class LaikagoSystem(BulletSystem):
             raise ExperimentError(f"system.settings.torque_joints: unknown joint(s) {unknown}; joints: {names}")
         self._torque_mask = np.array([n in torque_joints for n in names], dtype=float)
         self._base = (0.0,) * 6
-        self.controller = PDController(self.robot, np.zeros(len(names)), self.settings["kp"], self.settings["kd"],
-                                       self.settings["max_force"], self.settings["control_mode"])
+        st = self.settings
+        self.controller = PDController(self.robot, np.zeros(len(names)), st["kp"], st["kd"], st["max_force"],
+                                       st["control_mode"], st["position_gain"], st["velocity_gain"])
+        self._upright = st["recovery"] == "upright"
+        self._upright_ref = (0.0, 0.0, 0.0)
+        self._upright_scale = (1.0 / st["upright_height_tolerance"], 1.0 / st["upright_tilt_tolerance"],
+                               1.0 / st["rest_speed"], 1.0 / st["rest_angular_speed"], 1.0 / st["rest_joint_speed"])
+        # in upright mode the loop compares one coordinate, the largest deviation over its
+        # tolerance, with 0: recovered while it stays below 1
+        self._upright_target = Attractor("fixed_point", ["upright_rest"], np.zeros((1, 1)))
+        self._upright_rule = RecoveryRule(1.0, self.window_steps, self.max_steps)
         self.world.on_restore(self.robot.apply_dynamics)
         self.world.on_restore(self.controller.engage)
 
@@ -120,6 +149,7 @@ class LaikagoSystem(BulletSystem):
                                 lateral_friction=values["foot_friction"], friction_links=tuple(sorted(self.feet))))
         c = self.controller
         c.kp, c.kd, c.max_force = values["kp"], values["kd"], values["max_force"]
+        c.position_gain, c.velocity_gain = values["position_gain"], values["velocity_gain"]
         c.target = np.array([values[s] for s in self._pose_slots])
 
     def settle(self):
@@ -127,7 +157,34 @@ class LaikagoSystem(BulletSystem):
         # the motor torques pybullet reports are those of the last step, which restoreState
         # does not bring back: remember the settled ones for each trial's first record
         self._settled_effort = self.robot.joint_state()[2]
+        self.upright_state()
+        self._upright_ref = tuple(self._base[2:5])
         return attractor
+
+    # ---- recovery: upright and at rest -----------------------------------------------
+
+    def recovery(self) -> tuple[Attractor, RecoveryRule]:
+        if self._upright:
+            return self._upright_target, self._upright_rule
+        return super().recovery()
+
+    def trial_state(self) -> np.ndarray:
+        return self.upright_state() if self._upright else self.tracked_state()
+
+    def upright_state(self) -> np.ndarray:
+        """``[d]``: the largest of |base_z - z*|, |roll - roll*|, |pitch - pitch*|, base speed,
+        base angular speed and joint speeds, each over its tolerance (settled values ``*``);
+        also reads the base for :meth:`predicates` and :meth:`finite`."""
+        c, body = self.world.client, self.robot.body
+        pos, orn = c.getBasePositionAndOrientation(body)
+        lin, ang = c.getBaseVelocity(body)
+        self._base = pos + c.getEulerFromQuaternion(orn) + lin + ang
+        b, ref, s = self._base, self._upright_ref, self._upright_scale
+        qd = max(abs(st[1]) for st in c.getJointStates(body, self.robot.joints))
+        d = max(abs(b[2] - ref[0]) * s[0], abs(_wrap(b[3] - ref[1])) * s[1], abs(_wrap(b[4] - ref[2])) * s[1],
+                math.sqrt(b[6] * b[6] + b[7] * b[7] + b[8] * b[8]) * s[2],
+                math.sqrt(b[9] * b[9] + b[10] * b[10] + b[11] * b[11]) * s[3], qd * s[4])
+        return np.array([d])
 
     def reset_initial(self) -> None:
         self.world.client.setGravity(0.0, 0.0, -self.gravity)
@@ -187,14 +244,23 @@ class LaikagoSystem(BulletSystem):
 
     def apply_disturbance(self, plan: Disturbance) -> None:
         c, body = self.world.client, self.robot.body
-        if plan.drop_height or plan.drop_velocity:
+        if plan.drop_height or plan.drop_velocity or plan.drop_pitch:
             pos, orn = c.getBasePositionAndOrientation(body)
-            c.resetBasePositionAndOrientation(body, [pos[0], pos[1], pos[2] + plan.drop_height], orn)
+            lift = plan.drop_height
+            if plan.drop_pitch:
+                # tilt the trunk (legs as settled) about the world y axis, then lift it so its
+                # lowest point is where the settled robot's was, plus drop_height
+                low = self.robot.lowest_point()
+                roll, pitch, yaw = c.getEulerFromQuaternion(orn)
+                orn = c.getQuaternionFromEuler([roll, pitch + plan.drop_pitch, yaw])
+                c.resetBasePositionAndOrientation(body, pos, orn)
+                lift += low - self.robot.lowest_point()
+            c.resetBasePositionAndOrientation(body, [pos[0], pos[1], pos[2] + lift], orn)
             lin, ang = c.getBaseVelocity(body)
             c.resetBaseVelocity(body, [lin[0], lin[1], lin[2] - plan.drop_velocity], ang)
         if plan.torque_steps:
             self.controller.extra_torque = plan.joint_torque * self._torque_mask
-        self.tracked_state()
+        self.trial_state()
 
     def before_step(self, plan: Disturbance | None, step: int) -> None:
         if plan is not None and step <= plan.forcing_steps and plan.forcing_steps:
@@ -219,3 +285,8 @@ class LaikagoSystem(BulletSystem):
         if self.controller.mode == "torque":
             tau = self.controller.last_torque.copy()
         return t, q, qd, self.robot.base_pose(), tau
+
+
+def _wrap(a: float) -> float:
+    """An angle difference wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
