@@ -52,7 +52,7 @@ def bare_trial(system, push: np.ndarray, steps: int) -> None:
     if ctrl.mode == "position":
         c.setJointMotorControlArray(body, joints, pybullet.POSITION_CONTROL, targetPositions=list(ctrl.target),
                                     targetVelocities=[0.0] * n, forces=[ctrl.max_force] * n,
-                                    positionGains=[ctrl.kp] * n, velocityGains=[ctrl.kd] * n)
+                                    positionGains=[ctrl.position_gain] * n, velocityGains=[ctrl.velocity_gain] * n)
     else:
         c.setJointMotorControlArray(body, joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * n)
     pos = c.getBasePositionAndOrientation(body)[0]
@@ -151,12 +151,9 @@ def main(argv=None) -> None:
     grid = 3 if args.quick else 5
 
     print(f"1. trial loop, steps/s over a {grid}x{grid} grid of laikago_push trials (median of interleaved repeats)")
-    for label, ov in [("position, dt=1/240", {}),
-                      ("torque,   dt=1/500", {"system.dt": 0.002, "system.settings.control_mode": "torque",
-                                              "system.settings.kp": 300.0, "system.settings.kd": 5.0,
-                                              "attractor.settle_time": 10.0, "parameters": None})]:
-        if "torque" in label:
-            ov = {**ov, "attractor.eps": 0.02}
+    for label, ov in [("position, dt=1/240", {"system.dt": 1 / 240, "system.settings.control_mode": "position",
+                                              "parameters": None}),
+                      ("torque,   dt=1/500", {"parameters": None})]:      # the experiment as configured
         f, b, ratio, steps = loop_ratio(ov, grid, repeats)
         dt = 0.002 if "torque" in label else 1 / 240
         print(f"   {label}: framework {f:8.0f}  bare {b:8.0f}  ratio {ratio:.2f}x (goal >= 0.9)"

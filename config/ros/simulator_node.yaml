@@ -4,4 +4,4 @@ simulator_node:
     experiment: laikago_push   # any experiment in config/
     rate: 50.0                 # joint_states Hz
     real_time_factor: 1.0      # trial playback speed; 0 = one recorded step per tick
-    design.kp: 0.3             # design parameters of the experiment (design.<name>), applied at reset
+    design.kp: 300.0           # design parameters of the experiment (design.<name>, here N m/rad), applied at reset
