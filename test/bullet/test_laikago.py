@@ -100,7 +100,8 @@ def test_upright_at_rest_on_moved_feet_is_recovered_and_a_tipped_robot_fails():
                                 system.world.client.getBaseVelocity(system.robot.body))
         roll, pitch, _ = system.world.client.getEulerFromQuaternion(orn)
         ref = system.attractor.states[0]
-        assert abs(roll - ref[1]) < 0.1 and abs(pitch - ref[2]) < 0.1 and np.linalg.norm(lin) < 0.03
+        assert abs(roll - ref[1]) < 0.1 and abs(pitch - ref[2]) < 0.1
+        assert np.linalg.norm(lin) < 0.03 and np.linalg.norm(ang) < 0.2
         old = joint_rule.run_trial(np.array([30.0]))
         assert not old.recovered and old.reason == "timeout"
         tipped = system.run_trial(np.array([-80.0]))      # twice as hard the other way: it falls
