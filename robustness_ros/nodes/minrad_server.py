@@ -1,4 +1,6 @@
-"""minrad_server: the ``MinRad`` action over a shared pool of simulator worker processes.
+"""minrad_server: the ``MinRad`` action over a shared pool of simulator worker processes, or
+per goal over simulator nodes (backend ``ros``: spawned ``simulator_node`` processes or running
+nodes named by ``simulators``; nodes/ros_backend.py, docs/simulator_contract.md).
 
 A goal names an experiment and optional overrides; the core validates it (an invalid goal
 ends ABORTED at once with a message naming the field), runs minRad through the pool and
@@ -15,7 +17,7 @@ import time
 
 from robustness_interfaces.action import MinRad
 
-from ..core.evaluation.pools import open_pool
+from ..core.evaluation.pools import BACKENDS, open_pool
 from ..core.minrad.run import MinRadRun
 from ..core.minrad.settings import RequestError
 from ..core.minrad.wording import result_lines
@@ -23,6 +25,7 @@ from ..core.model.experiment import LOG_MODES
 from . import convert
 from .goal_server import RESULT_TIMEOUT, GoalServer
 from .parameters import Parameters, one_of, writable_directory
+from .ros_backend import ExternalSimulators, RosPool, check_simulator_names, goal_simulators
 from .runtime import run_node
 
 FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
@@ -36,8 +39,15 @@ class MinRadServer(GoalServer):
         params = Parameters(self)
         self.workers = params.declare("workers", 2, "simulator worker processes shared by all goals",
                                       integer_range=(1, 256), read_only=True)
-        self.backend = params.declare("backend", "process", "evaluation pool backend: process, serial or ray",
+        self.backend = params.declare("backend", "process", "evaluation backend: process, serial, ray (a pool "
+                                      "shared by all goals) or ros (each goal's trials go to simulator nodes)",
                                       read_only=True)
+        self.simulators = params.declare_strings("simulators", "running simulator nodes (namespaces, e.g. /sim_a) "
+                                                 "that goals with backend ros use ([] = spawn workers "
+                                                 "simulator_node processes per goal)", read_only=True)
+        self.simulator_timeout = params.declare("simulator_timeout", 120.0, "s a simulator gets to offer its "
+                                                "evaluate service (spawned: start-up; running: discovery)",
+                                                float_range=(1.0, 3600.0), read_only=True)
         self.ray_address = params.declare("ray_address", "", "Ray cluster to join with backend ray ('' = local)",
                                           read_only=True)
         params.declare("log_directory", "", "where MCAP logs of the goals that start from now on go "
@@ -53,8 +63,12 @@ class MinRadServer(GoalServer):
         self.result_timeout = params.declare("result_timeout", RESULT_TIMEOUT, "s a finished goal's result stays "
                                              "available to clients (rclpy's default 900)",
                                              integer_range=(1, 86400), read_only=True)
-        self.pool = open_pool(self.backend, self.workers, address=self.ray_address or None,
-                              trial_timeout=self.trial_timeout or None)
+        if self.backend not in (*BACKENDS, "ros"):
+            raise ValueError(f"parameter backend: {self.backend!r} is not one of {[*BACKENDS, 'ros']}")
+        check_simulator_names(self.simulators, "parameter simulators")
+        self.ros_pools: set = set()  # the pools of running ros-backend goals (closed with the server)
+        self.pool = None if self.backend == "ros" else open_pool(
+            self.backend, self.workers, address=self.ray_address or None, trial_timeout=self.trial_timeout or None)
         self.serve(MinRad, "minrad", result_timeout=self.result_timeout)
         self.get_logger().info(f"minrad action server ready ({self.backend} pool, {self.workers} workers)")
 
@@ -65,6 +79,11 @@ class MinRadServer(GoalServer):
             request["log_mode"] = request.get("log_mode") or self.default_log_mode or None
             run = MinRadRun.from_request(**request, log_directory=self.log_directory or None,
                                          command=f"MinRad goal {bytes(goal_handle.goal_id.uuid).hex()}")
+            simulators = goal_simulators(run.experiment, run.parameters, backend=goal_handle.request.backend,
+                                         simulators=list(goal_handle.request.simulators),
+                                         server_backend=self.backend, server_simulators=self.simulators,
+                                         workers=self.workers,
+                                         design_given=bool(goal_handle.request.parameter_names))
         except RequestError as exc:
             return self.reject(goal_handle, exc)
         settings = run.settings
@@ -89,8 +108,14 @@ class MinRadServer(GoalServer):
             send(force=True)
 
         try:
-            result = run.execute(self.pool, on_trial=on_trial, on_iteration=on_iteration,
-                                 should_stop=lambda: self.should_stop(goal_handle))
+            pool = self.pool if simulators is None else self._ros_pool(simulators, run)
+            try:
+                result = run.execute(pool, on_trial=on_trial, on_iteration=on_iteration,
+                                     should_stop=lambda: self.should_stop(goal_handle))
+            finally:
+                if pool is not self.pool:  # the goal's simulators: spawned ones stop now
+                    self.ros_pools.discard(pool)
+                    pool.close()
         except Exception as exc:  # a broken system or pool: the goal fails, the server lives on
             return self.fail(goal_handle, "run failed", exc, log_path=convert.absolute(run.log_path))
         msg = self.finish(goal_handle, convert.minrad_result(result), result.cancelled, "the bracket is partial")
@@ -98,9 +123,22 @@ class MinRadServer(GoalServer):
                  + "; ".join(result_lines(result, [d.unit for d in run.experiment.space.dimensions])))
         return msg
 
+    def _ros_pool(self, simulators, run) -> RosPool:
+        """The pool of one goal whose trials go to simulator nodes."""
+        self.get_logger().info(f"{run.experiment.name}: trials go to "
+                               + (f"simulators {simulators.names}" if isinstance(simulators, ExternalSimulators)
+                                  else f"{simulators.size} spawned simulator_node processes"))
+        pool = RosPool(simulators, run.experiment.space.names, context=self.context, parameters=run.parameters,
+                       trial_timeout=self.trial_timeout or None, startup_timeout=self.simulator_timeout)
+        self.ros_pools.add(pool)
+        return pool
+
     def close(self) -> None:
-        """Close the pool (its worker processes) once no goal uses it."""
-        self.pool.close()
+        """Close the pools (worker processes, spawned simulators) once no goal uses them."""
+        for pool in list(self.ros_pools):
+            pool.close()
+        if self.pool is not None:
+            self.pool.close()
 
 
 def main(args=None):

@@ -56,6 +56,15 @@ class Parameters:
             self._apply[name] = apply
         return value
 
+    def declare_strings(self, name: str, description: str, *, read_only: bool = True) -> list[str]:
+        """A read-only string-array parameter whose default is the empty list (rclpy cannot
+        infer the type of ``[]``): ``-p name:="['/a', '/b']"``."""
+        from rclpy.parameter import Parameter
+
+        descriptor = ParameterDescriptor(description=description, read_only=read_only)
+        value = self.node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
+        return list(value or [])
+
     def live(self) -> list[str]:
         """The parameters this node applies when set."""
         return sorted(self._apply)

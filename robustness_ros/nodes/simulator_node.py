@@ -13,7 +13,10 @@ with a warning naming the dimension); its trajectory is played back on the topic
 ``real_time_factor`` (0 = as fast as the rate allows) and the outcome published. Services:
 ``reset`` (std_srvs/Trigger: apply the design parameters and re-settle) and ``evaluate``
 (robustness_interfaces/Evaluate: run a trial to its outcome and return it; a disturbance
-outside D is refused, naming the dimension and its bounds). Design parameters are ROS
+outside D is refused, naming the dimension and its bounds; the response's ``warnings`` say what
+is wrong with the settled state, e.g. not the expected attractor). With ``exit_with_stdin`` the
+node ends when its stdin closes (how minrad_server's ros backend makes sure no simulator it
+started outlives it; docs/simulator_contract.md). Design parameters are ROS
 parameters ``design.<name>``; a change takes effect at the next reset.
 
     ros2 run robustness_ros simulator_node --ros-args -p experiment:=pendulum -p rate:=50.0
@@ -21,6 +24,9 @@ parameters ``design.<name>``; a change takes effect at the next reset.
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
 import threading
 import time
 
@@ -62,6 +68,9 @@ class SimulatorNode(Node):
         params.declare("real_time_factor", 1.0, "playback speed of trials from the next one on: 1 = real time, "
                        "0 = as fast as the rate allows", float_range=(0.0, 1000.0),
                        apply=lambda v: setattr(self, "real_time_factor", float(v)))
+        if params.declare("exit_with_stdin", False, "end when stdin closes (the process that started this "
+                          "node, e.g. minrad_server's ros backend, is gone)", read_only=True):
+            threading.Thread(target=_exit_when_stdin_closes, name="stdin-watch", daemon=True).start()
         try:
             self.experiment = load_experiment(name)
         except ExperimentError as exc:
@@ -139,7 +148,7 @@ class SimulatorNode(Node):
             self._trial_id += 1
             self._set_state(SimulatorStatus.RECOVERING)
             t0 = time.monotonic()
-            result = self.system.run_trial(disturbance, record=True)
+            result = self.system.run_trial(disturbance, record=play)  # a trajectory only to play back
             wall = time.monotonic() - t0
             if play and result.trajectory is not None:
                 self._play(convert.trajectory_frames(result.trajectory))
@@ -221,6 +230,7 @@ class SimulatorNode(Node):
             response.success, response.message = False, "simulator is shutting down"
             return response
         response.outcome = outcome
+        response.warnings = [str(w) for w in getattr(self.system, "warnings", None) or []]
         response.success = True
         return response
 
@@ -266,6 +276,17 @@ class SimulatorNode(Node):
         if self._lock.acquire(timeout=30.0):
             self._lock.release()
         return super().destroy_node()
+
+
+def _exit_when_stdin_closes() -> None:
+    """Read stdin until it closes, then stop this node the way SIGTERM does (cleanly): its
+    parent died or stopped it, and a simulator nobody owns must not stay behind."""
+    try:
+        while sys.stdin.buffer.read(4096):
+            pass
+    except (OSError, ValueError):
+        pass
+    os.kill(os.getpid(), signal.SIGTERM)
 
 
 def main(args=None):

@@ -70,6 +70,9 @@ class Backend:
 
     size: int = 1
     in_caller_thread: bool = False  # poll runs the tasks itself: the callers drive the dispatcher
+    # a task past trial_timeout is retried on another worker once before it fails "timeout_wall"
+    # (a remote worker that stops answering is more likely gone than its trial hung)
+    retry_timeouts: bool = False
 
     def started(self, slot: int) -> bool:
         """The slot has a worker (a backend that starts them on demand has none before :meth:`start`)."""

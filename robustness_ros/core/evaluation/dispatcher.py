@@ -5,7 +5,8 @@ Each evaluate call becomes a :class:`~.jobs.Job`. A dispatch step hands tasks to
 workers (:class:`~.scheduling.Scheduler` picks them), polls the backend and applies what it
 reports: results are recorded, a worker that died is restarted and its trials retried once
 (``worker_died`` after a second death), a trial running longer than ``trial_timeout`` is
-killed with its worker (``timeout_wall``), a system that cannot be built fails its job, which
+killed with its worker (``timeout_wall``; retried once first on a backend whose workers are
+remote, ``Backend.retry_timeouts``), a system that cannot be built fails its job, which
 the caller raises. The caller reports its decided prefix in index order from its own thread.
 
 The steps run in a dispatcher thread, or, for a backend that runs tasks in the calling
@@ -335,6 +336,11 @@ class DispatchedPool(EvaluationPool):
         now = time.monotonic()
         for number, slot in enumerate(self._slots):
             if slot.started is not None and now - slot.started > self._allowance(slot):
-                self._finish(slot, [TrialResult.failure("timeout_wall", wall_duration=self.trial_timeout)
-                                    for _ in slot.indices])
+                if self._backend.retry_timeouts:  # run again elsewhere once (see Backend.retry_timeouts)
+                    job, indices = slot.job, slot.indices
+                    self._finish(slot)
+                    job.lost(indices, "timeout_wall", wall_duration=self.trial_timeout)
+                else:
+                    self._finish(slot, [TrialResult.failure("timeout_wall", wall_duration=self.trial_timeout)
+                                        for _ in slot.indices])
                 self._restart(number)

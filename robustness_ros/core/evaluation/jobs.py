@@ -68,12 +68,13 @@ class Job:
         """``indices`` never reached a worker: dispatch them again (no attempt counted)."""
         self.retry.extendleft(reversed(indices))
 
-    def lost(self, indices: range) -> None:
-        """Their worker died: each is run again alone, in order, unless this was its last attempt."""
+    def lost(self, indices: range, reason: str = "worker_died", **failure) -> None:
+        """Their worker died (or stopped answering): each is run again alone, in order, unless
+        this was its last attempt, which fails with ``reason``."""
         for index in reversed(indices):
             self.attempts[index] = self.attempts.get(index, 0) + 1
             if self.attempts[index] >= MAX_ATTEMPTS:
-                self.record_result(index, TrialResult.failure("worker_died"))
+                self.record_result(index, TrialResult.failure(reason, **failure))
             else:
                 self.retry.appendleft(index)
 

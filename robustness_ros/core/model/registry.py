@@ -26,6 +26,7 @@ SYSTEM_TYPES: dict[str, str] = {
     "analytic_ellipsoid": f"{_CORE}.analytic:AnalyticEllipsoid",
     "laikago": f"{_CORE}.bullet.laikago:LaikagoSystem",
     "bullet_pendulum": f"{_CORE}.bullet.pendulum:BulletPendulum",
+    "ros": f"{_CORE}.external:ExternalSystem",  # simulated by ROS nodes (docs/simulator_contract.md)
 }
 
 
