@@ -161,7 +161,7 @@ class RosBackend(Backend):
         self.parameters = dict(parameters or {})  # the design every simulator runs
         self.startup_timeout = startup_timeout
         self._events: queue.Queue = queue.Queue()
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # a cancelled future calls back in the cancelling thread
         self._closed = threading.Event()
         self._startup_deaths = 0
         self._broken = False
@@ -289,9 +289,11 @@ class RosBackend(Backend):
     def _answered(self, sim: _Sim, task_id: int, index: int, future) -> None:
         """An answer (in the executor's thread): a result, or a bad answer that fails the run
         naming the node."""
+        if future.cancelled():  # given up on (cancel() calls back at once, under our lock)
+            return
         with self._lock:
             slot = self._current(sim)
-            if slot is None or sim.task != task_id or future.cancelled():
+            if slot is None or sim.task != task_id:
                 return
             if future in sim.futures:
                 sim.futures.remove(future)
@@ -390,7 +392,8 @@ class RosPool(DispatchedPool):
 def goal_simulators(experiment, parameters: Mapping[str, float], *, backend: str = "",
                     simulators: Sequence[str] = (), server_backend: str = "process",
                     server_simulators: Sequence[str] = (), workers: int = 1, design_given: bool = False):
-    """Where a goal's trials run: ``None`` (the server's shared pool), running nodes
+    """Where a goal's trials run (an experiment of ``system.type: ros`` implies the ros
+    backend): ``None`` (the server's shared pool), running nodes
     (:class:`ExternalSimulators`: the goal's ``simulators``, else the server's, else the
     experiment's ``system.settings.simulators``) or ``workers`` spawned ``simulator_node``
     processes of the experiment with the goal's design. An impossible choice is a RequestError naming the goal field."""
@@ -401,8 +404,8 @@ def goal_simulators(experiment, parameters: Mapping[str, float], *, backend: str
         raise RequestError("backend", f"{backend!r}: a goal may ask for '' (this server's backend, "
                            f"{server_backend}) or 'ros'")
     external = experiment.system.type == TYPE_NAME
-    if not (backend == "ros" or simulators or (backend == "" and server_backend == "ros")):
-        if external:
+    if not (backend == "ros" or simulators or (backend == "" and (server_backend == "ros" or external))):
+        if external:  # only an explicit other backend gets here
             raise RequestError("backend", f"experiment {experiment.name!r} is simulated by ROS nodes (system.type "
                                "ros): set backend to 'ros' or name its nodes in simulators")
         return None

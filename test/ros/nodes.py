@@ -62,11 +62,13 @@ def alive(pid: int) -> bool:
 
 
 @contextmanager
-def node_process(module: str, *params: str, stderr_path: Path | None = None):
-    """Run ``python -m module --ros-args -p ...`` and stop it with SIGINT afterwards."""
+def node_process(module: str, *params: str, stderr_path: Path | None = None, remaps: tuple[str, ...] = ()):
+    """Run ``python -m module --ros-args -p ... -r ...`` and stop it with SIGINT afterwards."""
     args = [sys.executable, "-m", module, "--ros-args"]
     for p in params:
         args += ["-p", p]
+    for r in remaps:
+        args += ["-r", r]
     err = open(stderr_path, "w") if stderr_path else subprocess.DEVNULL  # noqa: SIM115
     proc = subprocess.Popen(args, cwd=ROOT, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=err)
     try:

@@ -1,0 +1,280 @@
+"""minrad_server's ros backend over real DDS: trials as evaluate requests to simulator nodes.
+
+Spawned simulator_node processes give the radii of the process backend for the same seed
+(pendulum, laikago_push); the external example node (examples/pendulum_sim_node.py, which
+imports nothing of robustness_ros) is measured like the built-in pendulum; a simulator
+SIGKILLed or SIGSTOPped mid-goal loses no trial (they re-run on another); cancel and the goal's
+end stop the spawned simulators (no orphan); bad answers and bad fields are errors naming the
+node or the goal field. Every verdict waits on events (feedback, process exits), not on speed.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from robustness_interfaces.action import MinRad
+
+from .nodes import ROOT, alive, children_of, goal_client, node_process, send, wait_for, wait_future
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
+SERVER = "robustness_ros.nodes.minrad_server"
+EXAMPLE = ROOT / "examples" / "pendulum_sim_node.py"
+EXAMPLE_YAML = str(ROOT / "examples" / "pendulum_sim.yaml")
+
+
+def core_minrad(experiment: str, workers: int = 2, **request):
+    """The reference: the same request through the core's process pool."""
+    from robustness_ros.core.evaluation import ProcessPool
+    from robustness_ros.core.minrad.run import MinRadRun
+
+    with ProcessPool(workers) as pool:
+        return MinRadRun.from_request(experiment, log_mode="off", **request).execute(pool)
+
+
+def same_answer(result, expected) -> None:
+    assert result.success, result.message
+    assert (result.radius_lower, result.radius_upper) == (expected.radius, expected.radius_upper)
+    assert list(result.history) == [h.radius for h in expected.history]
+    assert list(result.history_recovered) == [h.all_recovered for h in expected.history]
+    assert result.simulations == expected.simulations
+
+
+def simulators_of(pid: int) -> list[int]:
+    """The simulator_node processes a server started."""
+    out = []
+    for child in children_of(pid):
+        try:
+            if b"simulator_node" in Path(f"/proc/{child}/cmdline").read_bytes():
+                out.append(child)
+        except OSError:
+            pass
+    return out
+
+
+def slow_experiment(directory: Path, sleep: float) -> str:
+    """analytic_ball (R* = 0.4) whose trials each sleep ``sleep`` s: a goal long enough to act in."""
+    doc = yaml.safe_load((ROOT / "config" / "analytic_ball.yaml").read_text())
+    doc["name"] = "slow_ball"
+    doc["system"]["settings"].update(sleep=sleep, batch=False)
+    path = Path(directory).resolve() / "slow_ball.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def tmp(tmp_path_factory):
+    return tmp_path_factory.mktemp("ros_backend")
+
+
+@pytest.fixture(scope="module")
+def server(tmp):
+    with node_process(SERVER, "workers:=2", f"log_directory:={tmp / 'logs'}", "log_mode:='off'",
+                      "simulator_timeout:=60.0", stderr_path=tmp / "server.err") as proc:
+        yield proc
+    err = (tmp / "server.err").read_text()
+    assert "Traceback" not in err, err[-3000:]
+    assert not simulators_of(proc.pid)
+
+
+@pytest.fixture(scope="module")
+def client(server, tmp):
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    with goal_client(context, MinRad, "minrad", "test_ros_backend_client",
+                     detail=lambda: (tmp / "server.err").read_text()[-2000:]) as action:
+        yield action
+    rclpy.shutdown(context=context)
+
+
+@pytest.fixture
+def example_nodes(tmp):
+    """Start example pendulum nodes under the given names; stopped (SIGINT) afterwards."""
+    procs = []
+
+    def start(*names):
+        for name in names:
+            args = [sys.executable, str(EXAMPLE), "--ros-args", "-r", f"__node:={name.strip('/')}"]
+            procs.append(subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL,
+                                          stderr=open(tmp / f"{name.strip('/')}.err", "w")))  # noqa: SIM115
+        return procs
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGCONT)
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def run_goal(action, goal, timeout=240.0, feedback=None):
+    _, result_future = send(action, goal, feedback)
+    return wait_future(result_future, timeout).result
+
+
+@pytest.mark.parametrize("experiment", ["pendulum", "laikago_push"])
+def test_spawned_simulators_give_the_process_backends_radii(client, server, experiment):
+    result = run_goal(client, MinRad.Goal(experiment=experiment, samples=4, iterations=3, seed=3, backend="ros"))
+    same_answer(result, core_minrad(experiment, samples=4, iterations=3, seed=3))
+    # the goal's simulators ended with it
+    assert wait_for(lambda: not simulators_of(server.pid), 30.0), simulators_of(server.pid)
+
+
+def test_the_external_example_node_is_measured_like_the_built_in_pendulum(client, example_nodes):
+    example_nodes("/pendulum_sim")
+    for seed in (1, 2):
+        result = run_goal(client, MinRad.Goal(experiment=EXAMPLE_YAML, samples=8, iterations=5, seed=seed))
+        same_answer(result, core_minrad("pendulum", samples=8, iterations=5, seed=seed))
+        assert result.closest_failure_norm > 0 and result.certified
+
+
+def test_the_example_integrates_like_the_built_in_pendulum_trial_by_trial():
+    """Independent of minRad: the example's Pendulum class against the built-in system."""
+    import importlib.util
+
+    import numpy as np
+
+    from robustness_ros.core.model.experiment import load_experiment
+    from robustness_ros.core.systems import build_system
+
+    spec = importlib.util.spec_from_file_location("pendulum_sim_node", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    mine, builtin = module.Pendulum(), build_system(load_experiment("pendulum"))
+    assert tuple(mine.state) == tuple(builtin.start_state)  # bit for bit: the same operations in the same order
+    rng = np.random.default_rng(0)
+    disturbances = rng.uniform([-3.0, -10.0], [3.0, 10.0], size=(200, 2))
+    outcomes = {True: 0, False: 0}
+    for d in disturbances:
+        expected = builtin.run_trial(d)
+        recovered, reason, sim = mine.trial(list(d))
+        assert (recovered, reason, sim) == (expected.recovered, expected.reason, expected.sim_duration), d
+        outcomes[recovered] += 1
+    assert outcomes[True] and outcomes[False]  # both outcomes were compared
+
+
+def test_a_simulator_killed_mid_goal_loses_no_trial_and_leaves_no_orphan(client, server, tmp):
+    slow = slow_experiment(tmp, sleep=0.1)
+    expected = core_minrad(slow, samples=4, iterations=3, seed=5)
+    victims, feedback = [], []
+
+    def on_feedback(msg):
+        feedback.append(msg)
+        if len(feedback) == 2 and not victims:  # trials are running on both simulators now
+            sims = simulators_of(server.pid)
+            if sims:
+                victims.append(sims[0])
+                os.kill(sims[0], signal.SIGKILL)
+
+    result = run_goal(client, MinRad.Goal(experiment=slow, samples=4, iterations=3, seed=5, backend="ros"),
+                      feedback=on_feedback)
+    assert victims, "no simulator to kill was found"
+    same_answer(result, expected)  # no trial was lost (none became "worker_died")
+    assert not alive(victims[0])
+    err = (tmp / "server.err").read_text()
+    assert "exited (-9); its trials run elsewhere" in err
+    assert wait_for(lambda: not simulators_of(server.pid), 30.0), simulators_of(server.pid)
+
+
+def test_cancel_stops_the_goals_simulators(client, server, tmp):
+    slow = slow_experiment(tmp, sleep=0.2)
+    feedback = []
+    handle, result_future = send(client, MinRad.Goal(experiment=slow, samples=40, iterations=8, seed=1,
+                                                     backend="ros"), lambda m: feedback.append(m))
+    assert wait_for(lambda: feedback, 120.0), "no feedback before cancelling"
+    sims = simulators_of(server.pid)
+    assert len(sims) == 2
+    wait_future(handle.cancel_goal_async(), 10.0)
+    response = wait_future(result_future, 60.0)
+    assert response.result.cancelled
+    assert response.result.simulations < 40 * 8
+    # the in-flight requests ended with their simulators
+    assert wait_for(lambda: not any(alive(p) for p in sims), 30.0)
+    assert server.poll() is None
+
+
+def test_a_simulator_that_stops_answering_has_its_trial_run_on_another(tmp, example_nodes):
+    """SIGSTOP: the node stays in the graph but answers nothing; after trial_timeout its trial
+    runs on the other node and the answer is the reference."""
+    import rclpy
+    from rclpy.context import Context
+
+    procs = example_nodes("/sim_a", "/sim_b")
+    with node_process(SERVER, "trial_timeout:=3.0", "simulators:=['/sim_a', '/sim_b']",
+                      stderr_path=tmp / "stop_server.err", remaps=("__ns:=/stop",)) as server:
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            with goal_client(context, MinRad, "/stop/minrad", "test_stop_client") as action:
+                stopped = []
+
+                def on_feedback(msg):
+                    if not stopped:
+                        stopped.append(procs[0].pid)
+                        os.kill(procs[0].pid, signal.SIGSTOP)
+
+                result = run_goal(action, MinRad.Goal(experiment=EXAMPLE_YAML, samples=8, iterations=4, seed=2),
+                                  feedback=on_feedback)
+        finally:
+            rclpy.shutdown(context=context)
+        assert stopped
+        same_answer(result, core_minrad("pendulum", samples=8, iterations=4, seed=2))
+        assert server.poll() is None
+    assert "simulator /sim_a: it died or stopped answering" in (tmp / "stop_server.err").read_text()
+
+
+def test_a_bad_answer_fails_the_goal_naming_the_node(client, example_nodes, tmp):
+    example_nodes("/pendulum_sim")
+    doc = yaml.safe_load(Path(EXAMPLE_YAML).read_text())
+    doc["disturbances"][0]["name"] = "push"  # the node knows angle and velocity only
+    path = tmp / "wrong_names.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    result = run_goal(client, MinRad.Goal(experiment=str(path), samples=4, iterations=3, seed=1))
+    assert not result.success
+    assert "simulator /pendulum_sim: evaluate refused the trial: disturbance: expected values for" in result.message
+
+
+def test_a_missing_simulator_is_an_error_naming_it(tmp):
+    import rclpy
+    from rclpy.context import Context
+
+    with node_process(SERVER, "simulator_timeout:=2.0", stderr_path=tmp / "missing.err",
+                      remaps=("__ns:=/missing",)):
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            with goal_client(context, MinRad, "/missing/minrad", "test_missing_client") as action:
+                result = run_goal(action, MinRad.Goal(experiment=EXAMPLE_YAML, simulators=["/nobody"], samples=4,
+                                                      iterations=3))
+        finally:
+            rclpy.shutdown(context=context)
+    assert not result.success
+    assert "no simulator left to run trials (/nobody: no service /nobody/evaluate within 2 s)" in result.message
+
+
+@pytest.mark.parametrize(("fields", "named"), [
+    ({"experiment": "pendulum", "backend": "ray"}, "goal.backend: 'ray'"),
+    ({"experiment": EXAMPLE_YAML, "backend": "process"},
+     "goal.backend: experiment 'pendulum_sim' is simulated by ROS nodes (system.type ros)"),
+    ({"experiment": "pendulum", "simulators": ["/a", "/a"]}, "goal.simulators: a simulator is named twice"),
+    ({"experiment": "pendulum", "simulators": ["/a"], "parameter_names": ["damping"], "parameter_values": [2.0]},
+     "goal.parameter_names: running simulators ['/a'] keep their own design"),
+])
+def test_bad_backend_fields_are_rejected_naming_the_field(client, fields, named):
+    result = run_goal(client, MinRad.Goal(samples=4, iterations=3, **fields))
+    assert not result.success
+    assert named in result.message, result.message
+
