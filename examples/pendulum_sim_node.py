@@ -127,7 +127,7 @@ class PendulumSim(Node):
             response.message = f"disturbance: expected values for {sorted(DIMENSIONS)}, got names {names}"
             return response
         offset = [0.0, 0.0]
-        for name, value in zip(names, values):
+        for name, value in zip(names, values, strict=True):
             offset[DIMENSIONS[name]] = value
         start = time.perf_counter()
         recovered, reason, sim = self.pendulum.trial(offset)

@@ -35,8 +35,8 @@ from robustness_interfaces.srv import Evaluate
 from ..core.evaluation.backend import Backend, Broken, Died, Done, Failed, Started, WorkerGone
 from ..core.evaluation.contract import PoolError, check_trial_timeout
 from ..core.evaluation.dispatcher import DispatchedPool
-from ..core.model.system import TrialResult
 from ..core.evaluation.trials import Task
+from ..core.model.system import TrialResult
 
 MONITOR_PERIOD = 0.05   # s between checks of the simulators' processes and services
 STARTUP_DEATHS = 3      # spawned simulators dying before they answer, in a row, that break the pool
