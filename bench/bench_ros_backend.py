@@ -5,10 +5,11 @@
    worker process, a pipe) and the ros backend (one spawned simulator_node, an ``evaluate``
    request over DDS loopback). Goal: < 5 ms per trial over DDS.
 2. A whole minRad run of laikago_push end to end (spawn and settling excluded: both pools
-   are warmed first), process backend vs ros backend with the same number of workers; the
+   are warmed first; the fastest of ``--laikago-repeats`` runs), process backend vs ros backend with the same number of workers; the
    two must give the same radii. Goal: the ros run within 10 % of the process run.
 
-    python bench/bench_ros_backend.py [--repeats 200] [--workers 2] [--samples 4 --iterations 3] [--no-laikago]
+    python bench/bench_ros_backend.py [--repeats 200] [--workers 2] [--samples 4 --iterations 3]
+        [--laikago-repeats 3] [--no-laikago]
 """
 
 from __future__ import annotations
@@ -29,14 +30,14 @@ from robustness_ros.nodes.ros_backend import RosPool, SpawnedSimulators
 CHEAP = "analytic_ball"
 
 
-def per_trial(pool, factory, repeats: int) -> tuple[float, float]:
+def per_trial(pool, factory, repeats: int, params) -> tuple[float, float]:
     """Median and p90 (s) of one-trial evaluate round trips less the trial's wall time."""
     point = np.array([[10.0, 5.0]])
-    pool.evaluate(factory, np.zeros((8, 2)), stop_on_failure=False)  # warm: built, connected
+    pool.evaluate(factory, np.zeros((8, 2)), parameters=params, stop_on_failure=False)  # warm: built, connected
     extra = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        ev = pool.evaluate(factory, point)
+        ev = pool.evaluate(factory, point, parameters=params)
         extra.append(time.perf_counter() - t0 - ev.results[0].wall_duration)
     extra.sort()
     return statistics.median(extra), extra[int(0.9 * len(extra))]
@@ -52,9 +53,9 @@ def overhead(repeats: int) -> None:
     factory = ExperimentSystemFactory.from_experiment(exp)
     params = exp.parameters.defaults()
     with ProcessPool(1) as pool:
-        proc = per_trial(pool, factory, repeats)
+        proc = per_trial(pool, factory, repeats, params)
     with ros_pool(exp, 1, params) as pool:
-        ros = per_trial(pool, factory, repeats)
+        ros = per_trial(pool, factory, repeats, params)
     print(f"| per-trial overhead ({CHEAP}, {repeats} one-trial evaluates) | median ms | p90 ms |")
     print("|---|---|---|")
     print(f"| process backend (1 worker, pipe) | {proc[0] * 1e3:.3f} | {proc[1] * 1e3:.3f} |")
@@ -62,28 +63,35 @@ def overhead(repeats: int) -> None:
     print(f"ros - process: {(ros[0] - proc[0]) * 1e3:.3f} ms per trial (goal < 5 ms)")
 
 
-def laikago(workers: int, samples: int, iterations: int) -> None:
+def laikago(workers: int, samples: int, iterations: int, repeats: int) -> None:
     request = dict(samples=samples, iterations=iterations, seed=3, log_mode="off")
     run = MinRadRun.from_request("laikago_push", **request)
     exp = run.experiment
     factory = ExperimentSystemFactory.from_experiment(exp)
-    times, results = {}, {}
+    times, results, started = {}, {}, {}
     for name, make in (("process", lambda: ProcessPool(workers)),
                        ("ros", lambda: ros_pool(exp, workers, run.parameters))):
         with make() as pool:
-            pool.evaluate(factory, np.zeros((workers, exp.space.dim)), parameters=run.parameters,
-                          stop_on_failure=False)  # warm: every worker built and settled
             t0 = time.perf_counter()
-            results[name] = MinRadRun.from_request("laikago_push", **request).execute(pool)
-            times[name] = time.perf_counter() - t0
+            pool.evaluate(factory, np.zeros((4 * workers, exp.space.dim)), parameters=run.parameters,
+                          stop_on_failure=False)  # warm: every worker built and settled
+            started[name] = time.perf_counter() - t0
+            spent = []
+            for _ in range(repeats):  # the fastest of repeats: the machine is shared
+                t0 = time.perf_counter()
+                results[name] = MinRadRun.from_request("laikago_push", **request).execute(pool)
+                spent.append(time.perf_counter() - t0)
+            times[name] = min(spent)
     same = all((results[n].radius, results[n].radius_upper) == (results["process"].radius,
                                                                 results["process"].radius_upper) for n in results)
     print(f"| laikago_push minRad ({samples} samples x {iterations} iterations, {workers} workers, "
-          f"{results['process'].simulations} simulations) | s |")
+          f"{results['process'].simulations} simulations, fastest of {repeats}) | s |")
     print("|---|---|")
     for name in times:
         print(f"| {name} backend | {times[name]:.2f} |")
     print(f"ros / process: {times['ros'] / times['process']:.3f} (goal <= 1.10); same radii: {same}")
+    print("start-up to the first answers (pool made, workers started, system built and settled): "
+          + ", ".join(f"{n} {t:.2f} s" for n, t in started.items()))
 
 
 def main() -> None:
@@ -92,6 +100,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--samples", type=int, default=4)
     parser.add_argument("--iterations", type=int, default=3)
+    parser.add_argument("--laikago-repeats", type=int, default=3)
     parser.add_argument("--no-laikago", action="store_true")
     args = parser.parse_args()
     print("load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
@@ -99,7 +108,7 @@ def main() -> None:
     try:
         overhead(args.repeats)
         if not args.no_laikago:
-            laikago(args.workers, args.samples, args.iterations)
+            laikago(args.workers, args.samples, args.iterations, args.laikago_repeats)
     finally:
         rclpy.shutdown()
 

@@ -84,6 +84,8 @@ def cmd_send_minrad(args) -> int:
     goal = minrad_goal(args.experiment, {n: float(v) for n, _, v in params}, samples=args.samples,
                        iterations=args.iterations, max_radius=args.max_radius, strategy=args.strategy,
                        seed=args.seed, log_mode=args.log_mode)
+    goal.backend = args.backend or ""
+    goal.simulators = list(args.simulator or [])
     last = [None]
 
     def on_feedback(fb):
@@ -239,6 +241,10 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--strategy")
     p.add_argument("--seed", type=int)
     p.add_argument("--log-mode", choices=("off", "trials", "failures", "all"))
+    p.add_argument("--backend", choices=("ros",), help="ros: every trial an evaluate request to a simulator node "
+                   "(spawned by the server unless --simulator names running ones; docs/simulator_contract.md)")
+    p.add_argument("--simulator", action="append", metavar="NAMESPACE",
+                   help="a running simulator node to measure with, e.g. /sim_a (repeatable; implies --backend ros)")
     p.add_argument("--timeout", type=float, default=3600.0, help="cancel the goal after this many seconds")
     p.add_argument("--json", action="store_true", help="print the result message as JSON")
     p = kinds.add_parser("optimize", help="an Optimize goal to optimizer_node; prints feedback per generation "

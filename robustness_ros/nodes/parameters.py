@@ -57,13 +57,13 @@ class Parameters:
         return value
 
     def declare_strings(self, name: str, description: str, *, read_only: bool = True) -> list[str]:
-        """A read-only string-array parameter whose default is the empty list (rclpy cannot
-        infer the type of ``[]``): ``-p name:="['/a', '/b']"``."""
-        from rclpy.parameter import Parameter
-
-        descriptor = ParameterDescriptor(description=description, read_only=read_only)
-        value = self.node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
-        return list(value or [])
+        """A string-array parameter whose default is the empty list: ``-p name:="['/a', '/b']"``.
+        rclpy types ``[]`` as a byte array, so the type is left dynamic and checked here."""
+        descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
+        value = list(self.node.declare_parameter(name, [], descriptor).value or [])
+        if not all(isinstance(v, str) for v in value):
+            raise ValueError(f"parameter {name}: expected a list of strings, got {value!r}")
+        return value
 
     def live(self) -> list[str]:
         """The parameters this node applies when set."""
