@@ -167,25 +167,51 @@ def test_the_example_integrates_like_the_built_in_pendulum_trial_by_trial():
 
 
 def test_a_simulator_killed_mid_goal_loses_no_trial_and_leaves_no_orphan(client, server, tmp):
-    slow = slow_experiment(tmp, sleep=0.1)
+    """The victim is a simulator heard starting a trial (its status says RECOVERING): it is
+    SIGKILLed with a request in flight, which then runs on another simulator."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    from robustness_interfaces.msg import SimulatorStatus
+
+    from .nodes import Spinner
+
+    slow = slow_experiment(tmp, sleep=0.5)
     expected = core_minrad(slow, samples=4, iterations=3, seed=5)
-    victims, feedback = [], []
+    context = Context()
+    rclpy.init(context=context)
+    node = Node("test_status_watch", context=context)
+    spinner = Spinner(SingleThreadedExecutor(context=context))
+    spinner.executor.add_node(node)
+    subscriptions, busy = {}, []
 
-    def on_feedback(msg):
-        feedback.append(msg)
-        if len(feedback) == 2 and not victims:  # trials are running on both simulators now
-            sims = simulators_of(server.pid)
-            if sims:
-                victims.append(sims[0])
-                os.kill(sims[0], signal.SIGKILL)
+    def heard_a_trial() -> bool:
+        for topic, _ in node.get_topic_names_and_types():
+            if topic.startswith("/minrad_sim_") and topic.endswith("/status") and topic not in subscriptions:
+                subscriptions[topic] = node.create_subscription(
+                    SimulatorStatus, topic,
+                    lambda m, t=topic: busy.append(t) if m.state == SimulatorStatus.RECOVERING else None,
+                    QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        return bool(busy)
 
-    result = run_goal(client, MinRad.Goal(experiment=slow, samples=4, iterations=3, seed=5, backend="ros"),
-                      feedback=on_feedback)
-    assert victims, "no simulator to kill was found"
+    try:
+        _, result_future = send(client, MinRad.Goal(experiment=slow, samples=4, iterations=3, seed=5, backend="ros"))
+        assert wait_for(heard_a_trial, 120.0), "no simulator was heard running a trial"
+        namespace = busy[0].rsplit("/", 1)[0]
+        victim = next(p for p in simulators_of(server.pid)
+                      if f"__ns:={namespace}".encode() in Path(f"/proc/{p}/cmdline").read_bytes())
+        os.kill(victim, signal.SIGKILL)
+        result = wait_future(result_future, 240.0).result
+    finally:
+        spinner.stop()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
     same_answer(result, expected)  # no trial was lost (none became "worker_died")
-    assert not alive(victims[0])
-    err = (tmp / "server.err").read_text()
-    assert "exited (-9); its trials run elsewhere" in err
+    assert not alive(victim)
+    assert f"simulator {namespace} exited (-9); its trials run elsewhere" in (tmp / "server.err").read_text()
     assert wait_for(lambda: not simulators_of(server.pid), 30.0), simulators_of(server.pid)
 
 
@@ -278,3 +304,47 @@ def test_bad_backend_fields_are_rejected_naming_the_field(client, fields, named)
     assert not result.success
     assert named in result.message, result.message
 
+
+
+def test_robustness_send_minrad_names_the_simulators(client, example_nodes):
+    """The embedded set-up's client sends the goal fields too (--simulator, --backend)."""
+    import json
+
+    example_nodes("/sim_cli")
+    sent = subprocess.run([sys.executable, "-m", "robustness_ros.cli", "send", "minrad", EXAMPLE_YAML, "--simulator",
+                           "/sim_cli", "--samples", "4", "--iterations", "3", "--seed", "4", "--json"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=240)
+    assert sent.returncode == 0, sent.stderr[-2000:]
+    result = json.loads(sent.stdout)
+    expected = core_minrad("pendulum", samples=4, iterations=3, seed=4)
+    assert (result["radius_lower"], result["radius_upper"]) == (expected.radius, expected.radius_upper)
+
+
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGKILL])
+def test_a_server_stopped_or_killed_mid_goal_leaves_no_simulator(tmp, stop):
+    """SIGINT: the server stops its goal's simulators; SIGKILL: they see their stdin close and exit."""
+    import rclpy
+    from rclpy.context import Context
+
+    slow = slow_experiment(tmp, sleep=0.2)
+    ns = f"/killed_{stop.name.lower()}"
+    with node_process(SERVER, "workers:=2", "log_mode:='off'", stderr_path=tmp / f"{stop.name}.err",
+                      remaps=(f"__ns:={ns}",)) as server:
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            with goal_client(context, MinRad, f"{ns}/minrad", f"test_{stop.name.lower()}_client") as action:
+                feedback = []
+                send(action, MinRad.Goal(experiment=slow, samples=40, iterations=8, seed=1, backend="ros"),
+                     lambda m: feedback.append(m))
+                assert wait_for(lambda: feedback, 120.0), "no feedback: the goal never ran"
+                sims = simulators_of(server.pid)
+                assert len(sims) == 2
+                server.send_signal(stop)
+                server.wait(timeout=60)
+        finally:
+            rclpy.shutdown(context=context)
+    assert wait_for(lambda: not any(alive(p) for p in sims), 60.0), [p for p in sims if alive(p)]
+    if stop == signal.SIGINT:
+        assert server.returncode == 0
+        assert "Traceback" not in (tmp / f"{stop.name}.err").read_text()
