@@ -68,7 +68,7 @@ def laikago(workers: int, samples: int, iterations: int, repeats: int) -> None:
     run = MinRadRun.from_request("laikago_push", **request)
     exp = run.experiment
     factory = ExperimentSystemFactory.from_experiment(exp)
-    times, results, started = {}, {}, {}
+    times, results, started, trial = {}, {}, {}, {}
     for name, make in (("process", lambda: ProcessPool(workers)),
                        ("ros", lambda: ros_pool(exp, workers, run.parameters))):
         with make() as pool:
@@ -76,6 +76,10 @@ def laikago(workers: int, samples: int, iterations: int, repeats: int) -> None:
             pool.evaluate(factory, np.zeros((4 * workers, exp.space.dim)), parameters=run.parameters,
                           stop_on_failure=False)  # warm: every worker built and settled
             started[name] = time.perf_counter() - t0
+            pushes = np.array([[20.0 * i, 0.0] for i in range(8)])  # recovering pushes, all simulated
+            t0 = time.perf_counter()
+            ev = pool.evaluate(factory, pushes, parameters=run.parameters, stop_on_failure=False)
+            trial[name] = ((time.perf_counter() - t0) / len(pushes), statistics.mean(r.wall_duration for r in ev.results))
             spent = []
             for _ in range(repeats):  # the fastest of repeats: the machine is shared
                 t0 = time.perf_counter()
@@ -90,6 +94,8 @@ def laikago(workers: int, samples: int, iterations: int, repeats: int) -> None:
     for name in times:
         print(f"| {name} backend | {times[name]:.2f} |")
     print(f"ros / process: {times['ros'] / times['process']:.3f} (goal <= 1.10); same radii: {same}")
+    print("laikago_push, 8 pushes in one evaluate (wall per trial / simulation in the worker): "
+          + ", ".join(f"{n} {t * 1e3:.1f} / {w * 1e3:.1f} ms" for n, (t, w) in trial.items()))
     print("start-up to the first answers (pool made, workers started, system built and settled): "
           + ", ".join(f"{n} {t:.2f} s" for n, t in started.items()))
 
