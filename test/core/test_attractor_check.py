@@ -74,7 +74,8 @@ def test_a_candidate_on_another_attractor_is_invalid_and_scored_zero(tmp_path):
         result = optimize_experiment(load_experiment("pendulum", WRONG), pool, out=tmp_path / "opt", method="grid",
                                      resolution=2, samples=4, iterations=2, log_mode="off")
     measured = [c for c in result.candidates if not c.error]  # a design that never settles is an error instead
-    assert len(measured) >= 3 and all(c.invalid and c.score == 0 and c.radius > 0 for c in measured)
+    assert len(measured) >= 3 and all(c.invalid and c.score == 0 and c.radius > 0 for c in measured), [
+        (c.parameters, c.invalid, c.score, c.radius, c.error) for c in result.candidates]
     for c in measured:  # each design's own settling is reported, not another design's
         assert f"damping={c.parameters['damping']:.4g}, length={c.parameters['length']:.4g}" in c.invalid
 
