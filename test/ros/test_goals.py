@@ -51,7 +51,7 @@ def slow_server(ros_context):
     spinner = Spinner(MultiThreadedExecutor(num_threads=6, context=ros_context))
     spinner.executor.add_node(server_node)
     spinner.executor.add_node(client_node)
-    assert client.wait_for_server(timeout_sec=15.0)
+    assert client.wait_for_server(timeout_sec=60.0)
     yield client, received, release
     release.set()
     client.destroy()

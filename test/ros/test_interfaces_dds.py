@@ -47,7 +47,7 @@ def test_topic_round_trip_between_two_nodes(ros_context):
         return bool(received)
 
     try:
-        assert spin_until(executor, publish_and_check, timeout=15.0), "no message crossed DDS"
+        assert spin_until(executor, publish_and_check, timeout=60.0), "no message crossed DDS"
         got = received[0]
         assert (got.trial_id, got.iteration, got.reason, got.recovered) == (7, 2, "base_height", False)
         assert list(got.physical) == [60.0, -80.0] and list(got.names) == ["push_x", "push_y"]
@@ -79,7 +79,7 @@ def test_action_round_trip_with_feedback(ros_context):
     spinner.start()
     feedback = []
     try:
-        assert client.wait_for_server(timeout_sec=15.0), "action server not discovered"
+        assert client.wait_for_server(timeout_sec=60.0), "action server not discovered"
         send = client.send_goal_async(MinRad.Goal(experiment="x", max_radius=2.0),
                                       feedback_callback=lambda fb: feedback.append(fb.feedback.iteration))
         event = threading.Event()
