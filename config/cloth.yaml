@@ -12,8 +12,8 @@ description: >
 system:
   type: cloth
   dt: 0.000625 # measured: the largest dt keeping every label of a dt 0.0003125 reference at the defaults and
-               # the corners of P (0.00125 changes 2 and 4 of 400 labels at drag 0.05; bench/dt_study.py,
-               # docs/ode_systems.md); tighten it with system.refine: n
+               # the corners of P, at all four phases (0.00125 changes 2 of 256 labels at drive 8 mm, drag 0.05;
+               # bench/dt_study.py, docs/ode_systems.md); tighten it with system.refine: n
   t_max: 5.0     # s: recoveries take at most 3.4 s (on a 9 x 9 grid at the defaults and the slowest corner)
   settings:
     rows: 4

@@ -19,7 +19,7 @@ CASES = {
     "van_der_pol_workspace": (15, 10, {"mu": 0.2}),
     "mass_spring": (21, 20, {"stiffness": 1.0, "damping": 2.0}),
     "ellipsoid": (21, 20, None),
-    "cloth": (7, 2, {"drive_vertical": 0.010, "drag": 0.05}),
+    "cloth": (7, 2, {"drive_vertical": 0.008, "drag": 0.05}),
 }
 
 
