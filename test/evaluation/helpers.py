@@ -66,6 +66,12 @@ def hangs(s):
     return True
 
 
+def fails_or_hangs(s):
+    """Fails at once for s_0 < 0, hangs 30 s (then recovers) for s_0 > 0."""
+    time.sleep(30 if s[0] > 0 else 0)
+    return s[0] > 0
+
+
 class CountingSystem:
     """Counts set_parameters calls (a re-settle in a real system) and reports them per trial."""
 

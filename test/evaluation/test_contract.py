@@ -27,6 +27,7 @@ from .helpers import (
     SPACE,
     CountingFactory,
     dies_when_positive,
+    fails_or_hangs,
     gone,
     hangs,
     inside,
@@ -355,6 +356,21 @@ def test_a_hung_trial_is_killed_as_timeout_wall(timed_pool):
     killed = set(pids) - set(pool.worker_pids())
     assert len(killed) == 1 and all(gone(pid) for pid in killed)
     assert flags(pool.evaluate(CallableSystemFactory(SPACE, inside), np.zeros((2, 2)))) == [True, True]
+
+
+def test_a_trial_hung_past_the_deciding_failure_does_not_hold_the_run(monkeypatch):
+    """Waiting for extra trials (for the log) is bounded: without trial_timeout a trial that
+    hangs past the failure is abandoned, not waited for."""
+    from robustness_ros.core.evaluation import dispatcher
+
+    monkeypatch.setattr(dispatcher, "DRAIN_MIN", 1.0)
+    extra = []
+    with ProcessPool(2) as p:
+        start = time.monotonic()
+        ev = p.evaluate(CallableSystemFactory(SPACE, fails_or_hangs), np.array([[-0.5, 0], [0.5, 0]]),
+                        on_extra=lambda i, r: extra.append(i))
+        assert time.monotonic() - start < 25  # the hung trial sleeps 30 s
+    assert flags(ev) == [False] and extra == [] and ev.executed == 2
 
 
 def test_no_worker_process_outlives_a_closed_pool():

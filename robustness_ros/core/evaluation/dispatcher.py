@@ -33,6 +33,7 @@ from .scheduling import Scheduler
 from .trials import Task, TrialRunner
 
 POLL_INTERVAL = 0.02  # s, how often a waiting caller checks should_stop
+DRAIN_MIN, DRAIN_FACTOR = 30.0, 10.0  # a drain waits max(30 s, 10 x the job's longest trial) at most
 
 
 @dataclass
@@ -207,8 +208,12 @@ class DispatchedPool(EvaluationPool):
 
     def _drain(self, job: Job, should_stop) -> None:
         """Wait until the tasks of a job decided by its failure come back (their trials past
-        the failure are extra), unless the call is stopped or the pool fails meanwhile."""
-        while True:
+        the failure are extra), unless the call is stopped or the pool fails meanwhile. Only
+        for the log: a trial that hangs past the failure (no ``trial_timeout``) is abandoned
+        after ``max(DRAIN_MIN, DRAIN_FACTOR x`` the longest trial so far), not waited for."""
+        longest = max((r.wall_duration or 0.0 for r in job.results.values()), default=0.0)
+        deadline = time.monotonic() + max(DRAIN_MIN, DRAIN_FACTOR * longest)
+        while time.monotonic() < deadline:
             with self._cond:
                 if job.running == 0 or job.error is not None or self._closing or self._broken is not None:
                     return
