@@ -23,6 +23,7 @@ import numpy as np
 import pybullet
 
 from ...dynamics.attractors import Attractor
+from ...dynamics.distance import wrap
 from ...dynamics.recovery import RecoveryRule
 from ...model.experiment import ExperimentError
 from ...model.options import Option
@@ -76,8 +77,8 @@ FAILURE = {
     "state_limit": Option(1e3, float, positive=True, doc="|coordinate| beyond this (or NaN) is 'nan'"),
 }
 
-TUNABLE = ("kp", "kd", "position_gain", "velocity_gain", "max_force", "abduction_angle", "hip_angle", "knee_angle", "base_mass", "mass_scale",
-           "foot_friction", "joint_damping")
+TUNABLE = ("kp", "kd", "position_gain", "velocity_gain", "max_force", "abduction_angle", "hip_angle", "knee_angle",
+           "base_mass", "mass_scale", "foot_friction", "joint_damping")
 
 
 class LaikagoSystem(BulletSystem):
@@ -181,7 +182,7 @@ class LaikagoSystem(BulletSystem):
         self._base = pos + c.getEulerFromQuaternion(orn) + lin + ang
         b, ref, s = self._base, self._upright_ref, self._upright_scale
         qd = max(abs(st[1]) for st in c.getJointStates(body, self.robot.joints))
-        d = max(abs(b[2] - ref[0]) * s[0], abs(_wrap(b[3] - ref[1])) * s[1], abs(_wrap(b[4] - ref[2])) * s[1],
+        d = max(abs(b[2] - ref[0]) * s[0], abs(wrap(b[3] - ref[1])) * s[1], abs(wrap(b[4] - ref[2])) * s[1],
                 math.sqrt(b[6] * b[6] + b[7] * b[7] + b[8] * b[8]) * s[2],
                 math.sqrt(b[9] * b[9] + b[10] * b[10] + b[11] * b[11]) * s[3], qd * s[4])
         return np.array([d])
@@ -285,8 +286,3 @@ class LaikagoSystem(BulletSystem):
         if self.controller.mode == "torque":
             tau = self.controller.last_torque.copy()
         return t, q, qd, self.robot.base_pose(), tau
-
-
-def _wrap(a: float) -> float:
-    """An angle difference wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
