@@ -239,7 +239,7 @@ def test_a_simulator_that_stops_answering_has_its_trial_run_on_another(tmp, exam
     from rclpy.context import Context
 
     procs = example_nodes("/sim_a", "/sim_b")
-    with node_process(SERVER, "trial_timeout:=3.0", "simulators:=['/sim_a', '/sim_b']",
+    with node_process(SERVER, "trial_timeout:=3.0", "simulators:=['/sim_a', '/sim_b']", f"log_directory:={tmp / 'stop'}",
                       stderr_path=tmp / "stop_server.err", remaps=("__ns:=/stop",)) as server:
         context = Context()
         rclpy.init(context=context)
@@ -259,6 +259,14 @@ def test_a_simulator_that_stops_answering_has_its_trial_run_on_another(tmp, exam
         assert stopped
         same_answer(result, core_minrad("pendulum", samples=8, iterations=4, seed=2))
         assert server.poll() is None
+    # the run's log (mode all) holds every decided trial, with no trajectory (evaluate returns outcomes only)
+    from robustness_ros.core.logs.reader import open_log
+
+    log = open_log(result.log_path)
+    assert Path(result.log_path).parent == (tmp / "stop").resolve()
+    assert len(log.trials) == result.simulations
+    assert [t.recovered for t in log.trials].count(False) >= 1
+    assert not any(log.trajectory_steps().values())
     assert "simulator /sim_a: it died or stopped answering" in (tmp / "stop_server.err").read_text()
 
 
@@ -277,7 +285,7 @@ def test_a_missing_simulator_is_an_error_naming_it(tmp):
     import rclpy
     from rclpy.context import Context
 
-    with node_process(SERVER, "simulator_timeout:=2.0", stderr_path=tmp / "missing.err",
+    with node_process(SERVER, "simulator_timeout:=2.0", "log_mode:='off'", stderr_path=tmp / "missing.err",
                       remaps=("__ns:=/missing",)):
         context = Context()
         rclpy.init(context=context)
