@@ -328,30 +328,39 @@ class RosBackend(Backend):
     def _watch(self) -> None:
         """Find simulators' services as they come up; report deaths and start-ups that never end."""
         while not self._closed.wait(MONITOR_PERIOD):
-            with self._lock:
-                for slot, sim in enumerate(self._sims):
-                    if sim.gone or sim.retired or sim.client is None:
-                        continue
-                    exited = sim.process is not None and sim.process.poll() is not None
-                    if not sim.ready:
-                        if exited:
-                            self._died_at_startup(slot, sim)
-                        elif sim.client.service_is_ready():
-                            sim.ready = True
-                            self._startup_deaths = 0
-                            self._events.put(None)  # the dispatcher may send it work now
-                        elif time.monotonic() - sim.since > self.startup_timeout:
-                            sim.retired = (f"no service {service_name(sim.name)} within {self.startup_timeout:g} s")
-                            self._node.get_logger().error(f"simulator {sim.name}: {sim.retired}")
-                            if sim.process is not None:
-                                _close_stdin(sim.process)
-                                sim.process.kill()
-                            self._check_some_left()
-                    elif exited or not sim.client.service_is_ready():
-                        sim.gone = True
-                        why = f"exited ({sim.process.returncode})" if exited else "left the ROS graph"
-                        self._node.get_logger().warning(f"simulator {sim.name} {why}; its trials run elsewhere")
-                        self._events.put(Died(slot))
+            try:
+                self._check_simulators()
+            except Exception:  # the context shut down under us (SIGINT, SIGTERM): the owner closes the pool
+                if self._closed.is_set() or not self._node.context.ok():
+                    return
+                raise
+
+    def _check_simulators(self) -> None:
+        """One look at every simulator (see :meth:`_watch`)."""
+        with self._lock:
+            for slot, sim in enumerate(self._sims):
+                if sim.gone or sim.retired or sim.client is None:
+                    continue
+                exited = sim.process is not None and sim.process.poll() is not None
+                if not sim.ready:
+                    if exited:
+                        self._died_at_startup(slot, sim)
+                    elif sim.client.service_is_ready():
+                        sim.ready = True
+                        self._startup_deaths = 0
+                        self._events.put(None)  # the dispatcher may send it work now
+                    elif time.monotonic() - sim.since > self.startup_timeout:
+                        sim.retired = (f"no service {service_name(sim.name)} within {self.startup_timeout:g} s")
+                        self._node.get_logger().error(f"simulator {sim.name}: {sim.retired}")
+                        if sim.process is not None:
+                            _close_stdin(sim.process)
+                            sim.process.kill()
+                        self._check_some_left()
+                elif exited or not sim.client.service_is_ready():
+                    sim.gone = True
+                    why = f"exited ({sim.process.returncode})" if exited else "left the ROS graph"
+                    self._node.get_logger().warning(f"simulator {sim.name} {why}; its trials run elsewhere")
+                    self._events.put(Died(slot))
 
     def _died_at_startup(self, slot: int, sim: _Sim) -> None:
         sim.gone = True

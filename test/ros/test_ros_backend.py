@@ -252,19 +252,21 @@ def test_a_simulator_that_stops_answering_has_its_trial_run_on_another(tmp, exam
                         stopped.append(procs[0].pid)
                         os.kill(procs[0].pid, signal.SIGSTOP)
 
-                result = run_goal(action, MinRad.Goal(experiment=EXAMPLE_YAML, samples=8, iterations=4, seed=2),
+                # a goal of ~1000 trials (~1 s): the first feedback reaches this client, and the
+                # SIGSTOP lands, long before it ends, however late DDS delivers it on a busy machine
+                result = run_goal(action, MinRad.Goal(experiment=EXAMPLE_YAML, samples=64, iterations=8, seed=2),
                                   feedback=on_feedback)
         finally:
             rclpy.shutdown(context=context)
         assert stopped
-        same_answer(result, core_minrad("pendulum", samples=8, iterations=4, seed=2))
+        same_answer(result, core_minrad("pendulum", samples=64, iterations=8, seed=2))
         assert server.poll() is None
     # the run's log (mode all) holds every decided trial, with no trajectory (evaluate returns outcomes only)
     from robustness_ros.core.logs.reader import open_log
 
     log = open_log(result.log_path)
     assert Path(result.log_path).parent == (tmp / "stop").resolve()
-    assert len(log.trials) == result.simulations
+    assert sum(t.counted for t in log.trials) == result.simulations  # and trials past a failure, not counted
     assert [t.recovered for t in log.trials].count(False) >= 1
     assert not any(log.trajectory_steps().values())
     assert "simulator /sim_a: it died or stopped answering" in (tmp / "stop_server.err").read_text()
