@@ -1,7 +1,8 @@
 """Cheaper pybullet solver settings for Laikago: does an outcome change?
 
 Runs a brute-force grid of ``laikago_push`` (every node simulated, no stop on failure) at
-pybullet's defaults (50 solver iterations, one sub-step, ``system.dt`` 1/240) and at each
+pybullet's defaults (50 solver iterations, one sub-step) at the experiment's ``system.dt`` (1/500
+for the torque-PD Laikago) and at each
 candidate (fewer solver iterations, a coarser ``system.dt``), in one process, and prints per
 candidate the labels that differ from the reference, its reasons' changes and its wall time
 and simulated steps per wall second.
@@ -26,15 +27,12 @@ print = functools.partial(print, flush=True)  # noqa: A001
 
 REFERENCE = {"system.settings.solver_iterations": 50}
 CANDIDATES = [
-    ("solver_iterations 40", {"system.settings.solver_iterations": 40}),
     ("solver_iterations 30", {"system.settings.solver_iterations": 30}),
     ("solver_iterations 20", {"system.settings.solver_iterations": 20}),
     ("solver_iterations 10", {"system.settings.solver_iterations": 10}),
-    ("solver_iterations 5", {"system.settings.solver_iterations": 5}),
-    ("dt 1/180", {"system.dt": 1 / 180}),
-    ("dt 1/120", {"system.dt": 1 / 120}),
-    ("solver_iterations 30, dt 1/120", {"system.settings.solver_iterations": 30, "system.dt": 1 / 120}),
-    ("solver_iterations 20, dt 1/120", {"system.settings.solver_iterations": 20, "system.dt": 1 / 120}),
+    ("dt 1/400", {"system.dt": 1 / 400}),
+    ("dt 1/300", {"system.dt": 1 / 300}),
+    ("solver_iterations 20, dt 1/400", {"system.settings.solver_iterations": 20, "system.dt": 1 / 400}),
 ]
 
 
@@ -63,7 +61,7 @@ def main(argv=None) -> None:
           "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     ref, ref_reasons, ref_wall, ref_rate = grid(args.experiment, args.resolution, REFERENCE)
     print("| setting | labels changed | reasons changed | recovered | wall s | steps/s | load |")
-    print(f"| pybullet's (50 iterations, 1 sub-step, dt 1/240) | - | - | {int(ref.sum())}/{n} | {ref_wall:.1f} | "
+    print(f"| pybullet's (50 iterations, 1 sub-step), the experiment's dt | - | - | {int(ref.sum())}/{n} | {ref_wall:.1f} | "
           f"{ref_rate:.0f} | {os.getloadavg()[0]:.2f} |")
     for label, overrides in CANDIDATES:
         if args.only and label not in args.only:
