@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robustness_ros.core.evaluation.costs import PROBE
 from robustness_ros.core.evaluation.jobs import Job
 from robustness_ros.core.evaluation.scheduling import AFFINITY, Scheduler
 from robustness_ros.core.model.system import TrialResult
@@ -113,6 +114,7 @@ def measured(s: Scheduler, key: str, seconds_per_trial: float) -> None:
 
 def test_the_caller_keeps_cheap_jobs_and_a_last_task_nothing_else_waits_for():
     s = Scheduler(workers=2, local=True)
+    s.workers_started = True  # (before they exist a split also pays their start: a test below)
     s.costs.overhead = 1e-3
     cheap, costly = job(16, key="cheap"), job(16, key="costly")
     measured(s, "cheap", 1e-5)    # 16 trials: 0.16 ms, below 4 overheads
@@ -129,7 +131,7 @@ def test_the_caller_keeps_cheap_jobs_and_a_last_task_nothing_else_waits_for():
     sphere = job(16, key="new-batch")
     assert s.is_local(sphere, [sphere])  # a small first batch measures the BatchSystem here
     grid = job(1000, key="new-batch")
-    assert not s.is_local(grid, [grid])  # a large one is split at once (its cost is not its trials' sum)
+    assert s.is_local(grid, [grid])  # a large one too: measured here before it is split (next test)
     s.learn("costly", True)
     batch = job(40, key="costly")
     assert s.tasks_left(batch) == 2 and not s.is_local(batch, [batch])
@@ -137,6 +139,25 @@ def test_the_caller_keeps_cheap_jobs_and_a_last_task_nothing_else_waits_for():
     s.learn("batchy", True)
     small = job(40, key="batchy")
     assert list(s.take_local(small, [small])) == list(range(40))  # a BatchSystem's all at once
+
+
+def test_a_compiled_grid_is_measured_on_a_prefix_and_stays_in_the_caller_unless_a_split_pays():
+    """A BatchSystem measured on one trial only (call overhead, not trial cost) runs a PROBE
+    prefix in the caller first; a 10,000-trial grid of 15 us trials then stays there: the
+    second core would save 75 ms, less than sending 10,000 results back and forking the workers."""
+    s = Scheduler(workers=2, local=True)
+    s.learn("grid", True)
+    s.costs.observe("grid", [TrialResult(True, wall_duration=100e-6)])  # one trial: mostly the call
+    grid = job(10_000, key="grid")
+    assert s.is_local(grid, [grid]) and len(s.take_local(grid, [grid])) == PROBE
+    s.costs.observe("grid", [TrialResult(True, wall_duration=(100e-6 + 15e-6 * PROBE) / PROBE)] * PROBE)
+    assert s.costs.batch("grid") == pytest.approx((85e-6, 15e-6), rel=0.05)
+    assert s.is_local(grid, [grid])  # the rest in one batch here
+    costly = job(10_000, key="costly-grid")
+    s.learn("costly-grid", True)
+    for n in (1, PROBE):
+        s.costs.observe("costly-grid", [TrialResult(True, wall_duration=1e-3)] * n)  # 1 ms trials
+    assert not s.is_local(costly, [costly])  # 5 s saved: split
 
 
 def test_without_local_or_after_a_worker_death_nothing_runs_in_the_caller():

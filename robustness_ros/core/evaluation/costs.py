@@ -16,9 +16,14 @@ tasks if fewer and no other job waits), so the caller keeps a job when
 - it *cannot be split*: one task left and no other job waiting for workers (a minRad ray's one
   point), where a worker would only add the overhead, or
 - it is *not measured yet*: a system's first trial runs in the caller to measure the cost, and
-  so does a BatchSystem's first job of at most ``FIRST_LOCAL`` trials (a minRad sphere: one
-  compiled batch of it takes milliseconds, less than forking the workers would; a larger first
-  job, a grid, goes to workers at once: one batch says nothing of ``a`` and ``b``).
+  a BatchSystem measured at one batch size only runs a ``PROBE``-trial prefix of a larger job
+  there too, so ``a`` and ``b`` are told apart before a grid is split (one compiled trial's
+  wall time is mostly the call's, not the trial's).
+
+A split is also charged what sending the results back costs (``TRANSFER`` a trial: pickling
+one result and its share of the pipe, ~4-5 us measured) and, while a local pool's workers do
+not exist yet, ``START`` for forking them: a 10,000-trial grid of compiled pendulum trials
+(0.15 s in the caller) ran 0.24 s split over two freshly forked workers.
 
 A system whose trial ever killed its worker never runs in the caller again.
 """
@@ -34,7 +39,9 @@ OVERHEAD = 0.5e-3    # s, per remote task before one is measured
 LOCAL_FACTOR = 4.0   # a split must save more than this many overheads
 SPLIT_GAIN = 0.4     # ... and this fraction of the job's cost (two workers save 0.5 at most)
 ALPHA = 0.3          # weight of a new measurement of the overhead
-FIRST_LOCAL = 64     # trials of a never-measured BatchSystem's job the caller runs to measure it
+PROBE = 64           # trials of a BatchSystem's prefix the caller runs to measure a second batch size
+TRANSFER = 5e-6      # s, sending one trial's result back from a worker
+START = 0.01         # s, forking a local pool's workers, before they exist
 HISTORY = 32         # recent (size, wall time) tasks a system's cost is fitted to
 
 
@@ -50,6 +57,10 @@ class Costs:
     def batch(self, key: Hashable) -> tuple[float, float] | None:
         """``(a, b)``: a task of ``n`` trials of ``key`` costs ``a + b n`` s (``None``: never measured)."""
         return self._fit.get(key)
+
+    def sizes(self, key: Hashable) -> set[int]:
+        """The task sizes ``key``'s recent costs were measured at."""
+        return {n for n, _ in self._tasks.get(key, ())}
 
     def trial(self, key: Hashable) -> float | None:
         """Estimated seconds of one trial of ``key`` on its own."""
@@ -71,20 +82,21 @@ class Costs:
         """A trial of ``key`` killed its worker: it would kill the caller."""
         self._unsafe.add(key)
 
-    def local(self, key: Hashable, trials: int, tasks: int, others: bool, batch: bool, workers: int) -> bool:
+    def local(self, key: Hashable, trials: int, tasks: int, others: bool, batch: bool, workers: int,
+              started: bool = True) -> bool:
         """Whether the caller should run ``trials`` remaining trials (``tasks`` tasks for
         ``workers`` workers) of ``key`` (``batch``: a BatchSystem) itself; ``others``: other
-        jobs wait for workers."""
+        jobs wait for workers; ``started``: the workers exist."""
         if key in self._unsafe:
             return False
         if tasks <= 1 and not others:
             return True
         fit = self._fit.get(key)
-        if fit is None:
-            return not batch or trials <= FIRST_LOCAL
+        if fit is None or (batch and trials > PROBE and len(self.sizes(key)) < 2):
+            return True  # measure it here (its first trial; a BatchSystem's second batch size)
         a, b = fit
         k = workers if others else max(1, min(workers, tasks))  # others keep the other workers busy
-        saving = b * trials * (1.0 - 1.0 / k)
+        saving = b * trials * (1.0 - 1.0 / k) - TRANSFER * trials - (0.0 if started else START)
         return saving < max(LOCAL_FACTOR * self.overhead, SPLIT_GAIN * (a + b * trials))
 
 

@@ -83,5 +83,5 @@ class CallerRunner:
         with self.lock:
             if not self.workers_started and not pool._closing:
                 pool._backend.start()
-                self.workers_started = True
+                self.workers_started = pool.scheduler.workers_started = True
         pool._backend.wake()

@@ -20,7 +20,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Hashable
 
-from .costs import Costs
+from .costs import PROBE, Costs
 from .jobs import Job
 
 AFFINITY = 4
@@ -33,6 +33,7 @@ class Scheduler:
         self.workers = workers
         self.local = local              # the caller may run trials itself
         self.costs = Costs()
+        self.workers_started = not local  # a local pool forks its workers when a job first needs them
         self._turn = itertools.count()  # rotates ties between equally served jobs
         self._batch: dict = {}          # factory key -> its system runs vectorised batches
 
@@ -65,13 +66,17 @@ class Scheduler:
             return False
         others = any(j is not job and j.has_work() for j in jobs)
         return self.costs.local(job.factory.key, job.limit() - job.next_index, self.tasks_left(job), others,
-                                bool(self._batch.get(job.factory.key)), self.workers)
+                                bool(self._batch.get(job.factory.key)), self.workers, self.workers_started)
 
     def take_local(self, job: Job, jobs: list[Job]) -> range | None:
         """Indices the caller runs now: a BatchSystem's remaining trials at once, others' one by one."""
         if not self.is_local(job, jobs):
             return None
-        size = job.limit() - job.next_index if self._batch.get(job.factory.key) else 1
+        size = 1
+        if self._batch.get(job.factory.key):  # all at once, or a prefix that measures a second batch size
+            size = job.limit() - job.next_index
+            if len(self.costs.sizes(job.factory.key)) < 2 and size > PROBE:
+                size = PROBE if PROBE not in self.costs.sizes(job.factory.key) else 2 * PROBE
         indices = job.next_chunk(size)
         job.served += len(indices)
         return indices or None
