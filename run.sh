@@ -135,8 +135,9 @@ hogs_start() {
   done
   log "under load: $n CPU hogs at normal priority (pids ${HOGS[*]}; each stops after ${max} s at most)"
 }
-hogs_stop() {
-  [ ${#HOGS[@]} -gt 0 ] && kill "${HOGS[@]}" 2>/dev/null; wait "${HOGS[@]}" 2>/dev/null; HOGS=()
+hogs_stop() {  # never fails: the killed hogs' status (143) is not the suite's
+  if [ ${#HOGS[@]} -gt 0 ]; then kill "${HOGS[@]}" 2>/dev/null || true; wait "${HOGS[@]}" 2>/dev/null || true; fi
+  HOGS=()
 }
 test_under_load() {
   setup; cd "$ROOT"
