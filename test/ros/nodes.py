@@ -73,6 +73,17 @@ def alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
+def stop_process(proc: subprocess.Popen, timeout: float = 20.0) -> None:
+    """Stop a node as Ctrl-C does (SIGINT), killing it if it has not exited within ``timeout`` s."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 @contextmanager
 def node_process(module: str, *params: str, stderr_path: Path | None = None, remaps: tuple[str, ...] = ()):
     """Run ``python -m module --ros-args -p ... -r ...`` and stop it with SIGINT afterwards."""
@@ -86,13 +97,7 @@ def node_process(module: str, *params: str, stderr_path: Path | None = None, rem
     try:
         yield proc
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_process(proc)
         if stderr_path:
             err.close()
 

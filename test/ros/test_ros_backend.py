@@ -21,7 +21,7 @@ import yaml
 
 from robustness_interfaces.action import MinRad
 
-from .nodes import ROOT, alive, children_of, goal_client, node_process, send, wait_for, wait_future
+from .nodes import ROOT, alive, children_of, goal_client, node_process, send, stop_process, wait_for, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -111,13 +111,8 @@ def example_nodes(tmp):
     yield start
     for proc in procs:
         if proc.poll() is None:
-            proc.send_signal(signal.SIGCONT)
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            proc.send_signal(signal.SIGCONT)  # a SIGSTOPped one must run to take the SIGINT
+        stop_process(proc)
 
 
 def run_goal(action, goal, timeout=240.0, feedback=None):
