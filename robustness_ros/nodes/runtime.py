@@ -1,7 +1,8 @@
 """Running a node until Ctrl-C or SIGTERM, then shutting down in the documented order.
 
 rclpy's default signal handlers turn SIGINT and SIGTERM into a context shutdown; the
-executor's spin then raises, we ask the node to stop its work (``request_stop``: running
+executor's spin then raises (Python's own SIGINT handler is replaced first by one that
+does not raise, see :func:`_quiet_sigint`), we ask the node to stop its work (``request_stop``: running
 goals return partial results, playback ends), wait for the executor's running callbacks,
 destroy the node (which closes its worker processes), shut the executor down and finally
 the context, so the process exits 0 with no "terminate called without an active
@@ -28,6 +29,7 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
     single-threaded one for ``threads=1``) until shutdown or until the future ``until(node)``
     is done, then shut down cleanly; returns 0 (2 for invalid parameters at start-up)."""
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: every thread's stack on stderr
+    previous_sigint = _quiet_sigint()  # before rclpy.init, which chains its handler to this one
     rclpy.init(args=args)
     node = None
     executor = SingleThreadedExecutor() if threads == 1 else MultiThreadedExecutor(num_threads=threads)
@@ -53,7 +55,24 @@ def run_node(make_node: Callable[[], Node], args=None, threads: int | None = Non
             node.destroy_node()
         executor.shutdown(timeout_sec=5.0)
         rclpy.try_shutdown()
+        signal.signal(signal.SIGINT, previous_sigint)
     return 0
+
+
+def _quiet_sigint():
+    """Make the first Ctrl-C only a shutdown. rclpy's handler shuts the context down and then
+    calls the handler that was installed before it; Python's default raises KeyboardInterrupt
+    wherever the main thread is, even inside a destructor ("Exception ignored in
+    Future.__del__" on stderr) or in the shutdown sequence itself. A second Ctrl-C still
+    raises, to force an exit when a shutdown hangs. Returns the handler it replaced."""
+    pressed = []
+
+    def on_sigint(signum, frame):
+        if pressed:
+            raise KeyboardInterrupt
+        pressed.append(signum)
+
+    return signal.signal(signal.SIGINT, on_sigint)
 
 
 WAKE = 0.5  # s, longest a wait lasts before the loop looks at the context again

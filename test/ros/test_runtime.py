@@ -1,0 +1,56 @@
+"""run_node's shutdown on Ctrl-C: one SIGINT shuts the node down without a KeyboardInterrupt
+landing in whatever Python code the main thread runs (a callback, a destructor, the shutdown
+sequence), so nothing but the node's own log reaches stderr and the process exits 0."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from .nodes import ROOT
+
+pytestmark = pytest.mark.ros
+
+# a node whose timer callback keeps the main thread in Python code until the context is shut down
+BUSY_NODE = """
+import sys, time
+import rclpy
+from rclpy.node import Node
+from robustness_ros.nodes.runtime import run_node
+
+class Busy(Node):
+    def __init__(self):
+        super().__init__("busy_callback")
+        self.timer = self.create_timer(0.01, self.work)
+
+    def work(self):
+        self.timer.cancel()
+        print("in callback", file=sys.stderr, flush=True)
+        try:
+            while self.context.ok():
+                time.sleep(0.01)
+        except KeyboardInterrupt:
+            print("KeyboardInterrupt raised in a callback", file=sys.stderr, flush=True)
+            raise
+
+raise SystemExit(run_node(Busy, threads=1))
+"""
+
+
+def test_one_sigint_shuts_down_without_raising_in_running_python_code():
+    proc = subprocess.Popen([sys.executable, "-c", BUSY_NODE], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stderr:
+            if "in callback" in line:
+                break
+        assert proc.poll() is None, "the node ended before it was signalled"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = proc.stderr.read()
+    assert "KeyboardInterrupt" not in err and "Traceback" not in err, err
