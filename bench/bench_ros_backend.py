@@ -25,7 +25,8 @@ import rclpy
 from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool
 from robustness_ros.core.minrad.run import MinRadRun
 from robustness_ros.core.model.experiment import load_experiment
-from robustness_ros.nodes.ros_backend import RosPool, SpawnedSimulators
+from robustness_ros.nodes.ros_backend import RosPool
+from robustness_ros.nodes.simulators import SpawnedSimulators
 
 CHEAP = "analytic_ball"
 

@@ -25,8 +25,9 @@ from ..core.model.experiment import LOG_MODES
 from . import convert
 from .goal_server import RESULT_TIMEOUT, GoalServer
 from .parameters import Parameters, one_of, writable_directory
-from .ros_backend import ExternalSimulators, RosPool, check_simulator_names, goal_simulators
+from .ros_backend import RosPool
 from .runtime import run_node
+from .simulators import ExternalSimulators, check_simulator_names, goal_simulators
 
 FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
 

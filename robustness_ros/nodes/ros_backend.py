@@ -6,24 +6,20 @@ stop rule, ``trial_timeout``, retries, cancel), this module only moves trials ov
 ``send`` is an async ``Evaluate`` call, ``poll`` returns what the answers and a monitor
 thread reported. A simulator that dies (its process exits, its service leaves the graph) or
 stops answering (``trial_timeout``: retried once elsewhere, ``Backend.retry_timeouts``) loses
-its trial to another simulator. Simulators come from :class:`SpawnedSimulators` (processes
-this backend starts and always stops; each exits when our end of its stdin closes, so none
-outlives a killed server) or :class:`ExternalSimulators` (running nodes, by name). The
-contract a node must meet is docs/simulator_contract.md.
+its trial to another simulator. Where the simulators come from (spawned
+processes or running nodes) is :mod:`.simulators`. The contract a node must meet is
+docs/simulator_contract.md.
 """
 
 from __future__ import annotations
 
 import itertools
-import os
 import queue
-import signal
 import subprocess
-import sys
 import threading
 import time
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from rclpy.executors import SingleThreadedExecutor
@@ -37,97 +33,10 @@ from ..core.evaluation.contract import PoolError, check_trial_timeout
 from ..core.evaluation.dispatcher import DispatchedPool
 from ..core.evaluation.trials import Task
 from ..core.model.system import TrialResult
+from .simulators import close_stdin, service_name
 
 MONITOR_PERIOD = 0.05   # s between checks of the simulators' processes and services
 STARTUP_DEATHS = 3      # spawned simulators dying before they answer, in a row, that break the pool
-STOP_TIMEOUT = 10.0     # s a stopped simulator gets to exit cleanly before SIGKILL
-
-
-def service_name(simulator: str) -> str:
-    """The ``evaluate`` service of a simulator named by its namespace (``/sim_a`` -> ``/sim_a/evaluate``)."""
-    name = simulator.strip()
-    if not name.startswith("/"):
-        name = "/" + name
-    return name.rstrip("/") + "/evaluate"
-
-
-def check_simulator_names(names: Sequence[str], field_name: str) -> list[str]:
-    """Distinct, non-empty simulator names; a ValueError naming ``field_name`` otherwise."""
-    out = [str(n).strip() for n in names]
-    if any(not n or any(c.isspace() for c in n) for n in out):
-        raise ValueError(f"{field_name}: simulator names must be non-empty node namespaces such as /sim_a, "
-                         f"got {list(names)!r}")
-    if len(set(map(service_name, out))) != len(out):
-        raise ValueError(f"{field_name}: a simulator is named twice in {out}")
-    return out
-
-
-class ExternalSimulators:
-    """Running nodes, by name: a slot whose node died or stopped answering is set aside for
-    the rest of the pool's life (someone else owns it; it cannot be restarted here)."""
-
-    replaceable = False
-
-    def __init__(self, names: Sequence[str]):
-        self.names = list(names)
-        self.size = len(self.names)
-
-    def start(self, slot: int, generation: int) -> tuple[str, subprocess.Popen | None]:
-        return self.names[slot], None
-
-    def stop(self, processes) -> None:
-        pass
-
-
-class SpawnedSimulators:
-    """``count`` ``simulator_node`` processes of one experiment with the design ``parameters``,
-    each in a namespace of its own (unique per server, pool, slot and restart), in this
-    process's ROS domain; their log goes to our stderr."""
-
-    replaceable = True
-    _pools = itertools.count()
-
-    def __init__(self, experiment: str, count: int, parameters: Mapping[str, float] | None = None,
-                 prefix: str | None = None):
-        self.experiment = experiment
-        self.parameters = dict(parameters or {})
-        self.size = count
-        self.prefix = prefix or f"/minrad_sim_{os.getpid()}_{next(self._pools)}"
-
-    def command(self, name: str) -> list[str]:
-        args = [sys.executable, "-m", "robustness_ros.nodes.simulator_node", "--ros-args", "-r", f"__ns:={name}",
-                "-p", f"experiment:={self.experiment}", "-p", "rate:=1.0", "-p", "exit_with_stdin:=true"]
-        for key, value in sorted(self.parameters.items()):
-            args += ["-p", f"design.{key}:={float(value)!r}"]
-        return args
-
-    def start(self, slot: int, generation: int) -> tuple[str, subprocess.Popen]:
-        name = f"{self.prefix}_{slot}_{generation}"
-        proc = subprocess.Popen(self.command(name), stdin=subprocess.PIPE, stdout=sys.stderr.fileno(),
-                                env=dict(os.environ))
-        return name, proc
-
-    def stop(self, processes: Sequence[subprocess.Popen]) -> None:
-        """Ask each to stop (stdin closed, SIGTERM), wait for all, then SIGKILL what is left."""
-        for proc in processes:
-            _close_stdin(proc)
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + STOP_TIMEOUT
-        for proc in processes:
-            try:
-                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-
-
-def _close_stdin(proc: subprocess.Popen) -> None:
-    try:
-        if proc.stdin is not None:
-            proc.stdin.close()
-    except OSError:
-        pass
 
 
 @dataclass
@@ -228,7 +137,7 @@ class RosBackend(Backend):
                 self._check_some_left()
                 return
         if old.process is not None:  # dead, or hung past trial_timeout: no polite stop
-            _close_stdin(old.process)
+            close_stdin(old.process)
             old.process.kill()
             old.process.wait()
         with self._lock:
@@ -353,7 +262,7 @@ class RosBackend(Backend):
                         sim.retired = (f"no service {service_name(sim.name)} within {self.startup_timeout:g} s")
                         self._node.get_logger().error(f"simulator {sim.name}: {sim.retired}")
                         if sim.process is not None:
-                            _close_stdin(sim.process)
+                            close_stdin(sim.process)
                             sim.process.kill()
                         self._check_some_left()
                 elif exited or not sim.client.service_is_ready():
@@ -396,41 +305,3 @@ class RosPool(DispatchedPool):
         self.ros = RosBackend(simulators, names, context=context, parameters=parameters,
                               startup_timeout=startup_timeout)
         super().__init__(self.ros, trial_timeout=trial_timeout, name="robustness-ros-pool")
-
-
-def goal_simulators(experiment, parameters: Mapping[str, float], *, backend: str = "",
-                    simulators: Sequence[str] = (), server_backend: str = "process",
-                    server_simulators: Sequence[str] = (), workers: int = 1, design_given: bool = False):
-    """Where a goal's trials run (an experiment of ``system.type: ros`` implies the ros
-    backend): ``None`` (the server's shared pool), running nodes
-    (:class:`ExternalSimulators`: the goal's ``simulators``, else the server's, else the
-    experiment's ``system.settings.simulators``) or ``workers`` spawned ``simulator_node``
-    processes of the experiment with the goal's design. An impossible choice is a RequestError naming the goal field."""
-    from ..core.minrad.settings import RequestError
-    from ..core.systems.external import TYPE_NAME, simulator_names
-
-    if backend not in ("", "ros", server_backend):
-        raise RequestError("backend", f"{backend!r}: a goal may ask for '' (this server's backend, "
-                           f"{server_backend}) or 'ros'")
-    external = experiment.system.type == TYPE_NAME
-    if not (backend == "ros" or simulators or (backend == "" and (server_backend == "ros" or external))):
-        if external:  # only an explicit other backend gets here
-            raise RequestError("backend", f"experiment {experiment.name!r} is simulated by ROS nodes (system.type "
-                               "ros): set backend to 'ros' or name its nodes in simulators")
-        return None
-    try:
-        names = check_simulator_names(simulators, "simulators")
-    except ValueError as exc:
-        raise RequestError("simulators", str(exc).partition(": ")[2]) from None
-    names = names or list(server_simulators) or simulator_names(experiment)
-    if names:
-        if design_given:
-            raise RequestError("parameter_names", f"running simulators {names} keep their own design; set their "
-                               "parameters on the nodes, or leave simulators empty to have them spawned")
-        return ExternalSimulators(names)
-    if external:
-        raise RequestError("simulators", f"experiment {experiment.name!r} is simulated by running nodes (system.type "
-                           "ros): name them in simulators, the server parameter simulators or the experiment's "
-                           "system.settings.simulators")
-    return SpawnedSimulators(os.path.abspath(experiment.source) if experiment.source else experiment.name,
-                             workers, parameters)
