@@ -127,7 +127,7 @@ def cmd_send_optimize(args) -> int:
     from ..nodes.client import GoalInterrupted, send_goal
 
     goal = Optimize.Goal(experiment=args.experiment or "", resume=args.resume or "")
-    for name in ("method", "budget", "popsize", "samples", "iterations", "seed", "max_generations"):
+    for name in ("method", "budget", "popsize", "samples", "iterations", "seed", "max_generations", "backend"):
         value = getattr(args, name)
         if value is not None:
             setattr(goal, name, value)
@@ -258,6 +258,8 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--iterations", type=int)
     p.add_argument("--seed", type=int)
     p.add_argument("--generations", dest="max_generations", type=int)
+    p.add_argument("--backend", choices=("ros",), help="ros: each candidate's trials run on simulator_node "
+                   "processes the minrad server spawns with that candidate's design")
     p.add_argument("--resume", metavar="DIR", help="run directory of an interrupted optimisation to continue")
     p.add_argument("--action", default="optimize", help="the Optimize action's name")
     p.add_argument("--timeout", type=float, default=86400.0, help="cancel the goal after this many seconds")

@@ -199,13 +199,25 @@ def experiment_reference(experiment: Experiment, field: str = "resume") -> str:
                               "as it was (was it changed, or made with --set overrides?)")
 
 
-def candidate_goal(candidate: Candidate, experiment: str, settings: MinRadSettings, log_mode: str) -> MinRad.Goal:
+def candidate_goal(candidate: Candidate, experiment: str, settings: MinRadSettings, log_mode: str,
+                   backend: str = "") -> MinRad.Goal:
     """The MinRad goal measuring one candidate: the run's minRad settings at the
-    candidate's seed, logged as ``log_mode`` ("" = the experiment's)."""
+    candidate's seed, logged as ``log_mode`` ("" = the experiment's), on ``backend``."""
     return minrad_goal(experiment, candidate.parameters, samples=settings.samples, iterations=settings.iterations,
                        max_radius=settings.max_radius, strategy=settings.strategy, seed=int(candidate.seed),
                        log_mode=log_mode, refine_budget=settings.refine_budget,
-                       verify_samples=settings.verify_samples, confidence=settings.confidence)
+                       verify_samples=settings.verify_samples, confidence=settings.confidence, backend=backend)
+
+
+OPTIMIZE_BACKENDS = ("", "ros")
+
+
+def optimize_backend(goal: Optimize.Goal) -> str:
+    """The backend of an Optimize goal's MinRad goals; a RequestError naming the field otherwise."""
+    if goal.backend not in OPTIMIZE_BACKENDS:
+        raise RequestError("backend", f"{goal.backend!r}: '' (the minrad server's own backend) or 'ros' "
+                           "(simulator_node processes spawned with each candidate's design)")
+    return goal.backend
 
 
 def candidate_result(result: MinRad.Result, cancelled: bool = False) -> CandidateResult:

@@ -5,8 +5,8 @@ time), or ``resume``: the run directory of an interrupted optimisation to contin
 core validates it (an invalid goal ends ABORTED at once, the message naming the field) and
 runs the optimiser (:class:`~robustness_ros.core.optimize.run.Optimization`) with an
 evaluator that sends a generation's candidates as MinRad goals to the minrad server all at
-once (common random numbers: the generation's seed in every goal) and waits for their
-results. Feedback after every generation; cancel cancels the outstanding MinRad goals and
+once (common random numbers: the generation's seed in every goal; ``backend: ros`` has
+the server spawn simulator nodes with each candidate's design) and waits for their results. Feedback after every generation; cancel cancels the outstanding MinRad goals and
 returns the best so far; the report (result.json, plots, checkpoints) goes to
 ``output_directory``. No algorithm lives here.
 
@@ -43,8 +43,9 @@ class MinRadGoalEvaluator:
     threads)."""
 
     def __init__(self, client: GoalClient, experiment: str, settings: MinRadSettings, log_mode: str = "off",
-                 cancel_timeout: float = 15.0, server_timeout: float = 30.0):
+                 cancel_timeout: float = 15.0, server_timeout: float = 30.0, backend: str = ""):
         self.client = client
+        self.backend = backend
         self.experiment = experiment
         self.settings = settings
         self.log_mode = log_mode
@@ -69,7 +70,7 @@ class MinRadGoalEvaluator:
             changed.set()
 
         for i, c in enumerate(candidates):
-            goal = convert.candidate_goal(c, self.experiment, self.settings, self.log_mode)
+            goal = convert.candidate_goal(c, self.experiment, self.settings, self.log_mode, self.backend)
             # a lost acceptance is adopted, a busy server waited for (goals.py)
             handle = self.client.send(goal, should_stop=lambda: should_stop() or server.gone())
             if handle is None:  # stopped, or the server went, before it took the goal
@@ -166,6 +167,7 @@ class OptimizerNode(GoalServer):
     def execute_goal(self, goal_handle):
         goal = goal_handle.request
         try:
+            backend = convert.optimize_backend(goal)
             request = convert.optimize_request(goal)
             opt = Optimization.from_request(request.pop("experiment"), parent=self.output_directory,
                                             command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}",
@@ -176,12 +178,12 @@ class OptimizerNode(GoalServer):
         except RequestError as exc:
             return self.reject(goal_handle, exc)
         try:
-            return self._optimize(goal_handle, opt, experiment, resuming=bool(goal.resume))
+            return self._optimize(goal_handle, opt, experiment, backend, resuming=bool(goal.resume))
         finally:
             with self._run_dirs_lock:
                 self._run_dirs.discard(run_dir)
 
-    def _optimize(self, goal_handle, opt: Optimization, experiment: str, resuming: bool):
+    def _optimize(self, goal_handle, opt: Optimization, experiment: str, backend: str, resuming: bool):
         log = self.get_logger()
         server_timeout, log_mode = self.server_timeout, self.log_mode  # this goal's, whatever is set meanwhile
         if not self._client.wait_for_server(timeout_sec=server_timeout):
@@ -191,13 +193,14 @@ class OptimizerNode(GoalServer):
         settings = opt.settings
         names = settings.experiment.parameters.names
         log.info(f"Optimize goal: {settings.experiment.name} by {settings.method}, budget {settings.budget}, "
-                 f"seed {settings.seed}, {'resuming ' if resuming else ''}run directory {opt.run_dir}")
+                 f"seed {settings.seed}, {'resuming ' if resuming else ''}run directory {opt.run_dir}"
+                 + (f", candidates on the {backend} backend" if backend else ""))
 
         def on_generation(record):
             goal_handle.publish_feedback(convert.optimize_feedback(record, settings.budget, names))
 
         evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad, log_mode,
-                                        server_timeout=server_timeout)
+                                        server_timeout=server_timeout, backend=backend)
         try:
             result = opt.run(evaluator, on_generation=on_generation,
                              should_stop=lambda: self.should_stop(goal_handle))

@@ -33,6 +33,7 @@ def nodes(tmp_path_factory):
                       stderr_path=tmp / "server.err") as server, \
             node_process("robustness_ros.nodes.optimizer_node", f"output_directory:={tmp / 'runs'}",
                          stderr_path=tmp / "optimizer.err") as optimizer:
+        server.stderr_path = tmp / "server.err"
         yield server, optimizer
 
 
@@ -134,6 +135,24 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_answer(client, core_ref
         assert not rejected.success and rejected.message.startswith(f"goal rejected: {field}"), rejected.message
 
 
+def test_candidates_on_spawned_simulators_give_the_pool_s_answer(client, nodes):
+    """backend ros: every candidate's MinRad goal runs on simulator_node processes the server
+    spawns with that candidate's design; the optimisation's answer is the same as on the
+    server's process pool (same seeds, same physics)."""
+    server, _ = nodes
+    request = dict(experiment=EXPERIMENT, method="grid", resolution=3, popsize=3, samples=4, iterations=3, seed=2)
+    on_pool = wait_future(send(client, Optimize.Goal(**request))[1], 150.0).result
+    spawned_before = server.stderr_path.read_text().count("spawned simulator_node processes")
+    on_ros = wait_future(send(client, Optimize.Goal(backend="ros", **request))[1], 300.0).result
+    assert on_pool.success and on_ros.success, (on_pool.message, on_ros.message)
+    spawned = server.stderr_path.read_text().count("spawned simulator_node processes") - spawned_before
+    assert spawned == on_ros.evaluations == 3, f"{spawned} MinRad goals on spawned simulators, 3 candidates"
+    assert list(on_ros.best_parameters) == list(on_pool.best_parameters)
+    assert (on_ros.best_radius_lower, on_ros.best_radius_upper) == (on_pool.best_radius_lower,
+                                                                    on_pool.best_radius_upper)
+    assert list(on_ros.history_best) == list(on_pool.history_best)
+
+
 def test_cancel_cancels_every_minrad_goal(client, nodes):
     server, _ = nodes
     statuses, lock = client.minrad_statuses
@@ -185,6 +204,7 @@ def test_cancel_cancels_every_minrad_goal(client, nodes):
     (Optimize.Goal(experiment=EXPERIMENT, max_time=0.0), "goal.max_time"),
     (Optimize.Goal(experiment=EXPERIMENT, max_time=float("inf")), "goal.max_time"),
     (Optimize.Goal(resume="/nonexistent/run"), "goal.resume"),
+    (Optimize.Goal(experiment=EXPERIMENT, backend="gazebo"), "goal.backend"),
 ])
 def test_invalid_goal_is_rejected_with_its_reason(client, goal, field):
     _, future = send(client, goal)
