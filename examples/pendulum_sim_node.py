@@ -10,7 +10,9 @@ Nothing of robustness_ros is imported: only rclpy and the message package.
 
 It offers ``<node>/evaluate`` (robustness_interfaces/srv/Evaluate): a disturbance in
 physical units by dimension name (``angle`` rad, ``velocity`` rad/s) applied to the settled
-state, simulated to its outcome. Measure it with examples/pendulum_sim.yaml:
+state, simulated to its outcome; and ``<node>/reset`` (std_srvs/Trigger): apply the current
+parameters (``mass``, ``length``, ``gravity``, ``damping``, ``dt``, ``t_max``: its design) and
+settle again. Measure it with examples/pendulum_sim.yaml:
 
     python3 examples/pendulum_sim_node.py            # node /pendulum_sim
     ros2 action send_goal /minrad robustness_interfaces/action/MinRad \\
@@ -24,11 +26,13 @@ import time
 
 import rclpy
 from rclpy.node import Node
+from std_srvs.srv import Trigger
 
 from robustness_interfaces.msg import TrialOutcome
 from robustness_interfaces.srv import Evaluate
 
 DIMENSIONS = {"angle": 0, "velocity": 1}  # disturbance name -> state entry it offsets
+SETTINGS = {"mass": 1.0, "length": 1.0, "gravity": 9.81, "damping": 1.0, "dt": 0.04, "t_max": 40.0}
 
 
 class Pendulum:
@@ -109,16 +113,31 @@ def _rms(a, b):
 
 
 class PendulumSim(Node):
-    """``~/evaluate``: one trial per request."""
+    """``~/evaluate``: one trial per request; ``~/reset``: the current parameters, settled."""
 
     def __init__(self):
         super().__init__("pendulum_sim")
-        settings = {name: self.declare_parameter(name, default).value
-                    for name, default in (("mass", 1.0), ("length", 1.0), ("gravity", 9.81), ("damping", 1.0),
-                                          ("dt", 0.04), ("t_max", 40.0))}
-        self.pendulum = Pendulum(**settings)
+        for name, default in SETTINGS.items():
+            self.declare_parameter(name, default)
+        self.pendulum = self._build()
         self.create_service(Evaluate, "~/evaluate", self.evaluate)
+        self.create_service(Trigger, "~/reset", self.reset)
         self.get_logger().info(f"settled at {self.pendulum.state}; serving {self.get_fully_qualified_name()}/evaluate")
+
+    def _build(self) -> Pendulum:
+        return Pendulum(**{name: float(self.get_parameter(name).value) for name in SETTINGS})
+
+    def reset(self, request, response):
+        """Rebuild from the parameters as they are now (``ros2 param set``) and settle again;
+        a design that cannot settle is refused and the previous one kept."""
+        try:
+            self.pendulum = self._build()
+        except (RuntimeError, ValueError, ZeroDivisionError) as exc:
+            response.success, response.message = False, f"{type(exc).__name__}: {exc}"
+            return response
+        response.success = True
+        response.message = f"settled at {list(self.pendulum.state)}"
+        return response
 
     def evaluate(self, request, response):
         names, values = list(request.disturbance.names), list(request.disturbance.values)

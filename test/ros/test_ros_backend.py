@@ -267,6 +267,56 @@ def test_a_simulator_that_stops_answering_has_its_trial_run_on_another(tmp, exam
     assert "simulator /sim_a: it died or stopped answering" in (tmp / "stop_server.err").read_text()
 
 
+def test_the_example_applies_a_changed_design_at_reset(tmp, example_nodes):
+    """An external simulator keeps its own design: `ros2 param set` then `reset` changes it,
+    and its trials follow the new physics (checked against the example's own class)."""
+    import importlib.util
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from std_srvs.srv import Trigger
+
+    from robustness_interfaces.msg import Disturbance
+    from robustness_interfaces.srv import Evaluate
+
+    from .nodes import Spinner, call
+
+    spec = importlib.util.spec_from_file_location("pendulum_sim_node", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    stiff, loose = module.Pendulum(damping=1.0), module.Pendulum(damping=0.2)
+    velocity = next(v for v in (4.0, 4.5, 5.0, 5.5, 6.0) if stiff.trial([0.0, v])[0] and not loose.trial([0.0, v])[0])
+    example_nodes("/pendulum_design")
+    context = Context()
+    rclpy.init(context=context)
+    node = Node("test_example_reset", context=context)
+    spinner = Spinner(SingleThreadedExecutor(context=context))
+    spinner.executor.add_node(node)
+    try:
+        evaluate = node.create_client(Evaluate, "/pendulum_design/evaluate")
+        reset = node.create_client(Trigger, "/pendulum_design/reset")
+        params = AsyncParameterClient(node, "/pendulum_design")
+        assert evaluate.wait_for_service(timeout_sec=60.0) and reset.wait_for_service(timeout_sec=60.0)
+        assert params.wait_for_services(timeout_sec=60.0)
+        push = Evaluate.Request(disturbance=Disturbance(names=["angle", "velocity"], values=[0.0, velocity]))
+        assert call(evaluate, push, 60.0).outcome.recovered  # damping 1.0
+        done = wait_future(params.set_parameters([Parameter("damping", value=0.2)]), 60.0)
+        assert all(r.successful for r in done.results)
+        assert call(evaluate, push, 60.0).outcome.recovered, "a parameter change took effect before reset"
+        answer = call(reset, Trigger.Request(), 60.0)
+        assert answer.success and answer.message.startswith("settled at"), answer.message
+        after = call(evaluate, push, 60.0).outcome
+        assert (after.recovered, after.reason) == (False, loose.trial([0.0, velocity])[1])
+    finally:
+        spinner.stop()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
 def test_a_bad_answer_fails_the_goal_naming_the_node(client, example_nodes, tmp):
     example_nodes("/pendulum_sim")
     doc = yaml.safe_load(Path(EXAMPLE_YAML).read_text())
