@@ -142,9 +142,9 @@ def goal_client(context, action_type, name: str, node_name: str, *, discovery: f
     try:
         assert action.wait_for_server(timeout_sec=discovery), f"no {name} action server over DDS {detail()}"
         yield action
-    finally:
-        action.destroy()
+    finally:  # stop spinning before destroying what the executor waits on
         spinner.stop()
+        action.destroy()
         node.destroy_node()
 
 

@@ -54,9 +54,9 @@ def slow_server(ros_context):
     assert client.wait_for_server(timeout_sec=60.0)
     yield client, received, release
     release.set()
+    spinner.stop()  # before destroying what the executor waits on
     client.destroy()
     server.destroy()
-    spinner.stop()
     server_node.destroy_node()
     client_node.destroy_node()
 

@@ -94,9 +94,9 @@ def test_action_round_trip_with_feedback(ros_context):
         assert list(result.history) == [1.0, 0.5, 0.25]
         assert feedback == [0, 1, 2]
     finally:
+        executor.shutdown()  # before destroying what the executor waits on
+        spinner.join(timeout=10)
         client.destroy()
         server.destroy()
-        executor.shutdown()
-        spinner.join(timeout=10)
         server_node.destroy_node()
         client_node.destroy_node()

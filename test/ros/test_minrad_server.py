@@ -307,8 +307,8 @@ def test_ctrl_c_to_the_process_group_is_clean(ros_context, tmp_path):
         workers = children_of(proc.pid)
         os.killpg(proc.pid, signal.SIGINT)
         assert proc.wait(timeout=60) == 0
-        action.destroy()
         spinner.stop()
+        action.destroy()
         node.destroy_node()
     finally:
         if proc.poll() is None:

@@ -61,8 +61,8 @@ def client(ros_context, nodes):
     action.minrad_statuses = (statuses, lock)
     action.minrad_first_seen = first_seen
     yield action
+    spinner.stop()  # before destroying what the executor waits on
     action.destroy()
-    spinner.stop()
     node.destroy_node()
 
 
