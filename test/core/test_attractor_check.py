@@ -15,7 +15,7 @@ from robustness_ros.core.evaluation import SerialPool
 from robustness_ros.core.logs.reader import open_log
 from robustness_ros.core.minrad.attractor_check import AttractorError
 from robustness_ros.core.minrad.run import MinRadRun
-from robustness_ros.core.model.experiment import load_experiment
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment
 from robustness_ros.core.optimize.evaluate import CandidateResult, score
 from robustness_ros.core.optimize.run import optimize_experiment
 
@@ -78,6 +78,32 @@ def test_a_candidate_on_another_attractor_is_invalid_and_scored_zero(tmp_path):
         (c.parameters, c.invalid, c.score, c.radius, c.error) for c in result.candidates]
     for c in measured:  # each design's own settling is reported, not another design's
         assert f"damping={c.parameters['damping']:.4g}, length={c.parameters['length']:.4g}" in c.invalid
+
+
+def test_a_design_that_cannot_settle_leaves_no_trace_on_the_next_one():
+    """Candidates share a worker's system; one that never settles (damping 0.5, length 2 within
+    60 s) must not leave its physics behind: re-applying the design before it gives that
+    design's outcomes and warnings again (the optimiser test above caught a candidate with
+    another design's warning when its goals interleaved with the failing one's)."""
+    import numpy as np
+
+    from robustness_ros.core.evaluation.trials import SystemCache
+    from robustness_ros.core.systems import build_system
+
+    experiment = load_experiment("pendulum", WRONG)
+    cache, key = SystemCache(), "pendulum"
+    good, bad = {"damping": 3.0, "length": 2.0}, {"damping": 0.5, "length": 2.0}
+    disturbances = np.random.default_rng(0).uniform([-3.0, -10.0], [3.0, 10.0], (200, 2))
+
+    def measure():
+        system = cache.get(key, lambda: build_system(experiment), good)
+        return [(r.recovered, r.reason) for r in system.run_batch(disturbances)], list(system.warnings)
+
+    before = measure()
+    with pytest.raises(ExperimentError, match="no fixed point"):
+        cache.get(key, None, bad)
+    assert measure() == before
+    assert "damping=3, length=2" in before[1][0]
 
 
 # ---------------------------------------------------------------- the cloth held up by vibration (Kapitza)

@@ -72,6 +72,7 @@ class SystemCache:
         system = self.build(key, factory)
         params = dict(parameters or {})
         if self._params.get(key) != params:
+            self._params.pop(key, None)  # a design that fails to apply is applied again next time
             system.set_parameters(params)
             self._params[key] = params
         return system

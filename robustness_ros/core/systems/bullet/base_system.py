@@ -111,9 +111,13 @@ class BulletSystem:
                 raise ValueError(f"unknown parameter {name!r} for {self.type_name}; tunable: {list(self.tunable)}")
         if self._state_id is not None and values == self.parameters:
             return
-        self.parameters = values
-        self.apply_parameters({**{k: self.settings[k] for k in self.tunable}, **values})
-        self.settle()
+        self.parameters = values  # settle() names them; it forgets the old settled state first
+        try:
+            self.apply_parameters({**{k: self.settings[k] for k in self.tunable}, **values})
+            self.settle()
+        except Exception:
+            self.parameters = {}  # a design that cannot settle must not look applied: the next call applies again
+            raise
 
     def run_trial(self, disturbance, record: bool = False) -> TrialResult:
         wall0 = time.perf_counter()

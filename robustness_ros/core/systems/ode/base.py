@@ -205,6 +205,7 @@ class OdeSystem:
             raise ExperimentError(f"parameters: {exc}") from None
         if self._settled_for == resolved and self.attractor is not None:
             return
+        self._settled_for = None  # until it settles: a design that cannot settle must not look applied
         self.values = {**self.settings, **resolved}
         self.apply_values()
         self.p = np.ascontiguousarray(self.pack(), dtype=np.float64)
