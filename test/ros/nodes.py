@@ -84,6 +84,25 @@ def stop_process(proc: subprocess.Popen, timeout: float = 20.0) -> None:
             proc.wait()
 
 
+def signal_once_up(args: list[str], ready: str, sig: int, *, after: float = 0.0, timeout: float = 30.0):
+    """Start ``args`` (cwd ROOT), wait until a line of its stderr contains ``ready``, let it run
+    ``after`` s more, send ``sig`` and wait (bounded) for it to exit; killed if it has not.
+    Returns ``(exit code, the rest of its stderr)``; asserts it was still running when signalled."""
+    proc = subprocess.Popen(args, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stderr:
+            if ready in line:
+                break
+        time.sleep(after)
+        assert proc.poll() is None, f"it ended before it was signalled: {args}"
+        proc.send_signal(sig)
+        code = proc.wait(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return code, proc.stderr.read()
+
+
 @contextmanager
 def node_process(module: str, *params: str, stderr_path: Path | None = None, remaps: tuple[str, ...] = ()):
     """Run ``python -m module --ros-args -p ... -r ...`` and stop it with SIGINT afterwards."""

@@ -5,7 +5,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -14,7 +13,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from .conftest import spin_until
-from .nodes import ROOT
+from .nodes import ROOT, signal_once_up
 
 pytestmark = pytest.mark.ros
 
@@ -83,21 +82,12 @@ def test_replay_of_a_missing_log_says_so(tmp_path):
 
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 def test_looping_replay_stops_cleanly_on_a_signal(pendulum_log, sig):
-    proc = subprocess.Popen([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
-                             "-p", f"log:={pendulum_log}", "-p", "loop:=true", "-p", "rate:=5.0"],
-                            cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    try:
-        for line in proc.stderr:  # the node is up (rclpy's handlers installed) once it says what it plays
-            if "replaying" in line:
-                break
-        time.sleep(1.0)  # and it plays for a while: a looping replay does not end by itself
-        assert proc.poll() is None, "a looping replay ended by itself"
-        proc.send_signal(getattr(signal, sig))
-        assert proc.wait(timeout=20) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    err = proc.stderr.read()
+    # the node is up (rclpy's handlers installed) once it says what it plays; it then plays for
+    # a second: a looping replay does not end by itself
+    code, err = signal_once_up([sys.executable, "-m", "robustness_ros.nodes.replay_node", "--ros-args",
+                                "-p", f"log:={pendulum_log}", "-p", "loop:=true", "-p", "rate:=5.0"],
+                               "replaying", getattr(signal, sig), after=1.0, timeout=20)
+    assert code == 0
     assert "Traceback" not in err and "terminate called" not in err, err
 
 

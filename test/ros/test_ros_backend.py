@@ -58,6 +58,16 @@ def simulators_of(pid: int) -> list[int]:
     return out
 
 
+def example_module():
+    """examples/pendulum_sim_node.py imported as a module (its Pendulum class, no node)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("pendulum_sim_node", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def slow_experiment(directory: Path, sleep: float) -> str:
     """analytic_ball (R* = 0.4) whose trials each sleep ``sleep`` s: a goal long enough to act in."""
     doc = yaml.safe_load((ROOT / "config" / "analytic_ball.yaml").read_text())
@@ -138,16 +148,12 @@ def test_the_external_example_node_is_measured_like_the_built_in_pendulum(client
 
 def test_the_example_integrates_like_the_built_in_pendulum_trial_by_trial():
     """Independent of minRad: the example's Pendulum class against the built-in system."""
-    import importlib.util
-
     import numpy as np
 
     from robustness_ros.core.model.experiment import load_experiment
     from robustness_ros.core.systems import build_system
 
-    spec = importlib.util.spec_from_file_location("pendulum_sim_node", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = example_module()
     mine, builtin = module.Pendulum(), build_system(load_experiment("pendulum"))
     assert tuple(mine.state) == tuple(builtin.start_state)  # bit for bit: the same operations in the same order
     rng = np.random.default_rng(0)
@@ -270,8 +276,6 @@ def test_a_simulator_that_stops_answering_has_its_trial_run_on_another(tmp, exam
 def test_the_example_applies_a_changed_design_at_reset(tmp, example_nodes):
     """An external simulator keeps its own design: `ros2 param set` then `reset` changes it,
     and its trials follow the new physics (checked against the example's own class)."""
-    import importlib.util
-
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -285,9 +289,7 @@ def test_the_example_applies_a_changed_design_at_reset(tmp, example_nodes):
 
     from .nodes import Spinner, call
 
-    spec = importlib.util.spec_from_file_location("pendulum_sim_node", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = example_module()
     stiff, loose = module.Pendulum(damping=1.0), module.Pendulum(damping=0.2)
     velocity = next(v for v in (4.0, 4.5, 5.0, 5.5, 6.0) if stiff.trial([0.0, v])[0] and not loose.trial([0.0, v])[0])
     example_nodes("/pendulum_design")

@@ -5,12 +5,11 @@ sequence), so nothing but the node's own log reaches stderr and the process exit
 from __future__ import annotations
 
 import signal
-import subprocess
 import sys
 
 import pytest
 
-from .nodes import ROOT
+from .nodes import signal_once_up
 
 pytestmark = pytest.mark.ros
 
@@ -41,16 +40,6 @@ raise SystemExit(run_node(Busy, threads=1))
 
 
 def test_one_sigint_shuts_down_without_raising_in_running_python_code():
-    proc = subprocess.Popen([sys.executable, "-c", BUSY_NODE], cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    try:
-        for line in proc.stderr:
-            if "in callback" in line:
-                break
-        assert proc.poll() is None, "the node ended before it was signalled"
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    err = proc.stderr.read()
+    code, err = signal_once_up([sys.executable, "-c", BUSY_NODE], "in callback", signal.SIGINT, timeout=30)
+    assert code == 0
     assert "KeyboardInterrupt" not in err and "Traceback" not in err, err
