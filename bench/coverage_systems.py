@@ -21,7 +21,10 @@ Families (``make_case(name, seed)`` draws one random instance):
   of the boundary the algorithm is not told about;
 - two basins: two half-spaces in roughly opposite directions, R* 0.05 apart;
 - star2d: a 2-D recoverable set with a wavy, non-convex boundary (R* by brute force);
-- island2d: star2d plus a small failing disc inside the recoverable set.
+- island2d: star2d plus a small failing disc inside the recoverable set;
+- interior sets that reach no outer sphere: half of a thin shell (d = 2, 4, 6), rays that fail,
+  recover and fail again (a shell band inside a half-space), a narrow cone, a small island;
+- two regions: half-spaces at 0.45 and 0.50 in independent directions (d = 7).
 """
 
 from __future__ import annotations
@@ -143,6 +146,43 @@ class Island2D:
     def __call__(self, S):
         S = np.asarray(S, dtype=float)
         return self.star(S) & (np.linalg.norm(S - self.centre, axis=1) >= self.radius)
+
+
+class Shell:
+    """Fails iff ``r0 < |s| < r0 + width`` and ``s . normal > cos_min |s|``: a part of a shell
+    inside the recoverable set, reaching no sphere beyond ``r0 + width`` (R* = r0)."""
+
+    def __init__(self, normal, r0: float, width: float, cos_min: float = 0.0):
+        self.normal, self.r0, self.width, self.cos_min = unit(normal), float(r0), float(width), float(cos_min)
+
+    def __call__(self, S):
+        S = np.asarray(S, dtype=float)
+        r = np.linalg.norm(S, axis=1)
+        inside = (r > self.r0) & (r < self.r0 + self.width) & (S @ self.normal > self.cos_min * r)
+        return ~inside
+
+
+class Cone:
+    """Fails iff the angle between ``s`` and ``axis`` is below ``half_angle`` and ``|s| > r0``
+    (a narrow failing spike, R* = r0)."""
+
+    def __init__(self, axis, half_angle: float, r0: float):
+        self.axis, self.cos, self.r0 = unit(axis), math.cos(half_angle), float(r0)
+
+    def __call__(self, S):
+        S = np.asarray(S, dtype=float)
+        r = np.linalg.norm(S, axis=1)
+        return ~((r > self.r0) & (S @ self.axis > self.cos * r))
+
+
+class Island:
+    """Fails iff ``|s - centre| < radius``: a small failing ball inside the recoverable set."""
+
+    def __init__(self, centre, radius: float):
+        self.centre, self.radius = np.asarray(centre, dtype=float), float(radius)
+
+    def __call__(self, S):
+        return np.linalg.norm(np.asarray(S, dtype=float) - self.centre, axis=1) >= self.radius
 
 
 # ---------------------------------------------------------------- R* of folded sets
@@ -278,6 +318,48 @@ def _island2d(rng, name):
     return Case(name, Island2D(star, centre, s), space_of(2), min(r_wavy, near))
 
 
+def _shell(d):
+    """Half a thin shell (width 0.03, the half facing a random normal) at r0 in [0.25, 0.5]:
+    the failing set touches no sphere beyond r0 + 0.03."""
+    def make(rng, name):
+        r0 = rng.uniform(0.25, 0.5)
+        return Case(name, Shell(rng.standard_normal(d), r0, 0.03), space_of(d), r0)
+    return make
+
+
+def _fail_recover_fail(d):
+    """Rays that fail, recover, fail: a half-shell band (width 0.05) at r0 in [0.25, 0.4] inside a
+    half-space failing beyond c in [0.6, 0.8] (the outer set is found first)."""
+    def make(rng, name):
+        n = rng.standard_normal(d)
+        r0 = rng.uniform(0.25, 0.4)
+        return Case(name, Union([HalfSpace(n, rng.uniform(0.6, 0.8)), Shell(n, r0, 0.05)]), space_of(d), r0)
+    return make
+
+
+def _two_regions(d):
+    """Two half-spaces in independent random directions, at 0.45 and 0.50."""
+    def make(rng, name):
+        return Case(name, Union([HalfSpace(rng.standard_normal(d), 0.45), HalfSpace(rng.standard_normal(d), 0.50)]),
+                    space_of(d), 0.45)
+    return make
+
+
+def _cone(d):
+    """A 10-degree failing cone beyond 0.4 (0.1 % of a sphere in d = 4: too thin for the default budget)."""
+    def make(rng, name):
+        return Case(name, Cone(rng.standard_normal(d), math.radians(10.0), 0.4), space_of(d), 0.4)
+    return make
+
+
+def _island(d):
+    """A failing ball of radius 0.02 whose closest point is at r in [0.3, 0.6] (too small to hit)."""
+    def make(rng, name):
+        r, s = rng.uniform(0.3, 0.6), 0.02
+        return Case(name, Island((r + s) * unit(rng.standard_normal(d)), s), space_of(d), r)
+    return make
+
+
 CASES = {
     "halfspace d=2": _halfspace(2),
     "halfspace d=4": _halfspace(4),
@@ -294,6 +376,14 @@ CASES = {
     "two basins d=4": _two_basins(4),
     "star2d": _star2d,
     "island2d": _island2d,
+    "shell d=2": _shell(2),
+    "shell d=4": _shell(4),
+    "shell d=6": _shell(6),
+    "fail-recover-fail d=4": _fail_recover_fail(4),
+    "fail-recover-fail d=6": _fail_recover_fail(6),
+    "two regions d=7": _two_regions(7),
+    "cone d=4": _cone(4),
+    "island d=3": _island(3),
 }
 # the acceptance class: R* in [0.4, 0.6], a flat or thin-cap boundary, no fold
 ACCEPTANCE = ("halfspace d=2", "halfspace d=4", "halfspace d=6", "ellipsoid axis d=4", "ellipsoid rotated d=4")
