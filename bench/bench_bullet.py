@@ -25,7 +25,7 @@ import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
 from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool
-from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.run import run_experiment_minrad
 from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.systems import build_system
 

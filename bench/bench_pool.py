@@ -28,7 +28,7 @@ import numpy as np
 from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool, SerialPool
 from robustness_ros.core.evaluation.costs import LOCAL_FACTOR, Costs
 from robustness_ros.core.evaluation.trials import is_batch
-from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.run import run_experiment_minrad
 from robustness_ros.core.minrad.sampling import random_directions
 from robustness_ros.core.model.experiment import load_experiment
 

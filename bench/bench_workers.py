@@ -21,7 +21,7 @@ import time
 
 from robustness_ros.core.analysis.brute_force import grid_map
 from robustness_ros.core.evaluation import ExperimentSystemFactory, make_pool
-from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.run import run_experiment_minrad
 from robustness_ros.core.model.experiment import available_experiments, load_experiment
 
 print = functools.partial(print, flush=True)  # noqa: A001  (progress visible through pipes)

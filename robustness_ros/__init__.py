@@ -7,10 +7,10 @@ The public Python API (no ROS needed)::
 """
 
 from .core.evaluation import ProcessPool, SerialPool, make_pool
-from .core.minrad.api import estimate_min_radius, run_experiment_minrad
 from .core.minrad.result import MinRadResult
+from .core.minrad.run import estimate_min_radius, run_experiment_minrad
 from .core.minrad.settings import MinRadError, MinRadSettings, RequestError
-from .core.minrad.strategies import STRATEGIES
+from .core.model.minrad_settings import STRATEGIES
 from .core.model.records import IterationRecord, TrialRecord
 from .core.model.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 from .core.version import __version__

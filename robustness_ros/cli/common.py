@@ -15,9 +15,11 @@ import os
 import sys
 from collections.abc import Callable, Mapping
 
-from ..core.minrad.settings import RequestError
 from ..core.model.experiment import Experiment, ExperimentError, load_experiment
+from ..core.model.minrad_settings import SETTINGS
+from ..core.model.options import RequestError
 from ..core.model.spaces import SpaceError
+from ..core.systems.registry import check_system
 
 USAGE_ERRORS = (ExperimentError, SpaceError, RequestError)  # bad input: exit status 2
 
@@ -49,8 +51,11 @@ def parameter_values(args) -> dict[str, float]:
 
 
 def load_experiment_arg(args, overrides: Mapping[str, object] | None = None) -> Experiment:
-    """The experiment the positional argument names, with ``--set`` (and ``overrides``) applied."""
-    return load_experiment(args.experiment, {**key_values(args.set, "--set"), **(overrides or {})})
+    """The experiment the positional argument names, with ``--set`` (and ``overrides``) applied,
+    its system's options checked."""
+    experiment = load_experiment(args.experiment, {**key_values(args.set, "--set"), **(overrides or {})})
+    check_system(experiment)
+    return experiment
 
 
 def experiment_args(p: argparse.ArgumentParser) -> None:
@@ -60,7 +65,7 @@ def experiment_args(p: argparse.ArgumentParser) -> None:
                    help="override an experiment field by dotted path, e.g. minrad.samples=32 (repeatable)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE",
                    help="design parameter value in physical units (repeatable)")
-    p.add_argument("--workers", type=int, help="worker processes (default: the experiment's minrad.workers)")
+    p.add_argument("--workers", type=int, help=SETTINGS["workers"].help())
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -22,9 +22,10 @@ from ..core.analysis.brute_force import grid_map
 from ..core.evaluation import ExperimentSystemFactory, make_pool, open_pool
 from ..core.minrad.result import MinRadResult
 from ..core.minrad.run import MinRadRun
-from ..core.minrad.strategies import STRATEGIES
 from ..core.minrad.wording import result_lines
-from ..core.model.experiment import LOG_MODES, ExperimentError, available_experiments, load_experiment
+from ..core.model.experiment import ExperimentError, available_experiments, load_experiment
+from ..core.model.minrad_settings import LOG_MODES, SETTINGS
+from ..core.systems.registry import check_system
 from .common import (
     UsageError,
     add_command,
@@ -46,13 +47,11 @@ def _pool(args, experiment):
     return open_pool(args.backend, workers, address=args.ray_address)
 
 
-def _run_minrad(args, experiment, pool, params) -> MinRadResult:
-    """minRad with a progress bar; logged to MCAP as ``--log-mode``/the experiment says."""
+def _run_minrad(args, experiment, pool, params, log_mode: str | None = None) -> MinRadResult:
+    """minRad with a progress bar; logged to MCAP as ``log_mode`` (None: the experiment's) says."""
     run = MinRadRun.from_request(
-        experiment, params, samples=args.samples, iterations=args.iterations, max_radius=args.max_radius,
-        strategy=args.strategy, seed=args.seed, log_mode=getattr(args, "log_mode", None) or "off",
-        refine_budget=args.refine_budget, verify_samples=args.verify_samples, confidence=args.confidence,
-        log_directory=getattr(args, "log_dir", None), command=" ".join(["robustness", *sys.argv[1:]]))
+        experiment, params, **{name: getattr(args, name) for name in RUN_FLAGS}, log_mode=log_mode,
+        log_directory=args.log_dir, command=" ".join(["robustness", *sys.argv[1:]]))
     with progress(None, f"minRad {experiment.name}", args.quiet) as bar:
         def on_iteration(rec):
             bar.set_postfix_str(f"{rec.phase} R_hi {rec.radius_upper:.4g} R_lo {rec.radius_lower:.4g}", refresh=False)
@@ -93,7 +92,9 @@ def cmd_experiments(args) -> int:
     width = max((len(n) for n in found), default=0)
     for name, path in sorted(found.items()):
         try:
-            description = load_experiment(path).description
+            exp = load_experiment(path)
+            check_system(exp)
+            description = exp.description
         except ExperimentError as exc:
             description = f"(invalid: {exc})"
         print(f"{name:<{width}}  {' '.join(description.split())}")
@@ -104,9 +105,8 @@ def cmd_minrad(args) -> int:
     """Estimate R* of an experiment (logged to MCAP unless --log-mode off)."""
     experiment = load_experiment_arg(args)
     params = experiment.parameters.resolve(parameter_values(args))
-    args.log_mode = args.log_mode or experiment.log.mode
     with stdout_to_stderr(), _pool(args, experiment) as pool:
-        result = _run_minrad(args, experiment, pool, params)
+        result = _run_minrad(args, experiment, pool, params, args.log_mode)
     if args.json:
         print(json.dumps({"experiment": experiment.name, "parameters": params, **result.to_dict(),
                           "plot": args.plot}, indent=2))
@@ -137,7 +137,7 @@ def cmd_grid(args) -> int:
         evaluate = functools.partial(pool.evaluate, factory, parameters=params)
         with progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
             grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))
-        result = None if args.no_minrad else _run_minrad(args, experiment, pool, params)
+        result = None if args.no_minrad else _run_minrad(args, experiment, pool, params, args.log_mode or "off")
     if args.plot:
         from ..core.analysis.plots import plot_grid
 
@@ -158,20 +158,17 @@ def cmd_grid(args) -> int:
     return 0
 
 
+# the settings a minRad command takes as flags (the settings table's, but workers: experiment_args has it)
+RUN_FLAGS = [name for name in SETTINGS if name not in ("workers", "log_mode")]
+
+
 def _minrad_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--samples", type=int, help="samples per radius n_s")
-    p.add_argument("--iterations", type=int, help="bisection iterations n_i")
-    p.add_argument("--max-radius", type=float, help="R_max, normalised")
-    p.add_argument("--strategy", help=f"one of {', '.join(STRATEGIES)} (default: the experiment's, critical)")
-    p.add_argument("--seed", type=int, help="random seed (>= 0)")
-    p.add_argument("--refine-budget", type=int, help="critical: simulations for refining failures "
-                                                     "(default samples x iterations)")
-    p.add_argument("--verify-samples", type=int, help="critical: uniform samples on the sphere below the closest "
-                                                      "failure (default 4 x samples)")
-    p.add_argument("--confidence", type=float, help="confidence of the lower end's statement (default 0.95)")
-    p.add_argument("--log-mode", choices=LOG_MODES,
-                   help="MCAP log: off, trials (records only), failures (+ failed trajectories), all "
-                        "(default: the experiment's log.mode for minrad, off for grid)")
+    """The settings table's flags (``--samples`` ...), their help its docs."""
+    for name in RUN_FLAGS:
+        row = SETTINGS[name]
+        p.add_argument(row.flag, type=row.kind, help=row.help())
+    row = SETTINGS["log_mode"]
+    p.add_argument(row.flag, choices=LOG_MODES, help=f"{row.help()}; grid: off unless given")
     p.add_argument("--log-dir", metavar="DIR", help="where logs go (default: the experiment's log.directory)")
 
 

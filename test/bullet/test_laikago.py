@@ -340,7 +340,7 @@ def test_unsupported_kind_and_parameter_are_named():
 
 def test_same_seed_same_radius_serial_and_two_workers():
     from robustness_ros.core.evaluation import ProcessPool, SerialPool
-    from robustness_ros.core.minrad.api import run_experiment_minrad
+    from robustness_ros.core.minrad.run import run_experiment_minrad
 
     exp = load_experiment("laikago_push")
     kwargs = {"samples": 4, "iterations": 4, "seed": 7}

@@ -12,8 +12,8 @@ import pytest
 
 from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.model.frames import compose, inverse, quat_multiply, world_frames
-from robustness_ros.core.model.registry import robot_description
 from robustness_ros.core.systems import build_system
+from robustness_ros.core.systems.registry import robot_description
 
 
 def axis_angle(axis, angle):

@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 
 from robustness_ros.core.minrad.run import MinRadRun
 from robustness_ros.core.minrad.settings import RequestError
-from robustness_ros.core.minrad.strategies import STRATEGIES
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
-from robustness_ros.core.systems import build_system
+from robustness_ros.core.model.minrad_settings import STRATEGIES
+from robustness_ros.core.systems import build_system, check_system
 
 pytestmark = pytest.mark.timeout(120)
 BASES = {name: load_experiment(name).raw for name in ("analytic_ball", "ellipsoid", "pendulum")}
@@ -89,6 +89,7 @@ def test_a_mutated_experiment_is_valid_or_an_error_naming_the_field(case):
     name, doc, path = case
     try:
         exp = parse_experiment(doc, source=f"{name}.yaml")
+        check_system(exp)  # what its system reads, as every run checks it before simulating
     except ExperimentError as exc:
         assert names_the_field(str(exc), path), f"{dotted(path)} mutated, error says: {exc}"
         return

@@ -14,8 +14,8 @@ import pytest
 
 from robustness_ros import Dimension, DisturbanceSpace, MinRadSettings, estimate_min_radius
 from robustness_ros.core.evaluation import CallableSystemFactory, Evaluation, SerialPool
-from robustness_ros.core.minrad.algorithm import minimal_radius
 from robustness_ros.core.minrad.confidence import clopper_pearson_interval, geometric_interval
+from robustness_ros.core.minrad.run import MinRadRun
 
 CAP = 2 * 16 * 8  # the run's hard budget at the defaults: 2 * samples * iterations
 REFINE_PHASES = ("ray", "normal", "step", "es")
@@ -109,14 +109,19 @@ def test_upper_end_is_a_simulated_failure_in_physical_units():
 
 
 # ---------------------------------------------------------------- (c) determinism
-def chunked_evaluate(factory, pool, workers):
+class ChunkedPool:
     """A simulated parallel pool: points run in chunks of ``workers`` (all of a chunk start
     together), the batch is decided by its lowest-index failure and the rest of the chunk
     is discarded, as ProcessPool does."""
-    def evaluate(S, on_result=None, should_stop=None, stop_on_failure=True):
+
+    def __init__(self, pool, workers: int):
+        self.pool, self.workers = pool, workers
+
+    def evaluate(self, factory, S, *, parameters=None, record=False, on_result=None, should_stop=None,
+                 stop_on_failure=True):
         out = Evaluation()
-        for i in range(0, len(S), workers):
-            ev = pool.evaluate(factory, S[i:i + workers], stop_on_failure=False)
+        for i in range(0, len(S), self.workers):
+            ev = self.pool.evaluate(factory, S[i:i + self.workers], stop_on_failure=False)
             out.executed += len(ev.results)
             for r in ev.results:
                 if on_result is not None:
@@ -125,7 +130,6 @@ def chunked_evaluate(factory, pool, workers):
                 if stop_on_failure and not r.recovered:
                     return out
         return out
-    return evaluate
 
 
 def test_same_result_for_any_parallelism_and_seed_matters():
@@ -140,7 +144,7 @@ def test_same_result_for_any_parallelism_and_seed_matters():
     with SerialPool() as pool:
         factory = CallableSystemFactory(space, batch=halfspace_4d)
         for workers in (3, 7):
-            sim = minimal_radius(chunked_evaluate(factory, pool, workers), space, settings).to_dict()
+            sim = MinRadRun(space, settings, factory).execute(ChunkedPool(pool, workers)).to_dict()
             assert sim.pop("simulations_total") >= sim["simulations"]
             assert sim == one
     other = critical(halfspace_4d, space, samples=8, iterations=6, seed=4).to_dict()

@@ -8,10 +8,10 @@ import pytest
 
 from robustness_ros import Dimension, DisturbanceSpace, MinRadSettings
 from robustness_ros.core.evaluation import Evaluation, ProcessPool, SerialPool
-from robustness_ros.core.minrad.algorithm import minimal_radius
-from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.context import RunContext
 from robustness_ros.core.minrad.lookahead import AHEAD_ABOVE
-from robustness_ros.core.minrad.rays import Ray, run_rays
+from robustness_ros.core.minrad.rays import Ray
+from robustness_ros.core.minrad.run import MinRadRun, run_experiment_minrad
 from robustness_ros.core.minrad.session import Session
 from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.model.system import TrialResult
@@ -29,8 +29,8 @@ class FakePool:
     def idle_workers(self) -> int:
         return self.idle
 
-    def evaluate(self, physical, on_result=None, should_stop=None, stop_on_failure=True,
-                 on_extra=None) -> Evaluation:  # stops at the failure: nothing past it ever runs
+    def evaluate(self, factory, physical, *, parameters=None, record=False, on_result=None, should_stop=None,
+                 stop_on_failure=True, on_extra=None) -> Evaluation:  # stops at the failure: nothing past it runs
         self.calls += 1
         out = Evaluation()
         for i, u in enumerate(SPACE.to_normalized(physical)):
@@ -44,13 +44,17 @@ class FakePool:
         return out
 
 
+def session_of(pool: FakePool, total: int = 1000, idle: bool = True, **sinks) -> Session:
+    return Session(lambda physical, **kw: pool.evaluate(None, physical, **kw), SPACE, RunContext(**sinks),
+                   total=total, max_radius=1.0, confidence=0.95, idle_workers=pool.idle_workers if idle else None)
+
+
 def bisect(idle: int):
     pool, records = FakePool(idle), []
-    session = Session(pool.evaluate, SPACE, total=1000, max_radius=1.0, confidence=0.95,
-                      on_trial=records.append, idle_workers=pool.idle_workers)
+    session = session_of(pool, on_trial=records.append)
     session.run(np.zeros((1, 2)), True, "origin")  # measures the trial cost
     ray = Ray(np.array([0.6, 0.8]), 1e-3, 1.0, hi=1.0)
-    run_rays(session, [ray], "ray", None)
+    session.run_rays([ray], "ray", None)
     return ray, [(r.trial_id, r.iteration, r.normalized.tolist(), r.result.recovered) for r in records], session, pool
 
 
@@ -69,10 +73,9 @@ def test_points_run_ahead_and_never_asked_for_are_reported_as_not_counted_at_the
     (the same records as without looking ahead), the rest not counted at finish()."""
     _, plain_records, _, _ = bisect(1)
     pool, counted, extra = FakePool(3), [], []
-    session = Session(pool.evaluate, SPACE, total=1000, max_radius=1.0, confidence=0.95, on_trial=counted.append,
-                      idle_workers=pool.idle_workers, on_extra=extra.append)
+    session = session_of(pool, on_trial=counted.append, on_extra=extra.append)
     session.run(np.zeros((1, 2)), True, "origin")
-    run_rays(session, [Ray(np.array([0.6, 0.8]), 1e-3, 1.0, hi=1.0)], "ray", None)
+    session.run_rays([Ray(np.array([0.6, 0.8]), 1e-3, 1.0, hi=1.0)], "ray", None)
     session.finish()
     assert [(r.trial_id, r.iteration, r.normalized.tolist(), r.result.recovered) for r in counted] == plain_records
     assert extra and all(not r.counted for r in extra) and all(r.counted for r in counted)
@@ -85,20 +88,19 @@ def test_points_run_ahead_and_never_asked_for_are_reported_as_not_counted_at_the
 
 def test_nothing_runs_ahead_for_cheap_trials_or_without_idle_workers():
     pool = FakePool(4)
-    session = Session(pool.evaluate, SPACE, total=100, max_radius=1.0, confidence=0.95, idle_workers=pool.idle_workers)
+    session = session_of(pool, total=100)
     assert session.ahead.room(1) == 0  # no trial measured yet
     session.ahead.observe([TrialResult(True, wall_duration=AHEAD_ABOVE / 10)])
     assert session.ahead.room(1) == 0
     session.ahead.observe([TrialResult(True, wall_duration=100 * AHEAD_ABOVE)] * 3)
     assert session.ahead.room(1) == 3 and session.ahead.room(4) == 0
-    assert Session(pool.evaluate, SPACE, total=1, max_radius=1.0, confidence=0.95).ahead.room(1) == 0
+    assert session_of(pool, total=1, idle=False).ahead.room(1) == 0
 
 
 def test_a_critical_run_looking_ahead_is_the_run_without():
     settings = MinRadSettings(samples=8, iterations=6, seed=2)
-    plain = minimal_radius(FakePool(1).evaluate, SPACE, settings).to_dict()
-    pool = FakePool(2)
-    ahead = minimal_radius(pool.evaluate, SPACE, settings, idle_workers=pool.idle_workers).to_dict()
+    plain = MinRadRun(SPACE, settings, None).execute(FakePool(1)).to_dict()
+    ahead = MinRadRun(SPACE, settings, None).execute(FakePool(2)).to_dict()
     assert ahead.pop("simulations_total") > plain.pop("simulations_total")
     assert ahead == plain
 

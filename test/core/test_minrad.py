@@ -13,7 +13,7 @@ import pytest
 
 from robustness_ros import Dimension, DisturbanceSpace, MinRadError, MinRadSettings, estimate_min_radius
 from robustness_ros.core.evaluation import CallableSystemFactory, SerialPool
-from robustness_ros.core.minrad.algorithm import minimal_radius
+from robustness_ros.core.minrad.run import MinRadRun
 from robustness_ros.core.systems.analytic import AnalyticEllipsoid
 
 
@@ -166,8 +166,7 @@ def test_through_a_pool_factory_equals_the_public_api():
     space = space_of(2)
     with SerialPool() as pool:
         factory = CallableSystemFactory(space, batch=Ball(space, 0.3))
-        res = minimal_radius(lambda S, **kw: pool.evaluate(factory, S, **kw), space,
-                             MinRadSettings(samples=8, iterations=6, seed=1))
+        res = MinRadRun(space, MinRadSettings(samples=8, iterations=6, seed=1), factory).execute(pool)
     assert res.to_dict() == estimate_min_radius(batch=Ball(space, 0.3), space=space, samples=8, iterations=6,
                                                 seed=1).to_dict()
 

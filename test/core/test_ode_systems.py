@@ -264,7 +264,7 @@ def test_reversed_van_der_pol_radius_is_the_distance_to_the_cycle():
     """minRad (the experiment's defaults, seed 0) brackets the smallest normalised radius of
     the cycle, computed from the forward oscillator, within its resolution."""
     from robustness_ros.core.evaluation import SerialPool
-    from robustness_ros.core.minrad.api import run_experiment_minrad
+    from robustness_ros.core.minrad.run import run_experiment_minrad
 
     exp = load_experiment("van_der_pol")
     bounds = np.array([d.upper for d in exp.space.dimensions])

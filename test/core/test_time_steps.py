@@ -64,7 +64,7 @@ def test_minrad_at_the_defaults_is_the_same_at_the_old_dt(name, old_dt):
     same bracket and closest failure at the configured dt as at the old dt 0.01 (through
     system.refine; the forced pendulum with its phase 0 pinned to the forcing)."""
     from robustness_ros.core.evaluation import SerialPool
-    from robustness_ros.core.minrad.api import run_experiment_minrad
+    from robustness_ros.core.minrad.run import run_experiment_minrad
 
     new = load_experiment(name)
     refine = round(new.system.dt / old_dt)

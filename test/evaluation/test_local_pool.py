@@ -23,7 +23,7 @@ from robustness_ros.core.evaluation import (
     SerialPool,
 )
 from robustness_ros.core.evaluation.pools import make_pool
-from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.run import run_experiment_minrad
 from robustness_ros.core.model.experiment import load_experiment
 
 from .helpers import SPACE, BuildPidFactory, gone, slow_dies_when_positive, slow_locked_inside

@@ -13,16 +13,20 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from ..model.system import TrialResult
+from ..systems.registry import build_system, check_system
 from .trials import as_trial_result
 
 
 class ExperimentSystemFactory:
     """Builds the system of a validated experiment: the experiment object travels to the
-    worker whole (overrides and all), so it is validated once, in the caller, never again."""
+    worker whole (overrides and all), so it is validated once, in the caller (its system's
+    own options too: :func:`~..systems.registry.check_system`, an ``ExperimentError`` naming
+    the field), never again."""
 
     def __init__(self, experiment):
         import yaml
 
+        check_system(experiment)
         self.experiment = experiment
         self.key = ("experiment", yaml.safe_dump(experiment.raw, sort_keys=True))
 
@@ -37,8 +41,6 @@ class ExperimentSystemFactory:
         return cls(load_experiment(name_or_path, overrides))
 
     def __call__(self):
-        from ..model.registry import build_system
-
         return build_system(self.experiment)
 
 

@@ -167,3 +167,13 @@ def with_system_warnings(results: list[TrialResult], system) -> list[TrialResult
         for r in results:
             r.info["system_warnings"] = warnings
     return results
+
+
+def system_warnings(results) -> list[str]:
+    """The distinct warnings systems attached to ``results`` (:func:`with_system_warnings`),
+    in order of appearance."""
+    seen: dict[str, None] = {}
+    for r in results:
+        for w in r.info.get("system_warnings", ()):
+            seen.setdefault(str(w), None)
+    return list(seen)

@@ -7,7 +7,9 @@ directions): every one must recover. One that does not means "the settled state 
 attractor (unstable equilibrium or saddle)", and the run is refused unless
 ``attractor.stability_check`` is false. What the system found wrong while settling (an
 attractor that is not the expected one) comes back with every trial result and is
-collected here, so it reaches the run's result, its log and the user.
+collected here, so it reaches the run's result, its log and the user. The check's trials
+are the run's first (:data:`~..model.records.ORIGIN_ITERATION`); the run hands them to its
+context once the log that should hold them is open.
 """
 
 from __future__ import annotations
@@ -17,25 +19,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model.records import TrialRecord
+from ..evaluation.trials import system_warnings
+from ..model.records import ORIGIN_ITERATION, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult
 from .sampling import random_directions
 
-ORIGIN_ITERATION = -1  # the iteration number of the checks before the first radius
-
 
 class AttractorError(ValueError):
     """The settled state is not an attractor; the message says what failed and how to override."""
-
-
-def system_warnings(results) -> list[str]:
-    """The distinct warnings the system attached to ``results``, in order of appearance."""
-    seen: dict[str, None] = {}
-    for r in results:
-        for w in r.info.get("system_warnings", ()):
-            seen.setdefault(str(w), None)
-    return list(seen)
 
 
 @dataclass
@@ -73,7 +65,6 @@ class AttractorCheck:
 
 
 def check_attractor(evaluate: Callable, space: DisturbanceSpace, *, radius: float, samples: int, seed: int,
-                    on_trial: Callable[[TrialRecord], None] | None = None,
                     should_stop: Callable[[], bool] | None = None) -> AttractorCheck:
     """Simulate the zero disturbance, then ``samples`` disturbances of norm ``radius`` (iid
     uniform directions from ``seed``; 0 samples: the origin only). ``evaluate`` is the pool's
@@ -88,8 +79,6 @@ def check_attractor(evaluate: Callable, space: DisturbanceSpace, *, radius: floa
         rec = TrialRecord(i, ORIGIN_ITERATION, float(np.linalg.norm(points[i])), points[i].copy(),
                           physical[i].copy(), result, "origin" if i == 0 else "attractor")
         records.append(rec)
-        if on_trial is not None:
-            on_trial(rec)
 
     ev = evaluate(physical, on_result=on_result, should_stop=should_stop, stop_on_failure=False)
     results = list(ev.results)
@@ -97,3 +86,20 @@ def check_attractor(evaluate: Callable, space: DisturbanceSpace, *, radius: floa
         return AttractorCheck(results[0] if results else TrialResult.failure("cancelled"), results[1:], radius,
                               records, len(results), ev.executed, cancelled=True)
     return AttractorCheck(results[0], results[1:], radius, records, len(results), ev.executed)
+
+
+def check_experiment(experiment, evaluate: Callable, seed: int,
+                     should_stop: Callable[[], bool] | None = None) -> AttractorCheck:
+    """The experiment's attractor check: the origin, and the tiny sphere unless
+    ``attractor.stability_check`` is false (then the origin only)."""
+    att = experiment.attractor
+    return check_attractor(evaluate, experiment.space, radius=att.stability_radius,
+                           samples=att.stability_samples if att.stability_check else 0, seed=seed,
+                           should_stop=should_stop)
+
+
+def refuse_unstable(experiment, check: AttractorCheck) -> None:
+    """Raise :class:`AttractorError` when the check found the settled state is not an attractor."""
+    problem = check.problem()
+    if problem and experiment.attractor.stability_check:
+        raise AttractorError(f"{experiment.name}: {problem}")

@@ -3,10 +3,11 @@
 A :class:`Ray` searches along one direction. The origin recovers, so a failing point on the
 ray brackets the boundary; without one it gallops outwards from a guess. With a ``guess``
 (where a fitted plane says the boundary is) it tests the guess first, then steps away from it
-by ``width``, doubling, until bracketed, then bisects to ``eta``. :func:`run_rays` advances
-several rays together, one point of each per batch, so estimating a boundary normal costs a
-few rounds of the pool, not ``d`` times as many; idle workers run the points a ray tests after
-either outcome of its current one ahead of need (:mod:`.lookahead`).
+by ``width``, doubling, until bracketed, then bisects to ``eta``. The session advances several
+rays together, one point of each per batch (:meth:`~.session.Session.run_rays`), so estimating
+a boundary normal costs a few rounds of the pool, not ``d`` times as many; idle workers run the
+points a ray tests after either outcome of its current one ahead of need (:func:`ahead_points`,
+:mod:`.lookahead`).
 """
 
 from __future__ import annotations
@@ -15,8 +16,6 @@ import copy
 import math
 
 import numpy as np
-
-from .session import Budget, Session
 
 
 def unit(v: np.ndarray) -> np.ndarray:
@@ -101,19 +100,3 @@ def ahead_points(rays: list[Ray], radii: list[float], room: int) -> list[np.ndar
                         nxt.append(step)
             frontier = nxt
     return out
-
-
-def run_rays(session: Session, rays: list[Ray], phase: str, budget: Budget | None) -> None:
-    """Advance every unfinished ray by one point per batch (all simulated, no stopping) until
-    all are done."""
-    while True:
-        active = [r for r in rays if not r.done]
-        if not active:
-            return
-        radii = [r.next_radius() for r in active]
-        room = session.ahead.room(len(active))
-        ahead = ahead_points(active, radii, room) if room else []
-        flags = session.run(np.array([t * r.direction for r, t in zip(active, radii, strict=True)]), False,
-                            phase, budget, ahead=np.array(ahead) if ahead else None)
-        for r, t, ok in zip(active, radii, flags, strict=True):
-            r.observe(t, ok)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rays import Ray, run_rays, unit
+from .rays import Ray, unit
 from .sampling import slerp, tangent_basis
 from .session import Budget, Session
 
@@ -63,7 +63,7 @@ def _secant_rays(session: Session, rng, v: np.ndarray, m0: float, anchor: np.nda
             batch.append(Ray(u, eta, r_max, guess=guess, width=width))
         if not batch:
             break
-        run_rays(session, batch, "normal", budget)
+        session.run_rays(batch, "normal", budget)
         if sign > 0:
             rays = batch
         else:
@@ -117,7 +117,7 @@ def refine_planes(session: Session, rng, start: BoundaryPoint, budget: Budget, e
                     return cur, "converged"
                 cand = slerp(v, cand, 0.5)
                 continue
-            run_rays(session, [ray], "step", budget)
+            session.run_rays([ray], "step", budget)
             surprise = abs(ray.mid - pred) if pred is not None else None
             surprised = pred is not None and (m0 - ray.mid) < 0.5 * (m0 - pred)
             n_surprised = n_surprised + 1 if surprised else 0

@@ -6,6 +6,10 @@ The upper end is certified: a failing disturbance was simulated at ``|u| = radiu
 ``|u| = radius`` all recovered, so the failing fraction of that sphere is below
 ``failure_fraction_bound`` with ``confidence`` (Clopper-Pearson). It is never a proof that
 ``R* >= radius``: a failing cap thinner than that can hide between the two.
+
+A strategy says what it found as an :class:`Outcome` (both ends, how sure, why it stopped);
+:meth:`MinRadResult.of_run` adds what the engine counted and what the settings were, in one
+place for every strategy.
 """
 
 from __future__ import annotations
@@ -14,8 +18,30 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ..evaluation.trials import system_warnings
 from ..model.records import IterationRecord
-from .profile import ProfileRow
+from .confidence import ProfileRow, profile_of
+
+
+@dataclass
+class Outcome:
+    """What a strategy found (normalised units): the lower end ``radius`` (its ``lower_samples``
+    uniform samples all recovered; ``bound`` their failing fraction's bound), the upper end
+    ``radius_upper`` and the failing point there (``closest``, None: none failed; ``closest_norm``
+    its norm), its own ``warnings``, whether it was ``cancelled``, whether the undisturbed system
+    recovered, and (critical) how the refinement ended and the simulations per phase."""
+
+    radius: float
+    radius_upper: float
+    closest: np.ndarray | None = None
+    closest_norm: float | None = None
+    bound: float | None = None
+    lower_samples: int = 0
+    warnings: list[str] = field(default_factory=list)
+    cancelled: bool = False
+    origin_recovered: bool = True
+    refinement: str = ""
+    phase_simulations: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -58,6 +84,27 @@ class MinRadResult:
     phase_simulations: dict[str, int] = field(default_factory=dict)
     refinement: str = ""
     attractor_warnings: list[str] = field(default_factory=list)  # what the system found wrong with its attractor
+
+    @classmethod
+    def of_run(cls, outcome: Outcome, session, settings) -> MinRadResult:
+        """The result of a run: the strategy's ``outcome``, what its
+        :class:`~.session.Session` counted and recorded, and the ``settings`` it ran with; the
+        warnings the system attached to its trials come first."""
+        space, closest = session.space, outcome.closest
+        attractor = system_warnings(session.results)
+        return cls(
+            radius=float(outcome.radius), radius_upper=float(outcome.radius_upper), resolution=settings.resolution,
+            history=session.history, simulations=session.simulations, simulations_total=session.executed,
+            closest_failure=None if closest is None else space.to_physical(closest),
+            closest_failure_normalized=None if closest is None else closest.copy(),
+            closest_failure_norm=outcome.closest_norm, failure_fraction_bound=outcome.bound,
+            confidence=settings.confidence,
+            warnings=[w for w in attractor if w not in outcome.warnings] + outcome.warnings,
+            cancelled=outcome.cancelled, strategy=settings.strategy, seed=settings.seed, samples=settings.samples,
+            iterations=settings.iterations, max_radius=settings.max_radius, dimension_names=space.names,
+            origin_recovered=outcome.origin_recovered, lower_samples=outcome.lower_samples,
+            profile=profile_of(session.spheres, settings.confidence), phase_simulations=outcome.phase_simulations,
+            refinement=outcome.refinement, attractor_warnings=attractor)
 
     @property
     def certified(self) -> bool:

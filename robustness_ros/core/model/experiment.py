@@ -1,7 +1,9 @@
 """Experiments: a YAML file in ``config/`` naming a system, its time step and horizon,
 attractor and failure criteria, the disturbance space D, the parameter space P and the
 algorithm defaults. Loading validates every field; errors name the field (``minrad.samples``,
-``disturbances[1].lower``) and the file.
+``disturbances[1].lower``) and the file. The ``minrad`` section is the settings table's
+(:mod:`.minrad_settings`); what a system reads (``system.settings``, ``failure``) its class
+checks (``core/systems/registry.check_system``), when a run's system is first made.
 
 Overrides (goal fields, ``--set key=value`` flags) use the same dotted paths, so
 ``minrad.samples=32`` or ``system.dt=0.002`` change a loaded experiment before validation.
@@ -17,12 +19,11 @@ from typing import Any
 
 import yaml
 
+from .minrad_settings import LOG_MODES, SETTINGS, MinRadSettings, settings_from_file
 from .options import ExperimentError, read_field, reject_unknown
-from .registry import check_system
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
-LOG_MODES = ("off", "trials", "failures", "all")
 ATTRACTOR_TYPES = ("fixed_point", "limit_cycle")
 
 
@@ -98,18 +99,6 @@ class AttractorConfig:
 
 
 @dataclass(frozen=True)
-class MinRadConfig:
-    """``minrad``: algorithm defaults (goals and CLI flags override them)."""
-
-    samples: int = 16
-    iterations: int = 8
-    max_radius: float = 1.0
-    strategy: str = "critical"
-    seed: int = 0
-    workers: int = 1
-
-
-@dataclass(frozen=True)
 class OptimizeConfig:
     """``optimize``: design optimisation defaults."""
 
@@ -125,7 +114,7 @@ class OptimizeConfig:
 class LogConfig:
     """``log``: what goes into the MCAP log of a run."""
 
-    mode: str = "all"          # off | trials | failures | all (every trajectory, the default)
+    mode: str = SETTINGS["log_mode"].default  # off | trials | failures | all (every trajectory)
     decimation: int = 1        # record every n-th step of a trajectory
     max_steps: int = 100000    # cap on recorded steps per trial
     directory: str = "logs"
@@ -142,7 +131,7 @@ class Experiment:
     failure: dict
     space: DisturbanceSpace
     parameters: ParameterSpace
-    minrad: MinRadConfig
+    minrad: MinRadSettings  # its minRad settings: the minrad section and log.mode, defaults resolved
     optimize: OptimizeConfig
     log: LogConfig
     raw: dict
@@ -288,11 +277,6 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
     except SpaceError as exc:
         section = "disturbances" if "disturbance" in str(exc) else "parameters"
         raise ExperimentError(f"{section}: {exc}") from None
-    minrad = _parse_section(doc.get("minrad"), "minrad", MinRadConfig, {
-        "samples": (int, {"positive": True}), "iterations": (int, {"positive": True}),
-        "max_radius": (float, {"positive": True}), "strategy": (str, {}),
-        "seed": (int, {"nonneg": True}), "workers": (int, {"positive": True}),
-    })
     optimize = _parse_section(doc.get("optimize"), "optimize", OptimizeConfig, {
         "method": (str, {}), "budget": (int, {"positive": True}),
         "resolution": (int, {"positive": True}), "sigma0": (float, {"positive": True}),
@@ -306,8 +290,9 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
     })
     if log.mode not in LOG_MODES:
         raise ExperimentError(f"log.mode: {log.mode!r} is not one of {list(LOG_MODES)}")
+    minrad = settings_from_file(doc.get("minrad"), log.mode)
     failure = dict(read_field(doc, "failure", "", dict, {}))
-    experiment = Experiment(
+    return Experiment(
         name=name,
         description=read_field(doc, "description", "", str, ""),
         system=system,
@@ -321,8 +306,6 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
         raw=copy.deepcopy(doc),
         source=source,
     )
-    check_system(experiment)  # the system's own options, kinds and parameters: refused now, not in a worker
-    return experiment
 
 
 def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:

@@ -19,6 +19,16 @@ class ExperimentError(ValueError):
     """An invalid experiment file, field or override; the message names the field."""
 
 
+class RequestError(ValueError):
+    """A request field (a goal's, a CLI flag's, a keyword argument's) is invalid; ``field``
+    names it (e.g. ``samples``)."""
+
+    def __init__(self, field_name: str, message: str):
+        super().__init__(f"{field_name}: {message}")
+        self.field = field_name
+        self.reason = message
+
+
 def _number(value: Any, where: str, integer: bool = False):
     if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
         raise ExperimentError(f"{where}: expected {'an integer' if integer else 'a number'}, got {value!r}")

@@ -1,7 +1,8 @@
 """The records of a minRad run: one per decided trial, one per iteration.
 
 They are what a run reports as it goes: the MCAP log writes them, ROS feedback and progress
-bars are built from them, and callers receive them through ``on_trial`` / ``on_iteration``.
+bars are built from them, and the sinks of a run's context receive them
+(``core/minrad/context.py``).
 """
 
 from __future__ import annotations
@@ -12,12 +13,15 @@ import numpy as np
 
 from .system import TrialResult
 
+ORIGIN_ITERATION = -1  # TrialRecord.iteration of the trials before the first radius (origin, attractor check)
+
 
 @dataclass
 class TrialRecord:
     """One finished trial, passed to ``on_trial`` (decided, counted) or ``on_extra`` (run
     past its batch's deciding failure: ``counted`` False, in no count or radius): the MCAP
-    log and ROS feedback hook in here. ``iteration`` is -1 for the zero-disturbance check."""
+    log and ROS feedback hook in here. ``iteration`` is :data:`ORIGIN_ITERATION` (-1) for the
+    zero-disturbance check and the attractor check's trials."""
 
     trial_id: int
     iteration: int

@@ -84,7 +84,7 @@ class System(Protocol):
 
     A system that simulates a robot from a URDF may also have the class method
     ``describe(experiment, parameters) -> str``, its ``robot_description`` (URDF text), which
-    logs and the simulator node publish for viewers.
+    logs and the simulator node publish for viewers. Its class is a :class:`SystemType`.
     """
 
     space: DisturbanceSpace
@@ -103,3 +103,17 @@ class BatchSystem(System, Protocol):
     """
 
     def run_batch(self, disturbances: np.ndarray, record: bool = False) -> list[TrialResult]: ...
+
+
+@runtime_checkable
+class SystemType(Protocol):
+    """What a system's class offers the experiment it is named by (``system.type``; the
+    registry of names is core/systems/registry.py): ``check`` validates what the system reads
+    from the experiment without simulating (raising an ``ExperimentError`` naming the field),
+    ``from_experiment`` builds it (it settles onto its attractor)."""
+
+    @classmethod
+    def check(cls, experiment) -> None: ...
+
+    @classmethod
+    def from_experiment(cls, experiment) -> System: ...

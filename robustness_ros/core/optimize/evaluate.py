@@ -3,9 +3,9 @@
 The optimiser hands a generation to an *evaluator*, ``evaluate(candidates, should_stop) ->
 results``: a list of :class:`Candidate` (design in physical units plus the minRad seed) in,
 one :class:`CandidateResult` per candidate out, in order. :class:`PoolEvaluator` runs one
-thread per candidate calling :func:`run_experiment_minrad` on one shared evaluation pool
-(the pool dispatches their trials fairly, never more processes than workers); the ROS
-optimizer node implements the same call with MinRad goals.
+thread per candidate, each a :class:`~..minrad.run.MinRadRun` logged to the candidate's own
+file, on one shared evaluation pool (the pool dispatches their trials fairly, never more
+processes than workers); the ROS optimizer node implements the same call with MinRad goals.
 
 Scores: ``R*`` takes values on the grid ``h = max_radius 2^-n_i``, so candidates tie. The
 optional tie-breaker of :func:`score` (off by default) adds less than one step,
@@ -23,15 +23,16 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..evaluation.contract import EvaluationPool
 from ..logs.optimization_log import OptimizationLog
 from ..logs.run_info import make_run_info
-from ..minrad.api import run_experiment_minrad
+from ..minrad.context import RunContext
 from ..minrad.result import MinRadResult
+from ..minrad.run import MinRadRun
 from ..minrad.settings import MinRadSettings
 from ..model.experiment import Experiment
 from ..model.records import TrialRecord
@@ -122,23 +123,15 @@ class PoolEvaluator:
         run_log = self.log.candidate(c.index, c.parameters, c.generation) if self.log is not None else None
 
         def on_trial(rec: TrialRecord) -> None:
-            if run_log is not None:
-                run_log.trial(rec)
-            if self.on_trial is not None:
-                with self._trial_lock:
-                    self.on_trial(rec)
+            with self._trial_lock:
+                self.on_trial(rec)
 
-        def on_iteration(rec) -> None:
-            if run_log is not None:
-                run_log.iteration(rec)
-
-        record = run_log is not None and run_log.record_trajectories
-        extra = run_log.trial if run_log is not None and run_log.enabled else None  # logged, not counted
+        context = RunContext(on_trial=on_trial if self.on_trial is not None else None, should_stop=should_stop)
         try:
-            result = run_experiment_minrad(
-                self.experiment, self.pool, parameters=c.parameters, settings=replace(self.minrad, seed=c.seed),
-                record=record, on_trial=on_trial, on_extra=extra,
-                on_iteration=on_iteration, should_stop=should_stop)
+            run = MinRadRun.of_experiment(self.experiment, self.minrad.replace(seed=c.seed), c.parameters,
+                                          record=run_log is not None and run_log.record_trajectories,
+                                          log=None if run_log is None else lambda _warnings: run_log)
+            result = run.execute(self.pool, context)
         except Exception as exc:  # a design the system cannot run is a bad design, not a crashed optimisation
             message = f"candidate {c.index}: {type(exc).__name__}: {exc}"[:500]
             if self.log is not None:

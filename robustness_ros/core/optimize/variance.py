@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from ..evaluation.contract import EvaluationPool
-from ..minrad.api import run_experiment_minrad
+from ..minrad.run import run_experiment_minrad
 from ..minrad.settings import MinRadSettings, RequestError, design_parameters, request_experiment
 from .evaluate import map_threads
 
@@ -82,7 +82,7 @@ def radius_spread(experiment, pool: EvaluationPool, samples: Sequence[int], repe
     for s in settings:
         def run(k, s=s):
             trial = None if on_trial is None else (lambda _record, n=s.samples: on_trial(n))
-            result = run_experiment_minrad(exp, pool, parameters=design, settings=replace(s, seed=k),
+            result = run_experiment_minrad(exp, pool, parameters=design, settings=s.replace(seed=k),
                                            on_trial=trial, should_stop=should_stop)
             if on_run is not None:
                 on_run(s.samples, k, result.radius)

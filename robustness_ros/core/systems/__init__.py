@@ -1,7 +1,7 @@
 """The reference systems: vectorised ODE systems (:mod:`.ode`), pybullet robots
-(:mod:`.bullet`) and a closed-form test system (:mod:`.analytic`). Each is a class named
-in :data:`robustness_ros.core.model.registry.SYSTEM_TYPES`."""
+(:mod:`.bullet`), a closed-form test system (:mod:`.analytic`) and the ``ros`` type
+(:mod:`.external`). Each is a class named in :data:`.registry.SYSTEM_TYPES`."""
 
-from ..model.registry import SYSTEM_TYPES, build_system, register_system
+from .registry import SYSTEM_TYPES, build_system, check_system, register_system
 
-__all__ = ["SYSTEM_TYPES", "build_system", "register_system"]
+__all__ = ["SYSTEM_TYPES", "build_system", "check_system", "register_system"]

@@ -3,7 +3,7 @@ predicates (``@njit``); :mod:`.base` runs them through :mod:`.kernel` (RK4, the 
 recovery rule, settling), bound per system by :mod:`.compiled`.
 
 Each class takes a validated :class:`~robustness_ros.core.model.experiment.Experiment`; the
-types are named in :data:`robustness_ros.core.model.registry.SYSTEM_TYPES`.
+types are named in :data:`robustness_ros.core.systems.registry.SYSTEM_TYPES`.
 """
 
 from __future__ import annotations
