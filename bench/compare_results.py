@@ -11,10 +11,11 @@ float's repr), so ``--check`` reports any bit that moved.
     python bench/compare_results.py --save build/results.json     # before the change
     python bench/compare_results.py --check build/results.json    # after it: prints every difference
     python bench/compare_results.py --check build/results.json --only pendulum
+    python bench/compare_results.py --check build/results.json --intended 'REGEX'  # a known change, named
 
 What is left out, because it is not an answer: wall times, time stamps, file paths, and with
-more than one worker the counts that depend on timing (``simulations_total``, the trials that
-ran past a batch's deciding failure or ahead of need). Laikago runs other than
+more than one worker what depends on timing (``simulations_total``, the trials that ran past a
+batch's deciding failure or ahead of need, and the trial ids, which number those too). Laikago runs other than
 ``laikago_push`` use fewer samples and iterations to keep the whole run to a few minutes.
 """
 
@@ -25,6 +26,7 @@ import fcntl
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -68,9 +70,10 @@ def log_records(path, timing_free: bool = True) -> dict:
     depend on timing), iterations, summary, run warnings."""
     from robustness_ros.core.logs import open_log
 
-    with open_log(path) as log:
-        trials = [[t.trial_id, t.iteration, t.radius, t.names, t.normalized, t.physical, t.recovered, t.reason,
-                   t.sim_duration, t.phase, t.counted] for t in log.trials if t.counted or timing_free]
+    with open_log(path) as log:  # trial ids number the not-counted trials too: with them they depend on timing
+        trials = [[t.trial_id if timing_free else None, t.iteration, t.radius, t.names, t.normalized, t.physical,
+                   t.recovered, t.reason, t.sim_duration, t.phase, t.counted]
+                  for t in log.trials if t.counted or timing_free]
         return plain({"trials": trials, "iterations": log.iterations, "summary": log.result,
                       "run_warnings": log.run_info.warnings, "parameters": log.run_info.parameters,
                       "seed": log.run_info.seed, "mode": log.mode}, NOT_ANSWERS)
@@ -292,13 +295,16 @@ def main() -> int:
     mode.add_argument("--check", metavar="FILE", help="run every case and compare with the saved answers")
     mode.add_argument("--list", action="store_true", help="list the cases")
     ap.add_argument("--only", action="append", metavar="TEXT", help="only the cases whose name contains TEXT")
+    ap.add_argument("--intended", action="append", default=[], metavar="REGEX",
+                    help="a difference the change meant to make (matched against its line): printed as such, "
+                         "not counted")
     args = ap.parse_args()
     names = [n for n in CASES if not args.only or any(t in n for t in args.only)]
     if args.list:
         print("\n".join(names))
         return 0
     saved = json.loads(Path(args.check).read_text()) if args.check else {}
-    answers, failed, total_diffs = {}, [], 0
+    answers, failed, total_diffs, intended_diffs = {}, [], 0, 0
     t_all = time.monotonic()
     for name in names:
         t0 = time.monotonic()
@@ -313,8 +319,12 @@ def main() -> int:
                 print(f"[new]   {name} ({took:.1f} s): not in {args.check}")
                 continue
             diffs = differences(saved[name], answers[name])
+            meant = [d for d in diffs if any(re.search(r, d) for r in args.intended)]
+            diffs = [d for d in diffs if d not in meant]
             total_diffs += len(diffs)
-            print(f"[{'same' if not diffs else 'DIFF'}]  {name} ({took:.1f} s)")
+            intended_diffs += len(meant)
+            print(f"[{'same' if not diffs else 'DIFF'}]  {name} ({took:.1f} s)"
+                  + (f", {len(meant)} intended differences" if meant else ""))
             for d in diffs[:40]:
                 print(f"          {d}")
             if len(diffs) > 40:
@@ -333,8 +343,9 @@ def main() -> int:
         print(f"{len(answers)} cases saved to {args.save} in {time.monotonic() - t_all:.0f} s"
               + (f"; {len(errors)} raised: {errors}" if errors else ""))
         return 1 if errors else 0
-    print(f"{len(names) - len(failed)} of {len(names)} cases bit-identical, {total_diffs} differences "
-          f"({time.monotonic() - t_all:.0f} s)" + (f"; differ: {failed}" if failed else ""))
+    print(f"{len(names) - len(failed)} of {len(names)} cases bit-identical, {total_diffs} differences"
+          + (f" (and {intended_diffs} intended: {args.intended})" if intended_diffs else "")
+          + f" ({time.monotonic() - t_all:.0f} s)" + (f"; differ: {failed}" if failed else ""))
     return 1 if failed else 0
 
 

@@ -9,11 +9,13 @@ The public Python API (no ROS needed)::
 from .core.evaluation import ProcessPool, SerialPool, make_pool
 from .core.minrad.result import MinRadResult
 from .core.minrad.run import estimate_min_radius, run_experiment_minrad
-from .core.minrad.settings import MinRadError, MinRadSettings, RequestError
-from .core.model.minrad_settings import STRATEGIES
+from .core.model.minrad_settings import STRATEGIES, MinRadSettings
+from .core.model.options import RequestError
 from .core.model.records import IterationRecord, TrialRecord
 from .core.model.spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 from .core.version import __version__
+
+MinRadError = RequestError  # the name the Python API has always raised
 
 __all__ = [
     "STRATEGIES",

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 
 
@@ -21,12 +22,14 @@ def _seconds(s: float) -> str:
 
 class Progress:
     """``update(n)`` as work is done (``n`` its units), ``set_postfix_str`` for what a bar shows
-    after the count; a context manager. ``total=None``: no estimate (a bar counts up)."""
+    after the count; a context manager. ``total=None``: no estimate (a bar counts up). Safe to
+    update from several threads (the concurrent runs of a variance study or a generation)."""
 
     def __init__(self, total: float | None, desc: str, quiet: bool = False, unit: str = "sim", *,
                  interval: float | None = None, stream=None, clock=time.monotonic):
         self.total, self.desc, self.unit = total, desc, unit
         self.n = 0
+        self._lock = threading.Lock()
         self.stream = stream if stream is not None else sys.stderr
         self.clock = clock
         self.start = clock()
@@ -54,11 +57,12 @@ class Progress:
                 + ("ETA ?" if eta is None else f"ETA {_seconds(eta)}"))
 
     def update(self, n: float = 1) -> None:
-        self.n += n
-        if self.bar is not None:
-            self.bar.update(n)
-        if self.lines and self.clock() - self._last_line >= self.interval:
-            self._print()
+        with self._lock:
+            self.n += n
+            if self.bar is not None:
+                self.bar.update(n)
+            if self.lines and self.clock() - self._last_line >= self.interval:
+                self._print()
 
     def _print(self) -> None:
         self._last_line = self.clock()

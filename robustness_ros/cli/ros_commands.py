@@ -78,7 +78,7 @@ def _units(experiment: str) -> list[str]:
 
 def cmd_send_minrad(args) -> int:
     from ..nodes.client import GoalInterrupted, send_minrad_goal
-    from ..nodes.convert import minrad_goal
+    from ..nodes.minrad_messages import minrad_goal
 
     params = [p.partition("=") for p in args.param or []]
     goal = minrad_goal(args.experiment, {n: float(v) for n, _, v in params}, samples=args.samples,

@@ -22,7 +22,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from ..core.minrad.settings import RequestError
+from ..core.model.options import RequestError
 
 # goal/result/cancel requests waiting to be taken: rclpy's default keeps 10, so a burst of
 # more goals than that silently lost some (the soak test sends 16 at once)

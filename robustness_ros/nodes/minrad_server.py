@@ -13,23 +13,19 @@ the one pool of ``workers`` processes. No algorithm lives here.
 
 from __future__ import annotations
 
-import time
-
 from robustness_interfaces.action import MinRad
 
 from ..core.evaluation.pools import BACKENDS, open_pool
 from ..core.minrad.run import MinRadRun
-from ..core.minrad.settings import RequestError
 from ..core.minrad.wording import result_lines
-from ..core.model.experiment import LOG_MODES
-from . import convert
+from ..core.model.minrad_settings import LOG_MODES, SETTINGS
+from ..core.model.options import ExperimentError, RequestError
 from .goal_server import RESULT_TIMEOUT, GoalServer
+from .minrad_messages import MinRadFeedback, MinRadRequest, absolute, minrad_result
 from .parameters import Parameters, one_of, writable_directory
 from .ros_backend import RosPool
 from .runtime import run_node
 from .simulators import ExternalSimulators, check_simulator_names, goal_simulators
-
-FEEDBACK_PERIOD = 0.2  # s, at most this often per goal between iterations
 
 
 class MinRadServer(GoalServer):
@@ -54,7 +50,7 @@ class MinRadServer(GoalServer):
         params.declare("log_directory", "", "where MCAP logs of the goals that start from now on go "
                        "('' = the experiment's log.directory)", check=writable_directory,
                        apply=lambda v: setattr(self, "log_directory", v))
-        params.declare("log_mode", "all", "log mode of the goals that give none, from now on: "
+        params.declare("log_mode", SETTINGS["log_mode"].default, "log mode of the goals that give none, from now on: "
                        "off, trials, failures or all ('' = the experiment's log.mode)",
                        check=one_of(LOG_MODES, empty="the experiment's log.mode"),
                        apply=lambda v: setattr(self, "default_log_mode", v))
@@ -76,63 +72,44 @@ class MinRadServer(GoalServer):
     def execute_goal(self, goal_handle):
         log = self.get_logger()
         try:
-            request = convert.minrad_request(goal_handle.request)
-            request["log_mode"] = request.get("log_mode") or self.default_log_mode or None
-            run = MinRadRun.from_request(**request, log_directory=self.log_directory or None,
+            request = MinRadRequest.of(goal_handle.request, log_mode=self.default_log_mode)
+            run = MinRadRun.from_request(request.experiment, request.parameters, **request.settings,
+                                         log_directory=self.log_directory or None,
                                          command=f"MinRad goal {bytes(goal_handle.goal_id.uuid).hex()}")
-            simulators = goal_simulators(run.experiment, run.parameters, backend=goal_handle.request.backend,
-                                         simulators=list(goal_handle.request.simulators),
-                                         server_backend=self.backend, server_simulators=self.simulators,
-                                         workers=self.workers,
-                                         design_given=bool(goal_handle.request.parameter_names))
+            simulators = goal_simulators(run.experiment, run.parameters, backend=request.backend,
+                                         simulators=request.simulators, server_backend=self.backend,
+                                         server_simulators=self.simulators, workers=self.workers,
+                                         design_given=bool(request.parameters))
+        except ExperimentError as exc:  # the experiment's file is the problem (it names the field)
+            return self.reject(goal_handle, RequestError("experiment", str(exc)))
         except RequestError as exc:
             return self.reject(goal_handle, exc)
-        settings = run.settings
-        log.info(f"MinRad goal: {run.experiment.name}, {settings.samples} samples x "
-                 f"{settings.iterations} iterations, strategy {settings.strategy}, seed {settings.seed}")
-        feedback = convert.minrad_feedback(settings)
-        last_sent = [0.0]
-
-        def send(force=False):
-            now = time.monotonic()
-            if force or now - last_sent[0] >= FEEDBACK_PERIOD:
-                last_sent[0] = now
-                goal_handle.publish_feedback(feedback)
-
-        def on_trial(record):
-            convert.add_trial(feedback, record)
-            if record.iteration >= 0:
-                send()
-
-        def on_iteration(record):
-            convert.add_iteration(feedback, record)
-            send(force=True)
-
+        s = run.settings
+        log.info(f"MinRad goal: {run.experiment.name}, {s.samples} samples x {s.iterations} iterations, "
+                 f"strategy {s.strategy}, seed {s.seed}")
+        feedback = MinRadFeedback(s, goal_handle.publish_feedback)
         try:
-            pool = self.pool if simulators is None else self._ros_pool(simulators, run)
+            pool = self.pool
+            if simulators is not None:  # this goal's trials go to simulator nodes: a pool of its own
+                log.info(f"{run.experiment.name}: trials go to "
+                         + (f"simulators {simulators.names}" if isinstance(simulators, ExternalSimulators)
+                            else f"{simulators.size} spawned simulator_node processes"))
+                pool = RosPool(simulators, run.experiment.space.names, context=self.context,
+                               parameters=run.parameters, trial_timeout=self.trial_timeout or None,
+                               startup_timeout=self.simulator_timeout)
+                self.ros_pools.add(pool)
             try:
-                result = run.execute(pool, on_trial=on_trial, on_iteration=on_iteration,
-                                     should_stop=lambda: self.should_stop(goal_handle))
+                result = run.execute(pool, feedback, should_stop=lambda: self.should_stop(goal_handle))
             finally:
                 if pool is not self.pool:  # the goal's simulators: spawned ones stop now
                     self.ros_pools.discard(pool)
                     pool.close()
         except Exception as exc:  # a broken system or pool: the goal fails, the server lives on
-            return self.fail(goal_handle, "run failed", exc, log_path=convert.absolute(run.log_path))
-        msg = self.finish(goal_handle, convert.minrad_result(result), result.cancelled, "the bracket is partial")
+            return self.fail(goal_handle, "run failed", exc, log_path=absolute(run.log_path))
+        msg = self.finish(goal_handle, minrad_result(result), result.cancelled, "the bracket is partial")
         log.info(f"MinRad {run.experiment.name} after {result.simulations} simulations: "
                  + "; ".join(result_lines(result, [d.unit for d in run.experiment.space.dimensions])))
         return msg
-
-    def _ros_pool(self, simulators, run) -> RosPool:
-        """The pool of one goal whose trials go to simulator nodes."""
-        self.get_logger().info(f"{run.experiment.name}: trials go to "
-                               + (f"simulators {simulators.names}" if isinstance(simulators, ExternalSimulators)
-                                  else f"{simulators.size} spawned simulator_node processes"))
-        pool = RosPool(simulators, run.experiment.space.names, context=self.context, parameters=run.parameters,
-                       trial_timeout=self.trial_timeout or None, startup_timeout=self.simulator_timeout)
-        self.ros_pools.add(pool)
-        return pool
 
     def close(self) -> None:
         """Close the pools (worker processes, spawned simulators) once no goal uses them."""

@@ -22,12 +22,13 @@ from pathlib import Path
 
 from robustness_interfaces.action import MinRad, Optimize
 
-from ..core.minrad.settings import MinRadSettings, RequestError
 from ..core.minrad.wording import brief
 from ..core.model.experiment import LOG_MODES
+from ..core.model.minrad_settings import MinRadSettings
+from ..core.model.options import RequestError
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
-from . import convert
+from . import optimize_messages as messages
 from .goal_server import GoalServer
 from .goals import GoalClient, ResultRetry, ServerWatch, expired
 from .parameters import Parameters, one_of, writable_directory
@@ -70,7 +71,7 @@ class MinRadGoalEvaluator:
             changed.set()
 
         for i, c in enumerate(candidates):
-            goal = convert.candidate_goal(c, self.experiment, self.settings, self.log_mode, self.backend)
+            goal = messages.candidate_goal(c, self.experiment, self.settings, self.log_mode, self.backend)
             # a lost acceptance is adopted, a busy server waited for (goals.py)
             handle = self.client.send(goal, should_stop=lambda: should_stop() or server.gone())
             if handle is None:  # stopped, or the server went, before it took the goal
@@ -123,7 +124,7 @@ class MinRadGoalEvaluator:
             if r.message.startswith("goal rejected"):  # a request error: the optimisation is wrong
                 raise RuntimeError(f"MinRad goal for candidate {c.index}: {r.message}")
             return CandidateResult.failed(f"candidate {c.index}: {r.message}", r.log_path)
-        return convert.candidate_result(r, cancelled)
+        return messages.candidate_result(r, cancelled)
 
     def _cancel_outstanding(self, handles, responses, lock) -> None:
         """Cancel every accepted goal without a result and wait (bounded) until they end."""
@@ -167,12 +168,12 @@ class OptimizerNode(GoalServer):
     def execute_goal(self, goal_handle):
         goal = goal_handle.request
         try:
-            backend = convert.optimize_backend(goal)
-            request = convert.optimize_request(goal)
+            backend = messages.optimize_backend(goal)
+            request = messages.optimize_request(goal)
             opt = Optimization.from_request(request.pop("experiment"), parent=self.output_directory,
                                             command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}",
                                             **request)
-            experiment = convert.experiment_reference(opt.settings.experiment,
+            experiment = messages.experiment_reference(opt.settings.experiment,
                                                       "resume" if goal.resume else "experiment")
             run_dir = self._claim(opt.run_dir)
         except RequestError as exc:
@@ -197,7 +198,7 @@ class OptimizerNode(GoalServer):
                  + (f", candidates on the {backend} backend" if backend else ""))
 
         def on_generation(record):
-            goal_handle.publish_feedback(convert.optimize_feedback(record, settings.budget, names))
+            goal_handle.publish_feedback(messages.optimize_feedback(record, settings.budget, names))
 
         evaluator = MinRadGoalEvaluator(self._client, experiment, settings.minrad, log_mode,
                                         server_timeout=server_timeout, backend=backend)
@@ -205,8 +206,8 @@ class OptimizerNode(GoalServer):
             result = opt.run(evaluator, on_generation=on_generation,
                              should_stop=lambda: self.should_stop(goal_handle))
         except Exception as exc:  # a failing candidate goal or report: this goal fails, the node lives on
-            return self.fail(goal_handle, "optimisation failed", exc, report_path=convert.absolute(opt.run_dir))
-        msg = self.finish(goal_handle, convert.optimize_result(result), result.cancelled,
+            return self.fail(goal_handle, "optimisation failed", exc, report_path=messages.absolute(opt.run_dir))
+        msg = self.finish(goal_handle, messages.optimize_result(result), result.cancelled,
                           "the result is the best so far")
         log.info(f"Optimize {settings.experiment.name}: best {brief(msg.best_radius_lower, msg.best_radius_upper)} "
                  f"after {result.evaluations} evaluations ({msg.message})")

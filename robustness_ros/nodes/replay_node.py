@@ -25,18 +25,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ..core.logs.reader import LogReadError, open_log
-from . import convert
+from . import frames
 from .parameters import Parameters
 from .runtime import run_node
 
 
-def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, convert.Frame]]:
+def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, frames.Frame]]:
     """``(trial_id, frame)`` pairs of a log, on one timeline starting at 0: one trial, or
     every trial with a trajectory ``gap`` s apart."""
     return read_log(path, trial, gap)[0]
 
 
-def read_log(path: str, trial: int = -1, gap: float = 0.5) -> tuple[list[tuple[int, convert.Frame]], str]:
+def read_log(path: str, trial: int = -1, gap: float = 0.5) -> tuple[list[tuple[int, frames.Frame]], str]:
     """:func:`replay_frames` and the log's robot_description ("" when it has none)."""
     with open_log(path) as log:
         steps = log.trajectory_steps()
@@ -48,11 +48,11 @@ def read_log(path: str, trial: int = -1, gap: float = 0.5) -> tuple[list[tuple[i
             if not trial_ids:
                 raise LogReadError(f"{path}: no trial has a recorded trajectory (log mode {log.mode!r}); "
                                    "record with log_mode all or failures")
-        frames, offset = [], 0.0
+        played, offset = [], 0.0
         for k in trial_ids:
-            frames += [(k, frame) for frame in convert.trajectory_frames(log.trajectory(k), offset)]
-            offset = (frames[-1][1].t if frames else offset) + gap
-        return frames, log.robot_description
+            played += [(k, frame) for frame in frames.trajectory_frames(log.trajectory(k), offset)]
+            offset = (played[-1][1].t if played else offset) + gap
+        return played, log.robot_description
 
 
 class ReplayNode(Node):
@@ -81,10 +81,10 @@ class ReplayNode(Node):
             raise ValueError(str(exc)) from None
         self.joint_pub = self.create_publisher(JointState, "joint_states", 50)
         self.pose_pub = self.create_publisher(PoseStamped, "base_pose", 50)
-        self.tf_pub = self.create_publisher(convert.TFMessage, "tf", QoSProfile(depth=100)) if convert.HAS_TF else None
+        self.tf_pub = self.create_publisher(frames.TFMessage, "tf", QoSProfile(depth=100)) if frames.HAS_TF else None
         if description:  # latched, as the simulator publishes it
             latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.create_publisher(String, "robot_description", latched).publish(convert.robot_description(description))
+            self.create_publisher(String, "robot_description", latched).publish(frames.robot_description(description))
         self.done = Future()
         self.published = 0
         self._next = 0
@@ -125,14 +125,14 @@ class ReplayNode(Node):
                                        f"{'' if acked else '; not every subscriber acknowledged them'})")
                 self.done.set_result(True)
 
-    def _publish(self, trial_id: int, frame: convert.Frame):
+    def _publish(self, trial_id: int, frame: frames.Frame):
         stamp = self.get_clock().now().to_msg()
-        self.joint_pub.publish(convert.joint_state(frame, stamp, frame_id=f"trial_{trial_id}"))
+        self.joint_pub.publish(frames.joint_state(frame, stamp, frame_id=f"trial_{trial_id}"))
         self.published += 1
-        pose = convert.base_pose(frame, stamp)
+        pose = frames.base_pose(frame, stamp)
         if pose is not None:
             self.pose_pub.publish(pose)
-        tf = convert.transforms(frame, stamp) if self.tf_pub is not None else None
+        tf = frames.transforms(frame, stamp) if self.tf_pub is not None else None
         if tf is not None:
             self.tf_pub.publish(tf)
 

@@ -42,16 +42,57 @@ from std_srvs.srv import Trigger
 from robustness_interfaces.msg import Disturbance, SimulatorStatus, TrialOutcome
 from robustness_interfaces.srv import Evaluate
 
+from ..core.evaluation.trials import run_one
 from ..core.model.experiment import ExperimentError, load_experiment
-from ..core.model.spaces import SpaceError
+from ..core.model.spaces import DisturbanceSpace, SpaceError
+from ..core.model.system import TrialResult
 from ..core.systems import build_system
-from . import convert
+from . import frames
 from .parameters import Parameters
 from .runtime import run_node
 
 # the current state for late subscribers (``ros2 topic echo /status`` on a settled simulator)
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TF_QOS = QoSProfile(depth=100)  # tf2's TransformBroadcaster: reliable, volatile, depth 100
+PUSH_KINDS = {"push_x": 0, "push_y": 1, "push_z": 2}  # disturbance kinds a wrench's force maps onto
+
+
+# --- this node's messages -----------------------------------------------------------------
+
+
+def disturbance_vector(space: DisturbanceSpace, names, values) -> np.ndarray:
+    """A Disturbance's values as a vector of ``space`` (by name, or in the space's order
+    when ``names`` is empty); unknown names or values out of bounds raise the space's error."""
+    names, values = list(names), list(values)
+    if names:
+        if len(names) != len(values):
+            raise ValueError(f"{len(names)} names but {len(values)} values")
+        return space.vector(dict(zip(names, values, strict=True)))
+    return space.vector(values)
+
+
+def wrench_disturbance(force, space: DisturbanceSpace) -> np.ndarray | None:
+    """A wrench's force ``(x, y, z)`` on the space's push dimensions (:data:`PUSH_KINDS`);
+    None when the space has none."""
+    vector = np.zeros(space.dim)
+    mapped = False
+    for i, dim in enumerate(space.dimensions):
+        if dim.kind in PUSH_KINDS:
+            vector[i] = force[PUSH_KINDS[dim.kind]]
+            mapped = True
+    return vector if mapped else None
+
+
+def trial_outcome(trial_id: int, space: DisturbanceSpace, disturbance: np.ndarray, result: TrialResult,
+                  wall_duration: float) -> TrialOutcome:
+    """The outcome message of one trial, its header naming the trial (its stamp is the node's to set)."""
+    normalized = [float(v) for v in space.to_normalized(disturbance)]
+    outcome = TrialOutcome(trial_id=trial_id, names=list(space.names), normalized=normalized,
+                        physical=[float(v) for v in disturbance], recovered=bool(result.recovered),
+                        reason=result.reason, sim_duration=float(result.sim_duration), wall_duration=wall_duration,
+                        radius=float(np.linalg.norm(normalized)), counted=True)
+    outcome.header.frame_id = f"trial_{trial_id}"  # as in the logs: not a pose, so the trial's id
+    return outcome
 
 
 class SimulatorNode(Node):
@@ -83,7 +124,7 @@ class SimulatorNode(Node):
                            apply=lambda v, name=p.name: self.design.__setitem__(name, float(v)))
         self._lock = threading.Lock()  # one trial at a time
         self._stopping = threading.Event()  # set by destroy_node: playback ends, no new trials
-        self._settled_frame: convert.Frame | None = None
+        self._settled_frame: frames.Frame | None = None
         self._state = SimulatorStatus.SETTLING
         self._reason = ""
         self._sim_time = 0.0
@@ -94,7 +135,7 @@ class SimulatorNode(Node):
         self.status_pub = self.create_publisher(SimulatorStatus, "status", LATCHED)  # late subscribers get the state
         self.outcome_pub = self.create_publisher(TrialOutcome, "outcome", 10)
         self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
-        self.tf_pub = self.create_publisher(convert.TFMessage, "tf", TF_QOS) if convert.HAS_TF else None
+        self.tf_pub = self.create_publisher(frames.TFMessage, "tf", TF_QOS) if frames.HAS_TF else None
         trials = MutuallyExclusiveCallbackGroup()
         self.create_subscription(Disturbance, "disturbance", self._on_disturbance, 10, callback_group=trials)
         self.create_subscription(WrenchStamped, "wrench", self._on_wrench, 10, callback_group=trials)
@@ -134,11 +175,11 @@ class SimulatorNode(Node):
         self._set_state(SimulatorStatus.SETTLING)
         self.system.set_parameters(self._design_values())
         rest = self.system.run_trial(np.zeros(self.experiment.space.dim), record=True)
-        frames = convert.trajectory_frames(rest.trajectory)
-        self._settled_frame = frames[-1] if frames else None
+        settled = frames.trajectory_frames(rest.trajectory)
+        self._settled_frame = settled[-1] if settled else None
         describe = getattr(self.system, "robot_description", None)
         if describe is not None:  # the URDF the system loaded (the pendulum's changes with the design)
-            self._publish(self.description_pub, convert.robot_description(describe()))
+            self._publish(self.description_pub, frames.robot_description(describe()))
         self._set_state(SimulatorStatus.SETTLED)
 
     def _run(self, disturbance: np.ndarray, play: bool) -> TrialOutcome | None:
@@ -148,28 +189,29 @@ class SimulatorNode(Node):
             self._trial_id += 1
             self._set_state(SimulatorStatus.RECOVERING)
             t0 = time.monotonic()
-            result = self.system.run_trial(disturbance, record=play)  # a trajectory only to play back
+            # as every backend runs a trial: a trial that raises or returns no boolean is a failure with a reason
+            result = run_one(self.system, disturbance, record=play)
             wall = time.monotonic() - t0
             if play and result.trajectory is not None:
-                self._play(convert.trajectory_frames(result.trajectory))
-            outcome = convert.trial_outcome(self._trial_id, self.experiment.space, disturbance, result, wall)
+                self._play(frames.trajectory_frames(result.trajectory))
+            outcome = trial_outcome(self._trial_id, self.experiment.space, disturbance, result, wall)
             outcome.header.stamp = self.get_clock().now().to_msg()
             self._set_state(SimulatorStatus.RECOVERED if result.recovered else SimulatorStatus.FAILED, result.reason)
             self._publish(self.outcome_pub, outcome)
             return outcome
 
-    def _play(self, frames):
+    def _play(self, steps):
         """Publish a trial's frames: in simulated time scaled by ``real_time_factor``
         (decimated to the publishing rate), or with 0 one recorded frame per tick."""
         rtf, period = self.real_time_factor, 1.0 / self.rate
         start = time.monotonic()
         next_t = 0.0
-        for k, frame in enumerate(frames):
+        for k, frame in enumerate(steps):
             if self._stopping.is_set() or not self.context.ok():
                 return
             t = frame.t
             if rtf > 0:
-                if t < next_t and k < len(frames) - 1:
+                if t < next_t and k < len(steps) - 1:
                     continue
                 next_t = t + period * rtf
                 time.sleep(max(0.0, start + t / rtf - time.monotonic()))
@@ -185,7 +227,7 @@ class SimulatorNode(Node):
 
     def _on_disturbance(self, msg: Disturbance):
         try:
-            vector = convert.disturbance_vector(self.experiment.space, msg.names, msg.values)
+            vector = disturbance_vector(self.experiment.space, msg.names, msg.values)
         except (SpaceError, ValueError) as exc:
             self.get_logger().warning(f"ignored disturbance: {exc}")
             return
@@ -198,10 +240,10 @@ class SimulatorNode(Node):
 
     def _on_wrench(self, msg: WrenchStamped):
         force = (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z)
-        vector = convert.wrench_disturbance(force, self.experiment.space)
+        vector = wrench_disturbance(force, self.experiment.space)
         if vector is None:
             self.get_logger().warning(f"experiment {self.experiment.name} has no push dimensions "
-                                      f"(kinds {sorted(convert.PUSH_KINDS)}); wrench ignored")
+                                      f"(kinds {sorted(PUSH_KINDS)}); wrench ignored")
             return
         self._warn_outside(vector, "wrench")
         self._run(vector, play=True)
@@ -215,7 +257,7 @@ class SimulatorNode(Node):
 
     def _on_evaluate(self, request, response):
         try:
-            vector = convert.disturbance_vector(self.experiment.space, request.disturbance.names,
+            vector = disturbance_vector(self.experiment.space, request.disturbance.names,
                                                 request.disturbance.values)
         except (SpaceError, ValueError) as exc:
             response.success = False
@@ -256,13 +298,13 @@ class SimulatorNode(Node):
         if not self._lock.locked() and self._settled_frame is not None:
             self._publish_frame(self._settled_frame)
 
-    def _publish_frame(self, frame: convert.Frame, frame_id: str = ""):
+    def _publish_frame(self, frame: frames.Frame, frame_id: str = ""):
         stamp = self.get_clock().now().to_msg()
-        self._publish(self.joint_pub, convert.joint_state(frame, stamp, frame_id))
-        pose = convert.base_pose(frame, stamp)
+        self._publish(self.joint_pub, frames.joint_state(frame, stamp, frame_id))
+        pose = frames.base_pose(frame, stamp)
         if pose is not None:
             self._publish(self.pose_pub, pose)
-        tf = convert.transforms(frame, stamp) if self.tf_pub is not None else None
+        tf = frames.transforms(frame, stamp) if self.tf_pub is not None else None
         if tf is not None:
             self._publish(self.tf_pub, tf)
 

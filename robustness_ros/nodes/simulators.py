@@ -112,8 +112,8 @@ def goal_simulators(experiment, parameters: Mapping[str, float], *, backend: str
     (:class:`ExternalSimulators`: the goal's ``simulators``, else the server's, else the
     experiment's ``system.settings.simulators``) or ``workers`` spawned ``simulator_node``
     processes of the experiment with the goal's design. An impossible choice is a RequestError naming the goal field."""
-    from ..core.minrad.settings import RequestError
-    from ..core.systems.external import TYPE_NAME, simulator_names
+    from ..core.model.options import RequestError
+    from ..core.systems.external import TYPE_NAME
 
     if backend not in ("", "ros", server_backend):
         raise RequestError("backend", f"{backend!r}: a goal may ask for '' (this server's backend, "
@@ -128,7 +128,8 @@ def goal_simulators(experiment, parameters: Mapping[str, float], *, backend: str
         names = check_simulator_names(simulators, "simulators")
     except ValueError as exc:
         raise RequestError("simulators", str(exc).partition(": ")[2]) from None
-    names = names or list(server_simulators) or simulator_names(experiment)
+    # the experiment's system.settings.simulators were checked (a list of names) with its system
+    names = names or list(server_simulators) or [n.strip() for n in experiment.system.settings.get("simulators", [])]
     if names:
         if design_given:
             raise RequestError("parameter_names", f"running simulators {names} keep their own design; set their "

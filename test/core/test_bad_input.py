@@ -16,9 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from robustness_ros.core.minrad.run import MinRadRun
-from robustness_ros.core.minrad.settings import RequestError
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
 from robustness_ros.core.model.minrad_settings import STRATEGIES
+from robustness_ros.core.model.options import RequestError
 from robustness_ros.core.systems import build_system, check_system
 
 pytestmark = pytest.mark.timeout(120)

@@ -115,3 +115,36 @@ def test_a_pybullet_like_run_on_two_workers_is_the_serial_run():
         two = run_experiment_minrad(exp, pool).to_dict()
     assert two.pop("simulations_total") >= one.pop("simulations_total")
     assert one == two
+
+
+SLOW_BALL = {"system.settings.batch": False, "system.settings.sleep": 0.01, "minrad.samples": 8,
+             "minrad.iterations": 6}  # 10 ms trials, one by one: worth running ray points ahead
+
+
+def ahead_trials(log_path) -> int:
+    """Trials of a log that ran ahead of need and were never asked for: not counted, in a ray
+    batch (a ray's batches simulate every point, so nothing there runs past a deciding failure)."""
+    from robustness_ros.core.logs import open_log
+
+    with open_log(log_path) as log:
+        return sum(1 for t in log.trials if not t.counted and t.phase in ("ray", "normal"))
+
+
+def test_the_cli_with_two_workers_runs_ray_points_ahead(tmp_path):
+    """`robustness minrad --workers 2` hands the pool's idle workers to the run (a regression:
+    the CLI and the minrad server's run once never looked ahead)."""
+    import json
+    import subprocess
+    import sys
+
+    flags = [f for key, value in SLOW_BALL.items() for f in ("--set", f"{key}={value}")]
+    out = subprocess.run([sys.executable, "-m", "robustness_ros.cli", "minrad", "analytic_ball", *flags, "--workers",
+                          "2", "--log-mode", "trials", "--log-dir", str(tmp_path), "--json", "--quiet"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert ahead_trials(result["log_path"]) > 0
+    with SerialPool() as serial:  # and the answer is the serial one
+        one = run_experiment_minrad(load_experiment("analytic_ball", SLOW_BALL), serial).to_dict()
+    for key in ("radius", "radius_upper", "simulations", "closest_failure", "history"):
+        assert result[key] == one[key], key

@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from robustness_ros.core.evaluation import SerialPool
-from robustness_ros.core.minrad.settings import RequestError
 from robustness_ros.core.model.experiment import load_experiment
+from robustness_ros.core.model.options import RequestError
 from robustness_ros.core.optimize.run import Optimization, generation_seed, optimize_experiment
 from robustness_ros.core.optimize.settings import resolve_optimize
 from robustness_ros.core.optimize.variance import radius_spread

@@ -316,3 +316,41 @@ def test_ctrl_c_to_the_process_group_is_clean(ros_context, tmp_path):
     assert wait_for(lambda: not any(alive(p) for p in workers), 10.0), "worker processes left behind"
     text = err.read_text()
     assert "Traceback" not in text and "terminate called" not in text, text[-3000:]
+
+
+def test_a_goal_with_two_workers_runs_ray_points_ahead(client, tmp_path):
+    """The server's pool of two workers: ray points run ahead on the idle one (a regression: the
+    server's run once never looked ahead), and the answer is the core's serial one."""
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
+    from robustness_ros.core.model.experiment import load_experiment
+
+    from ..core.test_lookahead import SLOW_BALL, ahead_trials
+
+    path = tmp_path / "slow_ball.yaml"
+    path.write_text(load_experiment("analytic_ball", SLOW_BALL).to_yaml())
+    _, result_future = send(client, MinRad.Goal(experiment=str(path), log_mode="trials"))
+    result = wait_future(result_future, 600.0).result
+    assert result.success, result.message
+    assert ahead_trials(result.log_path) > 0
+    with SerialPool() as pool:
+        expected = MinRadRun.from_request(str(path), log_mode="off").execute(pool)
+    assert (result.radius_lower, result.radius_upper, result.simulations) == \
+        (expected.radius, expected.radius_upper, expected.simulations)
+
+
+def test_a_bad_minrad_default_in_the_experiment_file_is_refused_naming_it(client, tmp_path):
+    """An experiment whose own minrad section is invalid (minrad.strategy: foo) is refused
+    when the goal arrives, the message naming the file's field, not ended by an exception."""
+    import yaml
+
+    from robustness_ros.core.model.experiment import load_experiment
+
+    doc = load_experiment(EXPERIMENT).raw
+    doc["minrad"]["strategy"] = "foo"
+    path = tmp_path / "bad_default.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    _, result_future = send(client, MinRad.Goal(experiment=str(path)))
+    result = wait_future(result_future, 60.0).result
+    assert not result.success and result.simulations == 0
+    assert "goal rejected: goal.experiment:" in result.message and "minrad.strategy" in result.message

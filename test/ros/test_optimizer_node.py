@@ -221,9 +221,9 @@ def test_candidate_goals_name_an_experiment_the_server_loads_as_it_was(tmp_path)
     overrides the goals cannot carry is refused, naming goal.resume."""
     import yaml
 
-    from robustness_ros.core.minrad.settings import RequestError
     from robustness_ros.core.model.experiment import load_experiment
-    from robustness_ros.nodes.convert import experiment_reference
+    from robustness_ros.core.model.options import RequestError
+    from robustness_ros.nodes.optimize_messages import experiment_reference
 
     assert experiment_reference(load_experiment(EXPERIMENT)) == EXPERIMENT
     doc = yaml.safe_load(load_experiment(EXPERIMENT).to_yaml())

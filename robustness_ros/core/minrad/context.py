@@ -1,12 +1,13 @@
-"""Where one run's records go and when it stops: the run context, built once at the edge.
+"""Where one run's records go and when it stops: the run context, made once per run.
 
 A run reports every decided trial (:class:`~..model.records.TrialRecord`), every iteration
 (:class:`~..model.records.IterationRecord`) and the trials that ran but count for nothing
 (``counted`` False: past a batch's deciding failure, or run ahead and never asked for), and it
-asks whether to stop. The callers that care (the MCAP log, ROS feedback, a progress bar, an
-optimiser's per-candidate log) are *sinks* of one :class:`RunContext`; ``should_stop`` (a
-callable or a ``threading.Event``) is normalised here, once. The engine
-(:class:`~.session.Session`) and the attractor check talk to the context only.
+asks whether to stop. Who hears them are the context's sinks: the run's MCAP log first (once it
+is open), then the caller's (ROS feedback, a progress bar, an optimiser's counter), given as
+objects with ``trial`` and ``iteration`` methods (and optionally ``extra``) or as plain
+callbacks. ``should_stop`` (a callable or a ``threading.Event``) is normalised here, once. The
+engine (:class:`~.session.Session`) and the attractor check talk to the context only.
 """
 
 from __future__ import annotations
@@ -27,38 +28,37 @@ def _never() -> bool:
 
 
 class RunContext:
-    """The sinks of one run and its stop condition (see the module docstring)."""
+    """The sinks of one run and its stop condition (see the module docstring). ``log`` is the
+    run's log (a ``RunLog``; None: none), which hears every record first and keeps the trials
+    that count for nothing while it writes."""
 
-    def __init__(self, *, on_trial: OnTrial | None = None, on_iteration: OnIteration | None = None,
+    def __init__(self, *sinks, on_trial: OnTrial | None = None, on_iteration: OnIteration | None = None,
                  on_extra: OnTrial | None = None, should_stop: ShouldStop | None = None):
-        self._trial = [on_trial] if on_trial is not None else []
-        self._iteration = [on_iteration] if on_iteration is not None else []
-        self._extra = [on_extra] if on_extra is not None else []
+        self._trial = [s.trial for s in sinks] + ([on_trial] if on_trial is not None else [])
+        self._iteration = [s.iteration for s in sinks] + ([on_iteration] if on_iteration is not None else [])
+        self._extra = [s.extra for s in sinks if hasattr(s, "extra")] + ([on_extra] if on_extra is not None else [])
         self.should_stop: Callable[[], bool] = as_should_stop(should_stop) or _never
-
-    def with_sinks(self, *, on_trial: OnTrial | None = None, on_iteration: OnIteration | None = None,
-                   on_extra: OnTrial | None = None) -> RunContext:
-        """This context with more sinks served first (the run's log, opened once the attractor
-        check is done); this one is unchanged."""
-        out = RunContext(should_stop=self.should_stop)
-        for mine, theirs, sink in ((out._trial, self._trial, on_trial), (out._iteration, self._iteration, on_iteration),
-                                   (out._extra, self._extra, on_extra)):
-            mine.extend(([sink] if sink is not None else []) + theirs)
-        return out
+        self.log = None
 
     @property
     def wants_extra(self) -> bool:
         """Whether a sink keeps the trials that count for nothing (the pool then waits for them)."""
-        return bool(self._extra)
+        return bool(self._extra) or (self.log is not None and self.log.enabled)
 
     def trial(self, record: TrialRecord) -> None:
+        if self.log is not None:
+            self.log.trial(record)
         for sink in self._trial:
             sink(record)
 
     def iteration(self, record: IterationRecord) -> None:
+        if self.log is not None:
+            self.log.iteration(record)
         for sink in self._iteration:
             sink(record)
 
     def extra(self, record: TrialRecord) -> None:
+        if self.log is not None and self.log.enabled:
+            self.log.trial(record)
         for sink in self._extra:
             sink(record)

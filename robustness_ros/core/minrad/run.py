@@ -28,8 +28,9 @@ from ..evaluation import CallableSystemFactory, ExperimentSystemFactory, make_po
 from ..evaluation.contract import EvaluationPool
 from ..logs.run_info import make_run_info
 from ..logs.writer import RunLog
-from ..model.experiment import Experiment, ExperimentError
-from ..model.minrad_settings import STRATEGIES
+from ..model.experiment import Experiment, ExperimentError, load_experiment
+from ..model.minrad_settings import STRATEGIES, MinRadSettings
+from ..model.options import RequestError
 from ..model.spaces import DisturbanceSpace
 from ..systems.registry import robot_description
 from .attractor_check import check_experiment, refuse_unstable
@@ -38,12 +39,24 @@ from .context import OnIteration, OnTrial, RunContext, ShouldStop
 from .critical import Critical
 from .result import MinRadResult
 from .session import Session
-from .settings import MinRadSettings, RequestError, design_parameters, request_experiment
 
 STRATEGY_TYPES = {cls.name: cls for cls in (Critical, Bisection, Adaptive)}  # the settings table's strategies
 assert tuple(STRATEGY_TYPES) == STRATEGIES, "every strategy of the settings table has its class here"
 
 LogOpener = Callable[[list[str]], RunLog]  # the attractor check's warnings -> the run's open log
+
+
+def request_experiment(experiment: str | Experiment) -> Experiment:
+    """The experiment a request names (a name from ``config/`` or a YAML path), or the one given;
+    a :class:`RequestError` names ``experiment``."""
+    if isinstance(experiment, Experiment):
+        return experiment
+    if not isinstance(experiment, str) or not experiment:
+        raise RequestError("experiment", "is empty; name one of the experiments in config/")
+    try:
+        return load_experiment(experiment)
+    except ExperimentError as exc:
+        raise RequestError("experiment", str(exc)) from None
 
 
 class MinRadRun:
@@ -68,7 +81,7 @@ class MinRadRun:
                       log: LogOpener | None = None) -> MinRadRun:
         """A run of ``experiment``'s system with the design ``parameters`` (defaults for the
         rest; a :class:`RequestError` names ``parameters``)."""
-        values = design_parameters(experiment, parameters)
+        values = experiment.design(parameters)
         return cls(experiment.space, settings, factory or ExperimentSystemFactory.from_experiment(experiment),
                    experiment=experiment, parameters=values, record=record, log=log)
 
@@ -80,7 +93,7 @@ class MinRadRun:
         experiment's); logged as ``log_mode`` says to ``log_directory`` (default the
         experiment's ``log.directory``). Raises :class:`RequestError` naming the field."""
         exp = request_experiment(experiment)
-        values = design_parameters(exp, parameters)
+        values = exp.design(parameters)
         settings = MinRadSettings.for_experiment(exp, **fields)
         try:
             factory = ExperimentSystemFactory.from_experiment(exp)  # the system's own options, checked now
@@ -103,13 +116,13 @@ class MinRadRun:
         return cls(exp.space, settings, factory, experiment=exp, parameters=values,
                    record=settings.log_mode in ("failures", "all"), log=open_log)
 
-    def execute(self, pool: EvaluationPool, context: RunContext | None = None, *, on_trial: OnTrial | None = None,
+    def execute(self, pool: EvaluationPool, *sinks, on_trial: OnTrial | None = None,
                 on_iteration: OnIteration | None = None, on_extra: OnTrial | None = None,
                 should_stop: ShouldStop | None = None) -> MinRadResult:
-        """Run through ``pool``, reporting to ``context`` (or one made of the sinks given)."""
-        if context is None:
-            context = RunContext(on_trial=on_trial, on_iteration=on_iteration, on_extra=on_extra,
-                                 should_stop=should_stop)
+        """Run through ``pool``, reporting to ``sinks`` (objects with ``trial`` and ``iteration``
+        methods) and the callbacks, stopping when ``should_stop`` (:mod:`.context`)."""
+        context = RunContext(*sinks, on_trial=on_trial, on_iteration=on_iteration, on_extra=on_extra,
+                             should_stop=should_stop)
         s, exp = self.settings, self.experiment
         evaluate = functools.partial(pool.evaluate, self.factory, parameters=self.parameters, record=self.record)
         strategy = STRATEGY_TYPES[s.strategy].from_settings(s)
@@ -118,8 +131,7 @@ class MinRadRun:
         with log if log is not None else contextlib.nullcontext():
             if log is not None:
                 self.log_path = str(log.path) if log.path else None
-                context = context.with_sinks(on_trial=log.trial, on_iteration=log.iteration,
-                                             on_extra=log.trial if log.enabled else None)
+                context.log = log
             session = Session(evaluate, self.space, context, max_radius=s.max_radius, confidence=s.confidence,
                               total=strategy.total, idle_workers=getattr(pool, "idle_workers", None),
                               fold=strategy.folds)
@@ -130,7 +142,7 @@ class MinRadRun:
                 session.start_after(check)
             result = MinRadResult.of_run(strategy.run(session), session, s)
             if log is not None:
-                log.summary(result.summary_fields(exp.name if exp is not None else ""))
+                log.summary(result.summary_fields(exp.name))
         result.log_path = self.log_path
         return result
 

@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 
 from .minrad_settings import LOG_MODES, SETTINGS, MinRadSettings, settings_from_file
-from .options import ExperimentError, read_field, reject_unknown
+from .options import ExperimentError, RequestError, read_field, reject_unknown
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
@@ -139,6 +139,16 @@ class Experiment:
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.raw, sort_keys=False)
+
+    def design(self, parameters: Mapping[str, float] | None = None) -> dict[str, float]:
+        """Every design parameter: the defaults with ``parameters`` (physical units) applied;
+        unknown names and values out of bounds are a :class:`RequestError` naming ``parameters``."""
+        try:
+            return self.parameters.resolve(dict(parameters or {}))
+        except SpaceError as exc:
+            raise RequestError("parameters", str(exc)) from None
+        except (TypeError, ValueError) as exc:
+            raise RequestError("parameters", f"expected a name -> number mapping, got {parameters!r} ({exc})") from None
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Experiment:
         """A new experiment with dotted-path overrides applied and validated."""

@@ -227,8 +227,9 @@ def settings_from_file(section: Mapping | None, log_mode: str) -> MinRadSettings
 
 def markdown() -> str:
     """The table as docs/core.md shows it."""
-    rows = ["| setting | default | experiment file | goal field | what it is |", "|---|---|---|---|---|"]
+    rows = ["| setting (keyword, goal field) | default | experiment file | CLI flag | what it is |",
+            "|---|---|---|---|---|"]
     for s in SETTINGS.values():
-        rows.append(f"| `{s.name}` | {s.default_words} | {f'`{s.file}`' if s.file else '-'} | "
-                    f"{'yes' if s.goal else 'no'} | {s.doc} |")
+        name = f"`{s.name}`" + ("" if s.goal else " (no goal field)")
+        rows.append(f"| {name} | {s.default_words} | {f'`{s.file}`' if s.file else '-'} | `{s.flag}` | {s.doc} |")
     return "\n".join(rows)

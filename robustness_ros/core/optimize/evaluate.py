@@ -30,11 +30,10 @@ import numpy as np
 from ..evaluation.contract import EvaluationPool
 from ..logs.optimization_log import OptimizationLog
 from ..logs.run_info import make_run_info
-from ..minrad.context import RunContext
 from ..minrad.result import MinRadResult
 from ..minrad.run import MinRadRun
-from ..minrad.settings import MinRadSettings
 from ..model.experiment import Experiment
+from ..model.minrad_settings import MinRadSettings
 from ..model.records import TrialRecord
 
 ShouldStop = Callable[[], bool]
@@ -126,12 +125,12 @@ class PoolEvaluator:
             with self._trial_lock:
                 self.on_trial(rec)
 
-        context = RunContext(on_trial=on_trial if self.on_trial is not None else None, should_stop=should_stop)
         try:
             run = MinRadRun.of_experiment(self.experiment, self.minrad.replace(seed=c.seed), c.parameters,
                                           record=run_log is not None and run_log.record_trajectories,
                                           log=None if run_log is None else lambda _warnings: run_log)
-            result = run.execute(self.pool, context)
+            result = run.execute(self.pool, on_trial=on_trial if self.on_trial is not None else None,
+                                 should_stop=should_stop)
         except Exception as exc:  # a design the system cannot run is a bad design, not a crashed optimisation
             message = f"candidate {c.index}: {type(exc).__name__}: {exc}"[:500]
             if self.log is not None:

@@ -32,8 +32,8 @@ import numpy as np
 
 from ..evaluation.contract import EvaluationPool
 from ..logs.files import log_file_path
-from ..minrad.settings import RequestError
 from ..model.experiment import Experiment
+from ..model.options import RequestError
 from . import checkpoint as checkpoint
 from .evaluate import Candidate, Evaluate, PoolEvaluator, optimization_log, parameters_of, score
 from .records import CandidateRecord, GenerationRecord, OptimizationState

@@ -2,8 +2,8 @@
 
 :func:`resolve_optimize` fills what a request (a goal, a CLI command, a Python call) did
 not give from the experiment's ``optimize``, ``minrad`` and ``log`` sections and raises a
-:class:`~..minrad.settings.RequestError` naming the first invalid field. The candidates'
-minRad runs are one :class:`~..minrad.settings.MinRadSettings` (validated there, once);
+:class:`~..model.options.RequestError` naming the first invalid field. The candidates'
+minRad runs are one :class:`~..model.minrad_settings.MinRadSettings` (validated there, once);
 each generation only replaces its seed.
 """
 
@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from ..minrad.settings import MinRadSettings, RequestError, request_experiment
+from ..minrad.run import request_experiment
 from ..model.experiment import Experiment, parse_experiment
+from ..model.minrad_settings import MinRadSettings
+from ..model.options import RequestError
 from .search import default_popsize
 
 METHODS = ("cmaes", "grid")

@@ -16,8 +16,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..evaluation.contract import EvaluationPool
-from ..minrad.run import run_experiment_minrad
-from ..minrad.settings import MinRadSettings, RequestError, design_parameters, request_experiment
+from ..minrad.run import request_experiment, run_experiment_minrad
+from ..model.minrad_settings import MinRadSettings
+from ..model.options import RequestError
 from .evaluate import map_threads
 
 
@@ -73,7 +74,7 @@ def radius_spread(experiment, pool: EvaluationPool, samples: Sequence[int], repe
     if isinstance(repeats, bool) or not isinstance(repeats, (int, np.integer)) or repeats < 2:
         raise RequestError("repeats", f"must be an integer >= 2 (a spread needs two runs), got {repeats!r}")
     exp = request_experiment(experiment)
-    design = design_parameters(exp, parameters)
+    design = exp.design(parameters)
     settings = [MinRadSettings.for_experiment(exp, samples=n, iterations=iterations, seed=seed, log_mode="off")
                 for n in samples]
     seeds = [int(seed) + k for k in range(int(repeats))]
