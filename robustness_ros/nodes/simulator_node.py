@@ -174,6 +174,7 @@ class SimulatorNode(Node):
         ``joint_states`` shows between trials."""
         self._set_state(SimulatorStatus.SETTLING)
         self.system.set_parameters(self._design_values())
+        # not a trial of anyone's: a system that cannot show its settled state fails the node (or the reset)
         rest = self.system.run_trial(np.zeros(self.experiment.space.dim), record=True)
         settled = frames.trajectory_frames(rest.trajectory)
         self._settled_frame = settled[-1] if settled else None

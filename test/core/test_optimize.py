@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from robustness_ros.core.evaluation import SerialPool
+from robustness_ros.core.logs import open_log
 from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.model.options import RequestError
 from robustness_ros.core.optimize.run import Optimization, generation_seed, optimize_experiment
@@ -143,6 +144,9 @@ def test_per_candidate_logs(pool, tmp_path):
         assert entry["radius"] == cand.radius and entry["seed"] == cand.seed
         assert (log_dir / entry["file"]).stat().st_size > 0
         assert cand.log_path.endswith(entry["file"])
+        with open_log(log_dir / entry["file"]) as log:  # a complete run log: it ends with the run's summary
+            assert log.result["radius_lower"] == cand.radius and log.result["seed"] == cand.seed
+            assert log.result["radius_upper"] == cand.radius_upper
 
 
 def test_two_dimensional_path_plot(tmp_path):

@@ -235,3 +235,26 @@ def test_signal_during_playback_shuts_down_cleanly(ros_context, tmp_path, sig):
             probe.close()
     text = err.read_text()
     assert "Traceback" not in text and "terminate called" not in text and "never retrieved" not in text, text
+
+
+def test_a_trial_that_raises_is_a_failed_trial_with_its_reason(ros_context, tmp_path):
+    """The node runs trials through the trial runner as every backend does: a system that
+    raises in a trial answers evaluate with a failed outcome naming the exception."""
+    from ..faults import write_faulty
+
+    err = tmp_path / "sim.err"
+    path = write_faulty(tmp_path, "raise")
+    with node_process(NODE, f"experiment:={path}", "real_time_factor:=0.0", stderr_path=err) as proc:
+        probe = Probe(ros_context)
+        try:
+            found = probe.evaluate.wait_for_service(timeout_sec=60.0)
+            assert found, f"simulator services not discovered (exit code {proc.poll()}): {err.read_text()[-2000:]}"
+            request = Evaluate.Request(disturbance=Disturbance(names=["push_x", "push_y"], values=[150.0, 0.0]))
+            response = call(probe.evaluate, request, 60.0)  # |u| = 0.75: beyond fault_from, the trial raises
+            assert response.success, response.message
+            assert not response.outcome.recovered and response.outcome.reason.startswith("exception: RuntimeError")
+            fine = call(probe.evaluate, Evaluate.Request(disturbance=Disturbance(names=["push_x"], values=[10.0])),
+                        60.0)
+            assert fine.success and fine.outcome.recovered  # and the node lives on
+        finally:
+            probe.close()

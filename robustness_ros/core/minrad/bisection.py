@@ -171,7 +171,7 @@ class Bisection:
         except Cancelled:
             return Outcome(0.0, max_radius, cancelled=True)
         if not origin.recovered:
-            return Outcome(0.0, 0.0, np.zeros(session.d), 0.0, origin_recovered=False, warnings=[
+            return Outcome(0.0, 0.0, closest=np.zeros(session.d), closest_norm=0.0, origin_recovered=False, warnings=[
                 f"the undisturbed system does not recover ({origin.reason or 'failed'}): R* = 0; check the "
                 "attractor and failure criteria"])
         rng = np.random.default_rng(self.seed)
@@ -216,8 +216,10 @@ class Bisection:
                 break
             radius = (r_lo + r_hi) / 2
         bound = clopper_pearson_upper(0, bound_n, self.confidence) if bound_n else None
-        return Outcome(r_lo, r_hi, closest, None if closest is None else float(np.linalg.norm(closest)), bound,
-                       bound_n, self._warnings(session.history, r_lo, r_hi, cancelled), cancelled)
+        return Outcome(r_lo, r_hi, closest=closest,
+                       closest_norm=None if closest is None else float(np.linalg.norm(closest)), bound=bound,
+                       lower_samples=bound_n, warnings=self._warnings(session.history, r_lo, r_hi, cancelled),
+                       cancelled=cancelled)
 
     def _warnings(self, history: list[IterationRecord], r_lo: float, r_hi: float, cancelled: bool) -> list[str]:
         """What the history says about ``max_radius`` and ``iterations``."""

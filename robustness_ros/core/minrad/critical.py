@@ -199,6 +199,8 @@ class Critical:
         r_hi = session.best_r if best is not None else self.max_radius
         if not state["origin"]:
             best, r_hi = np.zeros(session.d), 0.0
-        return Outcome(r_lo, r_hi, best, None if best is None else float(r_hi), bound, n_lo, warnings,
-                       state["cancelled"], state["origin"], state["status"] or ("none" if best is None else ""),
-                       dict(session.phase_simulations))
+        return Outcome(r_lo, r_hi, closest=best, closest_norm=None if best is None else float(r_hi), bound=bound,
+                       lower_samples=n_lo, warnings=warnings, cancelled=state["cancelled"],
+                       origin_recovered=state["origin"],
+                       refinement=state["status"] or ("none" if best is None else ""),
+                       phase_simulations=dict(session.phase_simulations))

@@ -32,7 +32,7 @@ from ..model.experiment import Experiment, ExperimentError, load_experiment
 from ..model.minrad_settings import STRATEGIES, MinRadSettings
 from ..model.options import RequestError
 from ..model.spaces import DisturbanceSpace
-from ..systems.registry import robot_description
+from ..systems.registry import check_system, robot_description
 from .attractor_check import check_experiment, refuse_unstable
 from .bisection import Adaptive, Bisection
 from .context import OnIteration, OnTrial, RunContext, ShouldStop
@@ -47,16 +47,17 @@ LogOpener = Callable[[list[str]], RunLog]  # the attractor check's warnings -> t
 
 
 def request_experiment(experiment: str | Experiment) -> Experiment:
-    """The experiment a request names (a name from ``config/`` or a YAML path), or the one given;
-    a :class:`RequestError` names ``experiment``."""
-    if isinstance(experiment, Experiment):
-        return experiment
-    if not isinstance(experiment, str) or not experiment:
+    """The experiment a request names (a name from ``config/`` or a YAML path), or the one given,
+    checked whole: its system's own options too (``systems/registry.check_system``). A
+    :class:`RequestError` names ``experiment``."""
+    if not isinstance(experiment, (str, Experiment)) or not experiment:
         raise RequestError("experiment", "is empty; name one of the experiments in config/")
     try:
-        return load_experiment(experiment)
+        exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
+        check_system(exp)
     except ExperimentError as exc:
         raise RequestError("experiment", str(exc)) from None
+    return exp
 
 
 class MinRadRun:
@@ -95,10 +96,7 @@ class MinRadRun:
         exp = request_experiment(experiment)
         values = exp.design(parameters)
         settings = MinRadSettings.for_experiment(exp, **fields)
-        try:
-            factory = ExperimentSystemFactory.from_experiment(exp)  # the system's own options, checked now
-        except ExperimentError as exc:
-            raise RequestError("experiment", str(exc)) from None
+        factory = ExperimentSystemFactory.from_experiment(exp)
         directory = log_directory or exp.log.directory
         if settings.log_mode != "off":  # an unwritable log directory is an error now, not after the run
             try:
