@@ -90,9 +90,9 @@ def test_nothing_runs_ahead_for_cheap_trials_or_without_idle_workers():
     pool = FakePool(4)
     session = session_of(pool, total=100)
     assert session.ahead.room(1) == 0  # no trial measured yet
-    session.ahead.observe([TrialResult(True, wall_duration=AHEAD_ABOVE / 10)])
+    session.ahead.measure([TrialResult(True, wall_duration=AHEAD_ABOVE / 10)])
     assert session.ahead.room(1) == 0
-    session.ahead.observe([TrialResult(True, wall_duration=100 * AHEAD_ABOVE)] * 3)
+    session.ahead.measure([TrialResult(True, wall_duration=100 * AHEAD_ABOVE)] * 3)
     assert session.ahead.room(1) == 3 and session.ahead.room(4) == 0
     assert session_of(pool, total=1, idle=False).ahead.room(1) == 0
 

@@ -40,7 +40,8 @@ class Lookahead:
             return 0
         return max(0, self.idle_workers() - batch)
 
-    def observe(self, results: list[TrialResult]) -> None:
+    def measure(self, results: list[TrialResult]) -> None:
+        """Update the running mean of trial wall times with a batch's results."""
         if results:
             mean = sum(r.wall_duration or 0.0 for r in results) / len(results)
             self.trial_cost = mean if not self.trial_cost else (1 - ALPHA) * self.trial_cost + ALPHA * mean

@@ -71,14 +71,15 @@ class Ray:
             return t
         return mid
 
-    def observe(self, radius: float, recovered: bool) -> None:
+    def tested(self, radius: float, recovered: bool) -> None:
+        """Record the outcome of testing ``radius``."""
         self.n += 1
         self.tests.append((float(radius), bool(recovered)))
 
     def after(self, radius: float, recovered: bool) -> tuple[Ray, float] | None:
         """The ray once ``radius`` gave ``recovered``, and the radius it tests then (``None``: done)."""
         ray = copy.deepcopy(self)
-        ray.observe(radius, recovered)
+        ray.tested(radius, recovered)
         return None if ray.done else (ray, ray.next_radius())
 
 

@@ -210,7 +210,7 @@ class Session:
             else {}
         ev = self.evaluate(self.space.to_physical(batch), on_result=report, should_stop=self.context.should_stop,
                            stop_on_failure=stop_on_failure, **extra)
-        self.ahead.observe(ev.results)
+        self.ahead.measure(ev.results)
         self.ahead.keep(batch[n:], ev.results[n:])
         for p in batch[n:len(ev.results)]:
             self._ahead_meta[p.tobytes()] = (iteration, phase)
@@ -229,7 +229,7 @@ class Session:
             flags = self.run(np.array([t * r.direction for r, t in zip(active, radii, strict=True)]), False,
                              phase, budget, ahead=np.array(ahead) if ahead else None)
             for r, t, ok in zip(active, radii, flags, strict=True):
-                r.observe(t, ok)
+                r.tested(t, ok)
 
     def uniform(self, radius: float, n: int, rng: np.random.Generator, phase: str, budget: Budget | None = None,
                 extend: bool = False) -> np.ndarray | None:
