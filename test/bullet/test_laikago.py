@@ -10,7 +10,7 @@ import pybullet
 import pytest
 
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
-from robustness_ros.core.systems import build_system
+from robustness_ros.core.systems import build_system, check_system
 
 FALLS = {"pitch", "roll", "base_height", "non_foot_contact"}
 
@@ -334,8 +334,8 @@ def test_unsupported_kind_and_parameter_are_named():
             {"name": "angle", "kind": "initial_angle", "lower": -1.0, "upper": 1.0}]
     with pytest.raises(ExperimentError, match=r"disturbances\[1\]\.kind"):
         build_system(experiment_with("laikago_push", dims))
-    with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):  # refused when loaded, before any world
-        load_experiment("laikago_push", {"parameters.kp.name": "stiffness"})
+    with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):  # refused by the check, before any world
+        check_system(load_experiment("laikago_push", {"parameters.kp.name": "stiffness"}))
 
 
 def test_same_seed_same_radius_serial_and_two_workers():
