@@ -36,6 +36,7 @@ from ..core.model.experiment import Experiment, ExperimentError, load_experiment
 from ..core.model.records import IterationRecord, TrialRecord
 from ..core.model.spaces import DisturbanceSpace
 from ..core.model.system import TrialResult
+from ..core.model.trust import LoadPolicy
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.records import GenerationRecord
 from ..core.optimize.result import OptimizationResult
@@ -185,13 +186,14 @@ def optimize_result(result: OptimizationResult) -> Optimize.Result:
         warnings=list(result.warnings), message="; ".join(result.stop_reasons))
 
 
-def experiment_reference(experiment: Experiment, field: str = "resume") -> str:
+def experiment_reference(experiment: Experiment, field: str = "resume", policy: LoadPolicy | None = None) -> str:
     """How the candidates' MinRad goals name the run's experiment: by name, or by its file
     (an absolute path: the minrad server may run elsewhere) when that is what gives the same
-    document. Raises a :class:`RequestError` naming ``field`` when neither does."""
+    document (loaded as ``policy`` allows). Raises a :class:`RequestError` naming ``field``
+    when neither does."""
     for reference in (experiment.name, str(Path(experiment.source).resolve()) if experiment.source else ""):
         try:
-            if reference and load_experiment(reference).raw == experiment.raw:
+            if reference and load_experiment(reference, policy=policy).raw == experiment.raw:
                 return reference
         except ExperimentError:
             pass

@@ -36,6 +36,7 @@ class GoalServer(Node):
     resources exist; :meth:`close` releases those after the last goal returned."""
 
     idle_timeout = 10.0  # s destroy_node waits for running goals to return
+    max_goals = 0  # goals run at once; more are refused (0: no limit; the subclass's limits.concurrent_goals)
 
     def __init__(self, node_name: str):
         super().__init__(node_name)
@@ -73,9 +74,17 @@ class GoalServer(Node):
         return CancelResponse.ACCEPT
 
     def execute_callback(self, goal_handle):
-        """Run :meth:`execute_goal`, counted; a goal the shutdown interrupted is aborted."""
+        """Run :meth:`execute_goal`, counted; a goal beyond :attr:`max_goals` is refused, a
+        goal the shutdown interrupted is aborted."""
         with self._active_lock:
-            self._active += 1
+            running = self._active
+            if not (self.max_goals and running >= self.max_goals):
+                self._active += 1
+                running = None
+        if running is not None:
+            return self.reject(goal_handle, RequestError(
+                "limits.concurrent_goals", f"this node runs {running} goals already, the most it runs at once; "
+                                           "send it again later"), field_of_goal=False)
         try:
             return self.execute_goal(goal_handle)
         except Exception:
@@ -102,11 +111,13 @@ class GoalServer(Node):
         """True once the goal's client asked to cancel or the node is stopping."""
         return goal_handle.is_cancel_requested or self._stopping.is_set()
 
-    def reject(self, goal_handle, error: RequestError):
-        """End an invalid goal ABORTED; the message names the goal field."""
-        self.get_logger().warning(f"rejected {self._action_type.__name__} goal: goal.{error}")
+    def reject(self, goal_handle, error: RequestError, field_of_goal: bool = True):
+        """End an invalid goal ABORTED; the message names the goal field (or, not
+        ``field_of_goal``, the node's parameter that refused it)."""
+        reason = f"goal.{error}" if field_of_goal else str(error)
+        self.get_logger().warning(f"rejected {self._action_type.__name__} goal: {reason}")
         goal_handle.abort()
-        return self._action_type.Result(success=False, message=f"goal rejected: goal.{error}")
+        return self._action_type.Result(success=False, message=f"goal rejected: {reason}")
 
     def fail(self, goal_handle, what: str, error: Exception, **fields):
         """End a goal ABORTED whose work raised (``what``: "run failed", ...); the node lives on."""

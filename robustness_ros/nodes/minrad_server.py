@@ -23,6 +23,7 @@ from ..core.minrad.settings import RequestError
 from ..core.minrad.wording import result_lines
 from ..core.model.experiment import LOG_MODES
 from . import convert
+from .goal_limits import MINRAD_LIMITS, GoalLimits, declare_concurrent_goals, declare_load_policy
 from .goal_server import RESULT_TIMEOUT, GoalServer
 from .parameters import Parameters, one_of, writable_directory
 from .ros_backend import RosPool
@@ -64,6 +65,9 @@ class MinRadServer(GoalServer):
         self.result_timeout = params.declare("result_timeout", RESULT_TIMEOUT, "s a finished goal's result stays "
                                              "available to clients (rclpy's default 900)",
                                              integer_range=(1, 86400), read_only=True)
+        self.policy = declare_load_policy(params)
+        self.limits = GoalLimits.declare(params, MINRAD_LIMITS)
+        self.max_goals = declare_concurrent_goals(params, 16)
         if self.backend not in (*BACKENDS, "ros"):
             raise ValueError(f"parameter backend: {self.backend!r} is not one of {[*BACKENDS, 'ros']}")
         check_simulator_names(self.simulators, "parameter simulators")
@@ -78,8 +82,9 @@ class MinRadServer(GoalServer):
         try:
             request = convert.minrad_request(goal_handle.request)
             request["log_mode"] = request.get("log_mode") or self.default_log_mode or None
-            run = MinRadRun.from_request(**request, log_directory=self.log_directory or None,
+            run = MinRadRun.from_request(**request, log_directory=self.log_directory or None, policy=self.policy,
                                          command=f"MinRad goal {bytes(goal_handle.goal_id.uuid).hex()}")
+            self.limits.check_minrad(run.settings)
             simulators = goal_simulators(run.experiment, run.parameters, backend=goal_handle.request.backend,
                                          simulators=list(goal_handle.request.simulators),
                                          server_backend=self.backend, server_simulators=self.simulators,

@@ -28,6 +28,7 @@ from ..core.model.experiment import LOG_MODES
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
 from . import convert
+from .goal_limits import OPTIMIZE_LIMITS, GoalLimits, declare_concurrent_goals, declare_load_policy
 from .goal_server import GoalServer
 from .goals import GoalClient, ResultRetry, ServerWatch, expired
 from .parameters import Parameters, one_of, writable_directory
@@ -158,6 +159,9 @@ class OptimizerNode(GoalServer):
                        apply=lambda v: setattr(self, "log_mode", v))
         params.declare("server_timeout", 30.0, "s to wait for the minrad server (goals that start from now on)",
                        float_range=(0.0, 3600.0), apply=lambda v: setattr(self, "server_timeout", float(v)))
+        self.policy = declare_load_policy(params)
+        self.limits = GoalLimits.declare(params, OPTIMIZE_LIMITS)
+        self.max_goals = declare_concurrent_goals(params, 4)
         self._run_dirs: set[str] = set()  # run directories of the goals in progress
         self._run_dirs_lock = threading.Lock()
         self._client = GoalClient(self, MinRad, self.minrad_action, callback_group=self.callback_group)
@@ -171,9 +175,9 @@ class OptimizerNode(GoalServer):
             request = convert.optimize_request(goal)
             opt = Optimization.from_request(request.pop("experiment"), parent=self.output_directory,
                                             command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}",
-                                            **request)
+                                            policy=self.policy, admit=self.limits.check_optimize, **request)
             experiment = convert.experiment_reference(opt.settings.experiment,
-                                                      "resume" if goal.resume else "experiment")
+                                                      "resume" if goal.resume else "experiment", self.policy)
             run_dir = self._claim(opt.run_dir)
         except RequestError as exc:
             return self.reject(goal_handle, exc)

@@ -56,11 +56,11 @@ class Parameters:
             self._apply[name] = apply
         return value
 
-    def declare_strings(self, name: str, description: str, *, read_only: bool = True) -> list[str]:
-        """A string-array parameter whose default is the empty list: ``-p name:="['/a', '/b']"``.
+    def declare_strings(self, name: str, description: str, *, default=(), read_only: bool = True) -> list[str]:
+        """A string-array parameter (default: the empty list): ``-p name:="['/a', '/b']"``.
         rclpy types ``[]`` as a byte array, so the type is left dynamic and checked here."""
         descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
-        value = list(self.node.declare_parameter(name, [], descriptor).value or [])
+        value = list(self.node.declare_parameter(name, list(default), descriptor).value or [])
         if not all(isinstance(v, str) for v in value):
             raise ValueError(f"parameter {name}: expected a list of strings, got {value!r}")
         return value

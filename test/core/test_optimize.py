@@ -204,7 +204,7 @@ def test_report_and_checkpoint_keep_their_keys(pool, tmp_path):
                            "simulations", "history", "candidates", "stop_reasons", "cancelled", "elapsed",
                            "settings", "run_dir", "report_path", "plots", "landscape", "warnings"}
     assert set(saved) == {"format", "settings", "generations", "evaluations", "simulations", "elapsed",
-                          "candidates", "history", "search_file"}
+                          "candidates", "history"}
     settings = {"method", "budget", "resolution", "sigma0", "popsize", "samples", "iterations", "seed",
                 "max_generations", "max_time", "log_mode", "tie_break", "cma_options", "experiment",
                 "experiment_source"}

@@ -103,16 +103,26 @@ def signal_once_up(args: list[str], ready: str, sig: int, *, after: float = 0.0,
     return code, proc.stderr.read()
 
 
+def allow_files(*directories, custom_systems: bool = False) -> tuple[str, ...]:
+    """Node parameters letting goals load experiment files from ``directories`` (in place of
+    the defaults; the package's config/ stays) and, with ``custom_systems``, name
+    ``module:Class`` system types: what a test's own experiment files need (docs/security.md)."""
+    listed = ", ".join(f"'{Path(d).resolve()}'" for d in directories)
+    return (f"experiment_directories:=[{listed}]", *(["allow_custom_systems:=true"] if custom_systems else []))
+
+
 @contextmanager
-def node_process(module: str, *params: str, stderr_path: Path | None = None, remaps: tuple[str, ...] = ()):
-    """Run ``python -m module --ros-args -p ... -r ...`` and stop it with SIGINT afterwards."""
+def node_process(module: str, *params: str, stderr_path: Path | None = None, remaps: tuple[str, ...] = (),
+                 env: dict[str, str] | None = None):
+    """Run ``python -m module --ros-args -p ... -r ...`` (``env`` added to this process's
+    environment) and stop it with SIGINT afterwards."""
     args = [sys.executable, "-m", module, "--ros-args"]
     for p in params:
         args += ["-p", p]
     for r in remaps:
         args += ["-r", r]
     err = open(stderr_path, "w") if stderr_path else subprocess.DEVNULL  # noqa: SIM115
-    proc = subprocess.Popen(args, cwd=ROOT, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=err)
+    proc = subprocess.Popen(args, cwd=ROOT, env={**os.environ, **(env or {})}, stdout=subprocess.DEVNULL, stderr=err)
     try:
         yield proc
     finally:

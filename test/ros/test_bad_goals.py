@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from robustness_interfaces.action import MinRad
 
-from .nodes import ROOT, goal_client, node_process, send, wait_future
+from .nodes import ROOT, allow_files, goal_client, node_process, send, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(150)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -32,7 +32,8 @@ def session(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bad_goals")
     broken = tmp / "broken.yaml"
     broken.write_text("name: [unclosed\n")
-    with node_process(SERVER, "workers:=2", f"log_directory:={tmp / 'logs'}", stderr_path=tmp / "server.err") as proc:
+    with node_process(SERVER, "workers:=2", f"log_directory:={tmp / 'logs'}", *allow_files(tmp),
+                      stderr_path=tmp / "server.err") as proc:
         context = Context()
         rclpy.init(context=context)
         try:

@@ -18,6 +18,7 @@ from robustness_ros.nodes.goals import GoalClient
 from .nodes import (
     Spinner,
     alive,
+    allow_files,
     children_of,
     go_idle,
     goal_client,
@@ -45,7 +46,7 @@ def core_minrad(**request):
 
 @pytest.fixture
 def server(tmp_path):
-    with node_process(SERVER, "workers:=2", f"log_directory:={tmp_path / 'logs'}",
+    with node_process(SERVER, "workers:=2", f"log_directory:={tmp_path / 'logs'}", *allow_files(tmp_path),
                       stderr_path=tmp_path / "server.err") as proc:
         yield proc
 

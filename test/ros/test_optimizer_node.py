@@ -110,10 +110,11 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_answer(client, core_ref
     first = wait_future(send(client, Optimize.Goal(experiment=EXPERIMENT, max_generations=1, **REQUEST))[1], 150.0)
     assert first.result.success and first.result.generations == 1 and first.result.evaluations == 4
     assert "max_generations" in first.result.message
-    run_dir = str(Path(first.result.report_path).parent)
+    run_dir = Path(first.result.report_path).parent
+    run_id = run_dir.name  # a goal names a run by its directory's name under the node's output_directory
     # two goals resume it at once: one runs it, the other is refused (one goal per run directory)
     feedback = ([], [])
-    goal = Optimize.Goal(resume=run_dir, max_generations=10)
+    goal = Optimize.Goal(resume=run_id, max_generations=10)
     futures = [send(client, goal, feedback=lambda m, k=k: feedback[k].append(m.feedback))[1] for k in (0, 1)]
     results = [wait_future(f, 150.0).result for f in futures]
     k = 0 if results[0].success else 1
@@ -127,10 +128,11 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_answer(client, core_ref
     assert resumed.best_parameters[0] == pytest.approx(core.best_parameters["shape"], abs=1e-12)
     assert (resumed.best_radius_lower, resumed.best_radius_upper) == (core.best_radius, core.best_radius_upper)
     assert resumed.mean_parameters[0] == pytest.approx(core.mean_parameters["shape"], abs=1e-12)
-    assert Path(resumed.report_path).parent == Path(run_dir)
-    for goal, field in ((Optimize.Goal(resume=run_dir, method="grid"), "goal.method"),
-                        (Optimize.Goal(resume=run_dir, seed=4), "goal.seed"),
-                        (Optimize.Goal(resume=run_dir, experiment="pendulum"), "goal.experiment")):
+    assert Path(resumed.report_path).parent == run_dir
+    for goal, field in ((Optimize.Goal(resume=run_id, method="grid"), "goal.method"),
+                        (Optimize.Goal(resume=run_id, seed=4), "goal.seed"),
+                        (Optimize.Goal(resume=run_id, experiment="pendulum"), "goal.experiment"),
+                        (Optimize.Goal(resume=str(run_dir)), "goal.resume: ")):  # a path, not a run id
         rejected = wait_future(send(client, goal)[1], 30.0).result
         assert not rejected.success and rejected.message.startswith(f"goal rejected: {field}"), rejected.message
 

@@ -21,7 +21,18 @@ import yaml
 
 from robustness_interfaces.action import MinRad
 
-from .nodes import ROOT, alive, children_of, goal_client, node_process, send, stop_process, wait_for, wait_future
+from .nodes import (
+    ROOT,
+    alive,
+    allow_files,
+    children_of,
+    goal_client,
+    node_process,
+    send,
+    stop_process,
+    wait_for,
+    wait_future,
+)
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -86,6 +97,7 @@ def tmp(tmp_path_factory):
 @pytest.fixture(scope="module")
 def server(tmp):
     with node_process(SERVER, "workers:=2", f"log_directory:={tmp / 'logs'}", "log_mode:='off'",
+                      *allow_files(tmp, ROOT / "examples"),
                       "simulator_timeout:=60.0", stderr_path=tmp / "server.err") as proc:
         yield proc
     err = (tmp / "server.err").read_text()
@@ -385,7 +397,7 @@ def test_a_server_stopped_or_killed_mid_goal_leaves_no_simulator(tmp, stop):
 
     slow = slow_experiment(tmp, sleep=0.2)
     ns = f"/killed_{stop.name.lower()}"
-    with node_process(SERVER, "workers:=2", "log_mode:='off'", stderr_path=tmp / f"{stop.name}.err",
+    with node_process(SERVER, "workers:=2", "log_mode:='off'", *allow_files(tmp), stderr_path=tmp / f"{stop.name}.err",
                       remaps=(f"__ns:={ns}",)) as server:
         context = Context()
         rclpy.init(context=context)

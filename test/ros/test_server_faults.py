@@ -15,7 +15,7 @@ import pytest
 from robustness_interfaces.action import MinRad
 
 from ..faults import FAULT_FROM, write_faulty
-from .nodes import ROOT, alive, goal_client, node_process, pool_workers, send, wait_for, wait_future
+from .nodes import ROOT, alive, allow_files, goal_client, node_process, pool_workers, send, wait_for, wait_future
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 SERVER = "robustness_ros.nodes.minrad_server"
@@ -32,7 +32,10 @@ def core_minrad(experiment: str, **request):
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("server")
-    with node_process(SERVER, "workers:=2", f"log_directory:={tmp / 'logs'}", stderr_path=tmp / "server.err") as proc:
+    # the tests' own experiment files (in their tmp_path) with the fault-injection system type
+    with node_process(SERVER, "workers:=2", f"log_directory:={tmp / 'logs'}",
+                      *allow_files(tmp_path_factory.getbasetemp(), custom_systems=True),
+                      stderr_path=tmp / "server.err") as proc:
         yield proc
     assert "Traceback" not in (tmp / "server.err").read_text()
 

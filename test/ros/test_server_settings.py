@@ -13,7 +13,7 @@ import pytest
 from robustness_interfaces.action import MinRad
 
 from ..faults import write_faulty
-from .nodes import goal_client, node_process, send, wait_for, wait_future
+from .nodes import allow_files, goal_client, node_process, send, wait_for, wait_future
 from .test_server_faults import SERVER, core_minrad, run_goal, workers_of
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
@@ -25,7 +25,8 @@ def test_server_trial_timeout_turns_a_hung_trial_into_a_failure(ros_context, tmp
     with the reference answer, and the worker is replaced."""
     hang = str(write_faulty(tmp_path, "hang"))
     err = tmp_path / "server.err"
-    with node_process(SERVER, "workers:=2", "trial_timeout:=1.0", stderr_path=err) as proc, \
+    with node_process(SERVER, "workers:=2", "trial_timeout:=1.0", *allow_files(tmp_path, custom_systems=True),
+                      stderr_path=err) as proc, \
             goal_client(ros_context, MinRad, "minrad", "test_timeout_client") as action:
         result = run_goal(action, MinRad.Goal(experiment=hang, samples=4, iterations=4, seed=2, log_mode="off"))
         assert result.success, result.message

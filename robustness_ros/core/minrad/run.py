@@ -20,6 +20,7 @@ from ..logs.writer import RunLog
 from ..model.experiment import Experiment
 from ..model.records import IterationRecord, TrialRecord
 from ..model.registry import robot_description
+from ..model.trust import LoadPolicy
 from .algorithm import minimal_radius
 from .api import attractor_check, refuse_unstable
 from .result import MinRadResult
@@ -47,11 +48,13 @@ class MinRadRun:
 
     @classmethod
     def from_request(cls, experiment: str | Experiment, parameters: Mapping[str, float] | None = None, *,
-                     log_directory: str | None = None, command: str = "", **fields) -> MinRadRun:
-        """Validate a request: the experiment (a name, a path or an :class:`Experiment`),
-        design ``parameters`` and the :class:`MinRadSettings` ``fields`` (None or "" = the
-        experiment's default). Raises :class:`RequestError` naming the field."""
-        exp = request_experiment(experiment)
+                     log_directory: str | None = None, command: str = "", policy: LoadPolicy | None = None,
+                     **fields) -> MinRadRun:
+        """Validate a request: the experiment (a name, a path or an :class:`Experiment`,
+        loaded as ``policy`` allows), design ``parameters`` and the :class:`MinRadSettings`
+        ``fields`` (None or "" = the experiment's default). Raises :class:`RequestError`
+        naming the field."""
+        exp = request_experiment(experiment, policy)
         return cls(exp, design_parameters(exp, parameters), MinRadSettings.for_experiment(exp, **fields),
                    log_directory, command)
 

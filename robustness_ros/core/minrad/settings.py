@@ -16,6 +16,7 @@ from dataclasses import dataclass, fields, replace
 
 from ..model.experiment import LOG_MODES, Experiment, ExperimentError, load_experiment
 from ..model.spaces import SpaceError
+from ..model.trust import LoadPolicy
 from .strategies import STRATEGIES
 
 MAX_ITERATIONS = 40  # 2^-40 of max_radius is below any simulation's resolution
@@ -112,14 +113,15 @@ class MinRadSettings:
         return replace(base, **{k: v for k, v in given.items() if v is not None and not (isinstance(v, str) and not v)})
 
 
-def request_experiment(experiment: str | Experiment) -> Experiment:
-    """The experiment a request names (a name from ``config/`` or a YAML path), or the one given."""
+def request_experiment(experiment: str | Experiment, policy: LoadPolicy | None = None) -> Experiment:
+    """The experiment a request names (a name from ``config/`` or a YAML path, loaded as
+    ``policy`` allows: :mod:`..model.trust`), or the one given."""
     if isinstance(experiment, Experiment):
         return experiment
     if not isinstance(experiment, str) or not experiment:
         raise RequestError("experiment", "is empty; name one of the experiments in config/")
     try:
-        return load_experiment(experiment)
+        return load_experiment(experiment, policy=policy)
     except ExperimentError as exc:
         raise RequestError("experiment", str(exc)) from None
 

@@ -13,13 +13,16 @@ import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from .options import ExperimentError, read_field, reject_unknown
 from .registry import check_system
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
+
+if TYPE_CHECKING:
+    from .trust import LoadPolicy
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 LOG_MODES = ("off", "trials", "failures", "all")
@@ -364,14 +367,21 @@ def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
     return doc
 
 
-def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Experiment:
-    """Load an experiment by name (from :func:`config_dirs`) or path, apply overrides, validate."""
+def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None,
+                    policy: LoadPolicy | None = None) -> Experiment:
+    """Load an experiment by name (from :func:`config_dirs`) or path, apply overrides, validate;
+    ``policy`` (:mod:`.trust`, default: any file, any system type) says what may be loaded."""
     path = Path(name_or_path)
-    if not (path.suffix in (".yaml", ".yml") and path.exists()):
+    is_path = path.suffix in (".yaml", ".yml")
+    if policy is not None and is_path:
+        policy.check_file(path)  # before the file is looked at
+    if not (is_path and path.exists()):
         known = available_experiments()
         if str(name_or_path) not in known:
             raise ExperimentError(f"unknown experiment {str(name_or_path)!r}; available: {sorted(known)}")
         path = known[str(name_or_path)]
+        if policy is not None:
+            policy.check_file(path)
     try:
         with path.open() as fh:
             doc = yaml.safe_load(fh)
@@ -384,6 +394,8 @@ def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | Non
     if overrides:
         doc = apply_overrides(doc if isinstance(doc, dict) else {}, overrides)
     try:
+        if policy is not None:
+            policy.check_document(doc)  # before parsing imports the system's class
         return parse_experiment(doc, source=str(path))
     except ExperimentError as exc:
         raise ExperimentError(f"{path.name}: {exc}") from None

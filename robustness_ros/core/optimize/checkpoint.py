@@ -1,25 +1,34 @@
 """Checkpoints of an optimisation run, so an interrupted run resumes where it stopped.
 
-A run directory holds ``checkpoint.json`` (the :class:`~.settings.OptimizeSettings` and
-the :class:`~.records.OptimizationState`: counters, every evaluated candidate, the
-per-generation history) and ``search-<generation>.pkl`` (the pickled search: grid
-position or the pycma strategy with its random stream). After every generation the new
-pickle is written, then the JSON (through a temporary file and ``os.replace``) naming it,
-then older pickles are removed: a crash at any point leaves a consistent pair.
+A run directory holds ``checkpoint.json``: the :class:`~.settings.OptimizeSettings` and the
+:class:`~.records.OptimizationState` (counters, every evaluated candidate with the point the
+search proposed and the score it was told, the per-generation history). Nothing else: the
+search is not saved but rebuilt on resume by replaying the run, generation by generation,
+from the saved settings (the same seed asks the same points, the same scores told make the
+same state: grid and pycma are deterministic). A replay that does not ask the saved points
+is refused (a changed file, or one from another version of pycma). Loading parses JSON and
+nothing else, so a checkpoint cannot run code; under a goal's :class:`~..model.trust.LoadPolicy`
+the file must be this user's plain file, its experiment may name no custom system type and
+its pycma options no string (pycma evaluates those).
+
+The JSON is written through a temporary file and ``os.replace`` after every generation, so
+a crash at any point leaves the previous or the new checkpoint. Format 1 (a pickled search
+beside the JSON) is refused: unpickling a file can run any code.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import pickle
 from pathlib import Path
-from typing import Any
 
+from ..model.options import ExperimentError
+from ..model.trust import FULL_TRUST, LoadPolicy
 from .records import OptimizationState
+from .search import new_search
 from .settings import OptimizeSettings
 
-FORMAT = 1
+FORMAT = 2
 CHECKPOINT = "checkpoint.json"
 
 
@@ -40,42 +49,64 @@ def has_checkpoint(run_dir: str | os.PathLike) -> bool:
     return (Path(run_dir) / CHECKPOINT).exists()
 
 
-def save(run_dir: str | os.PathLike, settings: OptimizeSettings, state: OptimizationState, search: Any) -> None:
-    """Write the settings and the state after generation ``state.generations``, and the search with it."""
-    run_dir = Path(run_dir)
-    generation = state.generations
-    name = f"search-{generation:05d}.pkl"
-    _atomic_write(run_dir / name, pickle.dumps({"generations": generation, "search": search}))
-    doc = {"format": FORMAT, "settings": settings.to_dict(), **state.to_dict(), "search_file": name}
-    _atomic_write(run_dir / CHECKPOINT, json.dumps(doc, indent=1).encode())
-    for old in run_dir.glob("search-*.pkl"):
-        if old.name != name:
-            old.unlink(missing_ok=True)
+def save(run_dir: str | os.PathLike, settings: OptimizeSettings, state: OptimizationState) -> None:
+    """Write the settings and the state after generation ``state.generations``."""
+    doc = {"format": FORMAT, "settings": settings.to_dict(), **state.to_dict()}
+    _atomic_write(Path(run_dir) / CHECKPOINT, json.dumps(doc, indent=1).encode())
 
 
-def load(run_dir: str | os.PathLike) -> tuple[OptimizeSettings, OptimizationState, Any]:
-    """The saved settings, state and search of a run directory; :class:`CheckpointError` if unusable."""
-    run_dir = Path(run_dir)
+def _read(path: Path, policy: LoadPolicy) -> dict:
     try:
-        doc = json.loads((run_dir / CHECKPOINT).read_text())
+        policy.check_own_file(path)
+        doc = json.loads(path.read_text())
     except FileNotFoundError:
-        raise CheckpointError(f"{run_dir}: no {CHECKPOINT} (not an optimisation run directory)") from None
+        raise CheckpointError(f"{path.parent}: no {CHECKPOINT} (not an optimisation run directory)") from None
+    except ExperimentError as exc:  # the policy's refusal
+        raise CheckpointError(f"{path}: {exc}") from None
     except (OSError, ValueError) as exc:
-        raise CheckpointError(f"{run_dir / CHECKPOINT}: unreadable: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        found = doc.get("format") if isinstance(doc, dict) else None
-        raise CheckpointError(f"{run_dir / CHECKPOINT}: format {found!r}, expected {FORMAT}")
-    try:
-        settings, state = OptimizeSettings.from_dict(doc["settings"]), OptimizationState.from_dict(doc)
-    except (KeyError, TypeError, ValueError) as exc:  # ExperimentError and RequestError are ValueErrors
-        raise CheckpointError(f"{run_dir / CHECKPOINT}: not a complete checkpoint: {exc!r}") from None
-    path = run_dir / str(doc.get("search_file", ""))
-    try:
-        with open(path, "rb") as fh:
-            saved = pickle.load(fh)  # noqa: S301 - our own file in the run directory
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
         raise CheckpointError(f"{path}: unreadable: {exc}") from None
-    if saved.get("generations") != state.generations:
-        raise CheckpointError(f"{path} is from generation {saved.get('generations')} but {CHECKPOINT} from "
-                              f"{state.generations}")
-    return settings, state, saved["search"]
+    found = doc.get("format") if isinstance(doc, dict) else None
+    if found == 1:
+        raise CheckpointError(f"{path}: format 1 (a pickled search, from an earlier version) is not resumed: "
+                              "unpickling a file can run any code; start a new run")
+    if found != FORMAT:
+        raise CheckpointError(f"{path}: format {found!r}, expected {FORMAT}")
+    return doc
+
+
+def load(run_dir: str | os.PathLike, policy: LoadPolicy = FULL_TRUST):
+    """The saved settings, state and (replayed) search of a run directory, as ``policy``
+    allows; :class:`CheckpointError` if unusable."""
+    path = Path(run_dir) / CHECKPOINT
+    doc = _read(path, policy)
+    try:
+        settings_doc = doc["settings"]
+        policy.check_document(settings_doc["experiment_raw"])  # before parsing imports its system
+        policy.check_options(settings_doc.get("cma_options"), "settings.cma_options")
+        settings, state = OptimizeSettings.from_dict(settings_doc), OptimizationState.from_dict(doc)
+    except (KeyError, TypeError, ValueError) as exc:  # ExperimentError and RequestError are ValueErrors
+        raise CheckpointError(f"{path}: not a complete checkpoint: {exc!r}") from None
+    return settings, state, replay(settings, state, where=str(path))
+
+
+def replay(settings: OptimizeSettings, state: OptimizationState, where: str = CHECKPOINT):
+    """The search after the saved generations: a new one from ``settings``, asked and told
+    generation by generation as the run did (the calls the run makes before each ``ask``
+    included); :class:`CheckpointError` when it asks other points than the saved ones."""
+    search = new_search(settings)
+    generations: dict[int, list] = {}
+    for c in state.candidates:
+        generations.setdefault(c.generation, []).append(c)
+    if sorted(generations) != list(range(state.generations)):
+        raise CheckpointError(f"{where}: candidates of generations {sorted(generations)} for "
+                              f"{state.generations} generations")
+    for g in range(state.generations):
+        search.stop()  # the calls Optimization.run makes before each ask, in case they touch pycma's state
+        search.mean()
+        xs = search.ask()
+        saved = generations[g]
+        if len(xs) != len(saved) or any([float(v) for v in x] != c.x for x, c in zip(xs, saved, strict=True)):
+            raise CheckpointError(f"{where}: generation {g}'s candidates are not the points the search proposes "
+                                  "from the saved settings and scores (a changed file, or another pycma version)")
+        search.tell(xs, [float(c.score) for c in saved])
+    return search

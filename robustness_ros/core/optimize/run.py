@@ -34,11 +34,13 @@ from ..evaluation.contract import EvaluationPool
 from ..logs.files import log_file_path
 from ..minrad.settings import RequestError
 from ..model.experiment import Experiment
+from ..model.options import ExperimentError
+from ..model.trust import FULL_TRUST, LoadPolicy
 from . import checkpoint as checkpoint
 from .evaluate import Candidate, Evaluate, PoolEvaluator, optimization_log, parameters_of, score
 from .records import CandidateRecord, GenerationRecord, OptimizationState
 from .result import OptimizationResult, SearchMean, grid_landscape, write_report
-from .search import GRID_BATCH, CmaesSearch, GridSearch
+from .search import CmaesSearch, GridSearch, new_search
 from .settings import RESUME_LIMITS, OptimizeSettings, resolve_optimize
 
 DEFAULT_RUNS_DIR = "out/optimize"  # parent of run directories when none is given
@@ -60,7 +62,7 @@ class Optimization:
         self.run_dir = Path(run_dir)
         self.command = command
         self.state = state if state is not None else OptimizationState()
-        self.search = search if search is not None else self._new_search()
+        self.search = search if search is not None else new_search(settings)
 
     @classmethod
     def create(cls, settings: OptimizeSettings, out: str | Path | None = None, *, parent: str | Path | None = None,
@@ -82,16 +84,28 @@ class Optimization:
     @classmethod
     def from_request(cls, experiment: str | Experiment | None, *, resume: str | Path | None = None,
                      out: str | Path | None = None, parent: str | Path | None = None, command: str = "",
+                     policy: LoadPolicy = FULL_TRUST, admit: Callable[[OptimizeSettings], None] | None = None,
                      **fields) -> Optimization:
         """A new run of a request (``fields`` as for :func:`resolve_optimize`), or with
         ``resume`` the saved run continued; then only the limits (:data:`RESUME_LIMITS`) may be
-        given, and an ``experiment`` named too must be the run's."""
+        given, and an ``experiment`` named too must be the run's. ``policy`` says what the
+        request may load (:mod:`..model.trust`; a goal's resumes a run id under ``parent``);
+        ``admit`` may refuse the settings (raising) before a run directory is made."""
         if resume is None:
-            return cls.create(resolve_optimize(experiment, **fields), out, parent=parent, command=command)
+            settings = resolve_optimize(experiment, policy=policy, **fields)
+            if admit is not None:
+                admit(settings)
+            return cls.create(settings, out, parent=parent, command=command)
         extra = sorted(set(fields) - set(RESUME_LIMITS))
         if extra:
             raise RequestError(extra[0], f"cannot be changed when resuming a run (only {', '.join(RESUME_LIMITS)} can)")
-        opt = cls.resume(resume, command=command, **fields)
+        try:
+            run_dir = policy.run_directory(resume, parent or DEFAULT_RUNS_DIR)
+        except ExperimentError as exc:  # the policy's refusal
+            raise RequestError("resume", str(exc)) from None
+        opt = cls.resume(run_dir, command=command, policy=policy, **fields)
+        if admit is not None:
+            admit(opt.settings)
         if experiment and experiment not in (opt.settings.experiment.name, opt.settings.experiment.source):
             raise RequestError("experiment", f"{experiment!r} is not the resumed run's experiment "
                                              f"{opt.settings.experiment.name!r}")
@@ -99,22 +113,17 @@ class Optimization:
 
     @classmethod
     def resume(cls, run_dir: str | Path, *, budget: int | None = None, max_generations: int | None = None,
-               max_time: float | None = None, command: str = "") -> Optimization:
-        """Continue the run saved in ``run_dir``; the limits may be raised (e.g. a larger budget)."""
+               max_time: float | None = None, command: str = "", policy: LoadPolicy = FULL_TRUST) -> Optimization:
+        """Continue the run saved in ``run_dir`` (its checkpoint read as ``policy`` allows);
+        the limits may be raised (e.g. a larger budget)."""
         try:
-            saved, state, search = checkpoint.load(run_dir)
+            saved, state, search = checkpoint.load(run_dir, policy)
         except checkpoint.CheckpointError as exc:
             raise RequestError("resume", str(exc)) from None
         settings = saved.with_limits(budget=budget, max_generations=max_generations, max_time=max_time)
         if isinstance(search, CmaesSearch):
             search.es.opts["maxfevals"] = settings.budget
         return cls(settings, run_dir, state, search, command)
-
-    def _new_search(self):
-        s = self.settings
-        if s.method == "grid":
-            return GridSearch(list(s.resolution), s.x0, batch=s.popsize or GRID_BATCH)
-        return CmaesSearch(s.x0, s.sigma0, s.seed, popsize=s.popsize, maxfevals=s.budget, options=s.cma_options)
 
     def _limits(self, elapsed: float) -> list[str]:
         s, st = self.settings, self.state
@@ -166,7 +175,7 @@ class Optimization:
                 seed=seed, sigma=sigma, mean_x=None if mean is None else [float(v) for v in mean],
                 mean_parameters=None if mean is None else parameters_of(s.experiment, mean),
                 elapsed=elapsed0 + time.monotonic() - t0)
-            checkpoint.save(self.run_dir, s, st, self.search)
+            checkpoint.save(self.run_dir, s, st)
             if on_generation is not None:
                 on_generation(record)
         if cancelled:

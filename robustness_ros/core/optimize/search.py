@@ -2,7 +2,9 @@
 
 A search proposes a generation of candidates (``ask``), is told their scores (``tell``,
 larger is better) and says when it has nothing more to propose (``stop``). It holds all of
-its state, random stream included, so a pickled search resumes exactly where it stopped.
+its state, random stream included, and is deterministic: a new search from the same
+settings, asked and told the saved scores, is the saved run's search again (how a
+checkpoint resumes, :mod:`.checkpoint`).
 
 - :class:`GridSearch`: every node of a ``resolution[0] x ... x resolution[m-1]`` grid
   (``linspace(0, 1, r)`` per dimension; ``r = 1`` keeps that parameter at its default), in
@@ -10,9 +12,9 @@ its state, random stream included, so a pickled search resumes exactly where it 
 - :class:`CmaesSearch`: pycma's ``CMAEvolutionStrategy`` with its documented defaults
   (popsize ``4 + floor(3 ln m)`` unless set, bounds ``[0, 1]`` by pycma's boundary
   handling). pycma's ``seed`` option seeds numpy's *global* generator (and 0 means "from
-  the clock"): that stream is shared by every optimisation in a process and not part of a
-  pickled strategy. So the strategy gets its own ``RandomState(seed)`` through pycma's
-  ``randn`` option instead; it lives in the pickle and resumes bit-identically.
+  the clock"): that stream is shared by every optimisation in a process. So the strategy
+  gets its own ``RandomState(seed)`` through pycma's ``randn`` option instead, and a replay
+  from the same seed draws the same points.
   Flat fitness: R* is quantised (steps of ``max_radius 2^-n_i``), so a generation whose
   candidates share one value is a plateau of the estimate, not convergence; pycma's default
   ``tolflatfitness = 1`` ends the run after two such generations. Here ``tolflatfitness``
@@ -40,6 +42,14 @@ MAXSTD_BOUNDRANGE = 1 / 3  # pycma's default step-size cap relative to the bound
 def default_popsize(dim: int) -> int:
     """pycma's default population size ``4 + floor(3 ln dim)``."""
     return 4 + int(3 * math.log(dim))
+
+
+def new_search(settings):
+    """The search an optimisation's settings (:class:`~.settings.OptimizeSettings`) start with."""
+    s = settings
+    if s.method == "grid":
+        return GridSearch(list(s.resolution), s.x0, batch=s.popsize or GRID_BATCH)
+    return CmaesSearch(s.x0, s.sigma0, s.seed, popsize=s.popsize, maxfevals=s.budget, options=s.cma_options)
 
 
 class GridSearch:

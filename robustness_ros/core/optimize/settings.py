@@ -18,6 +18,7 @@ import numpy as np
 
 from ..minrad.settings import MinRadSettings, RequestError, request_experiment
 from ..model.experiment import Experiment, parse_experiment
+from ..model.trust import LoadPolicy
 from .search import default_popsize
 
 METHODS = ("cmaes", "grid")
@@ -110,11 +111,12 @@ def resolve_optimize(
     resolution: int | Sequence[int] | None = None, sigma0: float | None = None, popsize: int | None = None,
     samples: int | None = None, iterations: int | None = None, seed: int | None = None,
     max_generations: int | None = None, max_time: float | None = None, log_mode: str | None = None,
-    tie_break: bool = False, cma_options: Mapping[str, Any] | None = None,
+    tie_break: bool = False, cma_options: Mapping[str, Any] | None = None, policy: LoadPolicy | None = None,
 ) -> OptimizeSettings:
     """Validate a request; ``None`` fields take the experiment's ``optimize``/``minrad``/``log``
-    defaults. Raises :class:`RequestError` naming the first invalid field."""
-    exp = request_experiment(experiment)
+    defaults (the experiment loaded as ``policy`` allows: :mod:`..model.trust`). Raises
+    :class:`RequestError` naming the first invalid field."""
+    exp = request_experiment(experiment, policy)
     minrad = MinRadSettings.for_experiment(exp, samples=samples, iterations=iterations, log_mode=log_mode)
     dim = exp.parameters.dim
     if dim == 0:
