@@ -162,10 +162,11 @@ def test_a_changed_checkpoint_is_refused(run_of, tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(checkpoint.CheckpointError, match="generation 0's candidates are not the points"):
         checkpoint.load(run_of)
-    # strings in pycma options (pycma evaluates them) and custom system types: data only from a goal
-    marker = tmp_path / "evaluated"
+    # strings in pycma options (pycma evaluates them: this one would never end) and custom system
+    # types: data only from a goal
+    marker = tmp_path / "imported"
     doc = json.loads(saved)
-    doc["settings"]["cma_options"] = {"popsize": f"__import__('os').system('touch {marker}') or 4"}
+    doc["settings"]["cma_options"] = {"popsize": "10**10**10"}
     path.write_text(json.dumps(doc))
     with pytest.raises(checkpoint.CheckpointError, match="cma_options: only numbers"):
         checkpoint.load(run_of, LoadPolicy.for_goals([]))

@@ -12,7 +12,8 @@ A ROS goal comes from whoever reaches the node's DDS domain, so the nodes pass
   the operator allows it), checked before anything is imported;
 - resuming only a run id: a directory directly inside the runs directory, not a symlink,
   owned by this process's user, whose checkpoint is a plain file of this user and holds no
-  string among its pycma options (pycma evaluates those as Python).
+  string among its pycma options (pycma evaluates those as expressions: its word filter stops
+  imports, not ``10**10**10``).
 
 A refusal is a :class:`NotAllowed` (an :class:`ExperimentError`, so every caller that names
 a request's ``experiment`` field on a bad experiment names it on this too); its message says
@@ -135,7 +136,7 @@ class LoadPolicy:
 
     def check_options(self, options, where: str) -> None:
         """Under ``runs_only``: refuse strings anywhere in ``options`` (pycma evaluates a
-        string option as a Python expression)."""
+        string option as an expression, e.g. one that never ends)."""
         if not self.runs_only:
             return
 
@@ -148,7 +149,7 @@ class LoadPolicy:
 
         if options is not None and (not isinstance(options, Mapping) or
                                     any(strings(v) for v in options.values())):
-            raise NotAllowed(f"{where}: only numbers are resumed from a goal (pycma evaluates strings as code)")
+            raise NotAllowed(f"{where}: only numbers are resumed from a goal (pycma evaluates strings)")
 
 
 FULL_TRUST = LoadPolicy()
