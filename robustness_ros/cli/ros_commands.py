@@ -260,7 +260,8 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--generations", dest="max_generations", type=int)
     p.add_argument("--backend", choices=("ros",), help="ros: each candidate's trials run on simulator_node "
                    "processes the minrad server spawns with that candidate's design")
-    p.add_argument("--resume", metavar="DIR", help="run directory of an interrupted optimisation to continue")
+    p.add_argument("--resume", metavar="RUN_ID", help="run id (the name of its run directory under the optimizer "
+                   "node's output_directory) of an interrupted optimisation to continue")
     p.add_argument("--action", default="optimize", help="the Optimize action's name")
     p.add_argument("--timeout", type=float, default=86400.0, help="cancel the goal after this many seconds")
     p.add_argument("--json", action="store_true", help="print the result message as JSON")

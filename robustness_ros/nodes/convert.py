@@ -198,7 +198,8 @@ def experiment_reference(experiment: Experiment, field: str = "resume", policy: 
         except ExperimentError:
             pass
     raise RequestError(field, f"the run's experiment {experiment.name!r} is not one the minrad server can load "
-                              "as it was (was it changed, or made with --set overrides?)")
+                              "as it was (was it changed, made with --set overrides, or is its file outside "
+                              "the node's experiment_directories?)")
 
 
 def candidate_goal(candidate: Candidate, experiment: str, settings: MinRadSettings, log_mode: str,

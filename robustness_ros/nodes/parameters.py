@@ -60,10 +60,10 @@ class Parameters:
         """A string-array parameter (default: the empty list): ``-p name:="['/a', '/b']"``.
         rclpy types ``[]`` as a byte array, so the type is left dynamic and checked here."""
         descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
-        value = list(self.node.declare_parameter(name, list(default), descriptor).value or [])
-        if not all(isinstance(v, str) for v in value):
+        value = self.node.declare_parameter(name, list(default), descriptor).value
+        if isinstance(value, str) or not all(isinstance(v, str) for v in list(value or [])):  # a str: not its chars
             raise ValueError(f"parameter {name}: expected a list of strings, got {value!r}")
-        return value
+        return list(value or [])
 
     def live(self) -> list[str]:
         """The parameters this node applies when set."""

@@ -128,6 +128,7 @@ def test_replay_node_on_broken_logs_exits_2_with_one_line(tmp_path):
 
 @pytest.mark.parametrize("params, word", [(["workers:=0"], "workers"), (["workers:=two"], "workers"),
                                           (["log_mode:=off"], "log_mode"), (["backend:=cluster"], "backend"),
+                                          (["experiment_directories:=/"], "experiment_directories"),  # not a list
                                           (["backend:=ray", "ray_address:=127.0.0.1:9"], "127.0.0.1:9")])
 def test_server_with_a_bad_parameter_exits_2_with_one_line(params, word):
     args = [a for p in params for a in ("-p", p)]
