@@ -25,6 +25,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
   <!-- cma, mcap and mcap-ros2-support have no rosdep key: they are pip requirements in setup.py
        (install_requires), installed with pip as the README says. -->
 

@@ -261,7 +261,7 @@ def test_drop_starts_higher_and_tilted_and_a_big_drop_fails():
 
 
 def system_plan(system, values):
-    from robustness_ros.core.systems.bullet.disturbances import Disturbance
+    from robustness_ros.core.systems.disturbances import Disturbance
 
     return Disturbance.from_vector(system.space, np.array(values, float), system.settings, system.dt)
 

@@ -26,11 +26,10 @@ import pybullet
 
 from ...model.experiment import Experiment
 from ...model.options import Option
+from ..disturbances import KINDS, Disturbance
+from ..urdf import resolve_urdf, robot_description
 from .base_system import BulletSystem
-from .description import robot_description
-from .disturbances import KINDS, Disturbance
 from .robot import Dynamics, Robot
-from .world import resolve_urdf
 
 SETTINGS = {
     "urdf": Option("pendulum.urdf", str, doc="pendulum URDF with a link named 'bob'"),

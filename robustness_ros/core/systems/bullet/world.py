@@ -10,25 +10,12 @@ positions, velocities and contacts but not what was set through
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 import pybullet
-import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from ..urdf import resolve_urdf
 from .quiet import quiet_c_output
-
-
-def resolve_urdf(name: str) -> str:
-    """A URDF path: absolute, this package's ``urdf/`` (source tree or installed share), or
-    ``pybullet_data`` (in that order)."""
-    from ...model.experiment import share_dirs
-
-    places = share_dirs("urdf")
-    for candidate in [Path(name), *(d / name for d in places), Path(pybullet_data.getDataPath()) / name]:
-        if candidate.is_file():
-            return str(candidate)
-    raise FileNotFoundError(f"URDF {name!r} is neither a file, in {[str(d) for d in places]} nor in pybullet_data")
 
 
 class BulletWorld:

@@ -1,10 +1,11 @@
-"""Disturbance kinds of the pybullet systems and how a disturbance vector becomes one
-trial's forcing.
+"""Disturbance kinds of the physics-engine systems (pybullet, MuJoCo) and how a disturbance
+vector becomes one trial's forcing.
 
 Each dimension of an experiment's D has a ``kind`` (see :data:`KINDS`); an experiment
 combines any of the kinds its system supports, and dimensions of the same kind add up.
 Initial-state kinds change the settled state at t = 0; forcing kinds act for a duration
-from ``system.settings`` (pybullet forces last one step, so they are re-applied every step).
+from ``system.settings`` (an engine's applied forces last one step, so they are re-applied
+every step).
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...model.experiment import ExperimentError
-from ...model.spaces import DisturbanceSpace
+from ..model.experiment import ExperimentError
+from ..model.spaces import DisturbanceSpace
 
 KINDS: dict[str, str] = {
     "push_x": "N, force on the base centre of mass along world x for push_duration s",
