@@ -42,7 +42,8 @@ def same_pose(a, b, atol=1e-6):
     return np.allclose(d[:3], 0, atol=atol) and abs(abs(d[6]) - 1.0) < atol
 
 
-@pytest.mark.parametrize("name, disturbance", [("bullet_pendulum", [1.0, 0.5]), ("laikago_push", [250.0, -80.0])])
+@pytest.mark.parametrize("name, disturbance", [("bullet_pendulum", [1.0, 0.5]), ("laikago_push", [250.0, -80.0]),
+                                             ("laikago_push_mujoco", [250.0, -80.0])])
 def test_link_transforms_follow_the_urdf_joints(name, disturbance):
     exp = load_experiment(name)
     system = build_system(exp)

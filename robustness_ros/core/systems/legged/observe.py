@@ -35,6 +35,15 @@ def euler_from_quaternion(x, y, z, w):
     return roll, np.arcsin(s), yaw
 
 
+def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """The unit quaternion ``(x, y, z, w)`` of roll, pitch, yaw (the inverse of :func:`euler_from_quaternion`)."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy)
+
+
 @njit(cache=True, inline="always")
 def upright_distance(base, joint_speed, ref, scale):
     """How far from upright and at rest (< 1 inside): ``ref`` = settled ``(z, roll, pitch)``,

@@ -1,0 +1,60 @@
+name: laikago_push_mujoco
+description: >
+  laikago_push on the MuJoCo engine (docs/engines.md), otherwise the same experiment:
+  Laikago standing under PD joint torques (kp in N m/rad, kd in N m s/rad) on flat ground,
+  pushed at the trunk for 0.1 s by a horizontal force (push_x, push_y). Robust = does not tip
+  over and comes back upright and at rest (base height, roll, pitch near the settled ones,
+  base and joints still) wherever its feet ended up; tipped = base too low, roll or pitch
+  beyond 0.8 rad, or anything but the feet on the ground.
+system:
+  type: laikago
+  dt: 0.002   # 1/500 s: explicit PD torques at kp 300, kd 8 are stable here (not at 1/240, docs/bullet.md)
+  t_max: 4.0
+  settings:
+    engine: mujoco         # the same experiment as laikago_push, simulated by MuJoCo
+    control_mode: torque   # tau = kp (q* - q) - kd q', clipped to max_force
+    kp: 300.0     # N m/rad
+    kd: 8.0       # N m s/rad
+    max_force: 40.0   # N m
+    recovery: upright                # upright and at rest in any stance (the feet may have moved)
+    upright_height_tolerance: 0.03   # m, base height back within this of the settled one
+    upright_tilt_tolerance: 0.1      # rad, roll and pitch back within this of the settled ones
+    rest_speed: 0.03                 # m/s, base speed below this
+    rest_angular_speed: 0.2          # rad/s, base angular speed below this
+    rest_joint_speed: 0.2            # rad/s, every joint speed below this
+    hip_angle: 0.67
+    knee_angle: -1.25
+    push_duration: 0.1
+attractor:
+  type: fixed_point
+  coordinates: [base_z, roll, pitch, base_vx, base_vy, base_vz]
+  eps: 0.01
+  window: 0.3
+  settle_time: 8.0
+  expected: [0.346, 0.0, 0.0, 0.0, 0.0, 0.0]   # standing: trunk 0.35 m up, level, at rest
+  expected_tolerance: 0.03
+failure:
+  min_base_height: 0.2
+  max_roll: 0.8
+  max_pitch: 0.8
+  non_foot_contact: true
+disturbances:
+  - {name: push_x, kind: push_x, lower: -300.0, upper: 300.0, unit: N}
+  - {name: push_y, kind: push_y, lower: -300.0, upper: 300.0, unit: N}
+parameters:
+  - {name: kp, lower: 150.0, upper: 450.0, default: 300.0, unit: N m/rad}
+  - {name: foot_friction, lower: 0.4, upper: 1.2, default: 1.0}
+  - {name: knee_angle, lower: -1.6, upper: -1.2, default: -1.25, unit: rad}   # straighter legs tip over while settling under torque PD
+minrad:
+  samples: 16
+  iterations: 6
+  max_radius: 1.0
+  seed: 0
+  workers: 2
+optimize:
+  method: cmaes
+  budget: 24
+  resolution: 3
+log:
+  mode: all
+  decimation: 4
