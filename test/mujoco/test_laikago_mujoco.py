@@ -5,6 +5,7 @@ one-by-one trials, determinism over worker processes, and the experiment files."
 
 import functools
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -201,3 +202,36 @@ def test_mujoco_experiment_is_its_pybullet_twin_with_the_engine_set(name):
 def test_bad_settings_are_named(overrides, field):
     with pytest.raises(ExperimentError, match=field.replace(".", r"\.")):
         build_system(load_experiment("laikago_push_mujoco", overrides))
+
+
+def test_log_carries_tf_and_robot_description_read_by_rosbags(tmp_path):
+    """A minRad run on the MuJoCo engine logs the URDF (/robot_description, its meshes resolved)
+    and every recorded step's link frames (/tf, world -> chassis -> every link), read back with
+    rosbags; composed, the first frame is the settled robot standing on its toes."""
+    import xml.etree.ElementTree as ET
+
+    from rosbags.highlevel import AnyReader
+
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
+    from robustness_ros.core.model.frames import parent_indices, world_frames
+
+    with SerialPool() as pool:
+        result = MinRadRun.from_request("laikago_push_mujoco", samples=2, iterations=1, seed=0,
+                                        log_directory=str(tmp_path)).execute(pool)
+    with AnyReader([Path(result.log_path)]) as reader:
+        msgs = [(c.topic, reader.deserialize(raw, c.msgtype)) for c, _, raw in reader.messages()]
+    urdf = ET.fromstring(next(m.data for topic, m in msgs if topic == "/robot_description"))
+    links = {link.get("name") for link in urdf.iter("link")}
+    tfs = [m for topic, m in msgs if topic == "/tf"]
+    assert tfs
+    first = tfs[0].transforms
+    assert first[0].header.frame_id == "world" and first[0].child_frame_id == "chassis"
+    assert {x.child_frame_id for x in first} == links
+    names = [x.child_frame_id for x in first]
+    rel = np.array([[[x.transform.translation.x, x.transform.translation.y, x.transform.translation.z,
+                      x.transform.rotation.x, x.transform.rotation.y, x.transform.rotation.z, x.transform.rotation.w]
+                     for x in first]])
+    world = world_frames(rel, parent_indices(names, [x.header.frame_id for x in first]))[0]
+    toes = [i for i, n in enumerate(names) if n.startswith("toe")]
+    assert 0.3 < world[0, 2] < 0.4 and np.all(np.abs(world[toes, 2] - 0.03) < 0.01)   # toe spheres, r = 3 cm

@@ -150,13 +150,14 @@ def test_design_parameter_takes_effect_at_reset(pendulum_sim):
     assert response.outcome.recovered == changed.recovered
 
 
-def test_wrench_push_runs_a_trial_on_the_quadruped_shown_in_tf(ros_context, tmp_path):
+@pytest.mark.parametrize("experiment", ["laikago_push", "laikago_push_mujoco"])
+def test_wrench_push_runs_a_trial_on_the_quadruped_shown_in_tf(ros_context, tmp_path, experiment):
     """A push far outside D runs (with a warning naming the dimension); the robot is on /tf
-    and robot_description, which a subscriber joining late still gets."""
+    and robot_description, which a subscriber joining late still gets; on both engines."""
     from tf2_msgs.msg import TFMessage
 
     err = tmp_path / "sim.err"
-    with node_process(NODE, "experiment:=laikago_push", "rate:=50.0", "real_time_factor:=0.0", stderr_path=err):
+    with node_process(NODE, f"experiment:={experiment}", "rate:=50.0", "real_time_factor:=0.0", stderr_path=err):
         probe = Probe(ros_context)
         tf: list[TFMessage] = []
         probe.node.create_subscription(TFMessage, "tf", tf.append, 100)

@@ -57,8 +57,8 @@ SETTINGS = {
     "torque_duration": Option(0.2, float, positive=True, doc="s, how long joint_torque acts"),
     "solver_iterations": Option(50, int, positive=True, doc="pybullet constraint-solver iterations per step"),
     "substeps": Option(1, int, positive=True, doc="pybullet sub-steps per step of system.dt"),
-    "mujoco_integrator": Option("implicitfast", str, choices=("euler", "implicit", "implicitfast", "rk4"),
-                                doc="MuJoCo integrator (implicitfast: joint and actuator damping implicit)"),
+    "mujoco_integrator": Option("euler", str, choices=("euler", "implicit", "implicitfast", "rk4"),
+                                doc="MuJoCo integrator (euler: the servo's PD explicit, as pybullet's; docs/engines.md)"),
     "mujoco_cone": Option("pyramidal", str, choices=("pyramidal", "elliptic"), doc="MuJoCo friction cone"),
     "mujoco_threads": Option(1, int, positive=True, doc="threads a batch of MuJoCo trials runs on"),
 }

@@ -9,7 +9,9 @@ sensors the fall predicate reads; the design applied to the compiled model.
 - Each actuated joint gets a position servo written as an affine bias,
   ``tau = kp q* - kp q - kd q'`` clipped to ``max_force``: the explicit PD of the pybullet
   engine, with no control input (the standing pose is a model constant), so a trial's only
-  inputs are its disturbance's forces. ``implicitfast`` integrates the ``kd`` term implicitly.
+  inputs are its disturbance's forces. The default integrator (``euler``) applies it
+  explicitly, as pybullet does; ``implicitfast`` would integrate the ``kd`` term implicitly
+  (measured less accurate at the experiments' step, docs/engines.md).
 - A ``contact`` sensor per non-foot link (matched against the floor) counts its contacts.
 
 State vectors are MuJoCo's ``mjSTATE_FULLPHYSICS`` (time, qpos, qvel); :attr:`LeggedModel.layout`
