@@ -18,7 +18,6 @@ import argparse
 import functools
 import os
 import re
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -50,18 +49,15 @@ def minrad_cli(experiment: str, extra: list[str]) -> tuple[float, int, str]:
                               "--log-dir", logs, *extra], capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t0
     run = int(re.search(r"simulations\s+\d+ counted, (\d+) run", out.stdout)[1])
-    upper = next(line for line in out.stdout.splitlines() if line.startswith("upper end")).split(None, 2)[2]
+    upper = next(line for line in out.stdout.splitlines() if line.startswith("upper end")).split("R* <= ", 1)[1]
     return wall, run, upper
 
 
 def per_trial(system, disturbances: np.ndarray) -> tuple[float, list]:
-    """Median wall seconds of one trial and the results, trials run one at a time."""
-    walls, results = [], []
-    for d in disturbances:
-        t0 = time.perf_counter()
-        results.append(system.run_trial(d))
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), results
+    """Mean wall seconds of one trial and the results, trials run one at a time."""
+    t0 = time.perf_counter()
+    results = [system.run_trial(d) for d in disturbances]
+    return (time.perf_counter() - t0) / len(disturbances), results
 
 
 def bare_mujoco(system, push: np.ndarray, steps: int, data: mujoco.MjData) -> None:
@@ -118,7 +114,7 @@ def main(argv=None) -> None:
     pb = build_system(load_experiment("laikago_push"))
     trials = grid(mj, n)
     mj.run_batch(trials[:2])                    # compiled code loaded before timing
-    print(f"2. per trial, a {n}x{n} grid of laikago_push trials, one at a time (median)")
+    print(f"2. per trial, a {n}x{n} grid of laikago_push trials, one at a time (mean)")
     t_mj, r_mj = per_trial(mj, trials)
     t_pb, r_pb = per_trial(pb, trials)
     t0 = time.perf_counter()

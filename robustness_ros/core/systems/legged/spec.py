@@ -60,6 +60,8 @@ SETTINGS = {
     "mujoco_integrator": Option("euler", str, choices=("euler", "implicit", "implicitfast", "rk4"),
                                 doc="MuJoCo integrator (euler: the servo's PD explicit, as pybullet's; docs/engines.md)"),
     "mujoco_cone": Option("pyramidal", str, choices=("pyramidal", "elliptic"), doc="MuJoCo friction cone"),
+    "mujoco_noslip_iterations": Option(0, int, nonneg=True,
+                                       doc="MuJoCo's no-slip solver iterations (0: off; soft contacts creep)"),
     "mujoco_threads": Option(1, int, positive=True, doc="threads a batch of MuJoCo trials runs on"),
 }
 

@@ -54,7 +54,8 @@ class MujocoLaikago(LeggedSpec, SettledSystem):
         st = self.settings
         self.robot = LeggedModel.load(resolve_urdf(st["urdf"]))
         self.layout = LeggedLayout.from_names(self.robot.joint_names, self.robot.link_names, st)
-        self.robot.compile(self.dt, self.gravity, st["mujoco_integrator"], st["mujoco_cone"], self.layout.foot_links)
+        self.robot.compile(self.dt, self.gravity, st["mujoco_integrator"], st["mujoco_cone"], self.layout.foot_links,
+                           st["mujoco_noslip_iterations"])
         self.check_coordinates()
         self._coords = np.array([self.coordinate_names().index(c) for c in self.coordinates], dtype=np.int64)
         self.engine = MujocoBatch(self.robot, st["mujoco_threads"])

@@ -89,10 +89,12 @@ class LeggedModel:
     def load(cls, urdf_path: str) -> LeggedModel:
         return cls(urdf_spec(urdf_path))
 
-    def compile(self, dt: float, gravity: float, integrator: str, cone: str, feet: Sequence[str]) -> mujoco.MjModel:
+    def compile(self, dt: float, gravity: float, integrator: str, cone: str, feet: Sequence[str],
+                noslip_iterations: int = 0) -> mujoco.MjModel:
         """Add the floor, the actuators and the non-foot contact sensors; compile."""
         spec = self.spec
         spec.option.timestep = dt
+        spec.option.noslip_iterations = noslip_iterations
         spec.option.gravity = [0.0, 0.0, -gravity]
         spec.option.integrator = INTEGRATORS[integrator]
         spec.option.cone = CONES[cone]
