@@ -103,7 +103,7 @@ IMPORT_KEYS = {
     "numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm",
     "numba": "python3-numba",  # rosdep has no -pip key for it; requirements.lock pins the tested 0.68.1
     "pybullet": "python3-pybullet-pip", "pybullet_data": "python3-pybullet-pip",
-    "pybullet_utils": "python3-pybullet-pip",
+    "pybullet_utils": "python3-pybullet-pip", "mujoco": "python3-mujoco-pip",
 }
 # imports with no rosdep key -> the pip requirement of setup.py (PIP_ONLY, install_requires) that provides them
 PIP_IMPORTS = {"cma": "cma", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
@@ -148,5 +148,5 @@ def test_every_third_party_import_is_declared():
                     missing.setdefault(f"package.xml: {IMPORT_KEYS.get(name, name)}", str(path.relative_to(ROOT)))
     assert not missing, f"imports not declared: {missing}"
     requirements = (ROOT / "requirements.in").read_text()
-    for pip_name in ("pybullet", "numpy", "numba", "pyyaml", "matplotlib", "tqdm", *pip_only):
+    for pip_name in ("pybullet", "mujoco", "numpy", "numba", "pyyaml", "matplotlib", "tqdm", *pip_only):
         assert re.search(rf"^{re.escape(pip_name)}\b", requirements, re.M), f"{pip_name} missing from requirements.in"

@@ -2,4 +2,11 @@
 URDF compiled with a free base, a floor, PD servos and contact sensors (:mod:`.model`), batches
 of trials rolled out in chunks and decided by compiled code (:mod:`.batch`, :mod:`.kernel`), and
 the Laikago system on top (:mod:`.laikago`). docs/engines.md compares it with pybullet.
+
+Nothing here renders: unless ``MUJOCO_GL`` says otherwise, ``mujoco`` is imported without its
+OpenGL context (its search for a GL library costs ~0.6 s in every process that imports it).
 """
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "disable")
