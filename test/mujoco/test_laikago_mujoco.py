@@ -235,3 +235,34 @@ def test_log_carries_tf_and_robot_description_read_by_rosbags(tmp_path):
     world = world_frames(rel, parent_indices(names, [x.header.frame_id for x in first]))[0]
     toes = [i for i, n in enumerate(names) if n.startswith("toe")]
     assert 0.3 < world[0, 2] < 0.4 and np.all(np.abs(world[toes, 2] - 0.03) < 0.01)   # toe spheres, r = 3 cm
+
+
+def test_shared_attitude_math_is_pybullets():
+    """The legged layer's roll, pitch, yaw (both engines' predicates read them) against
+    pybullet's own conversions, over random attitudes."""
+    import pybullet
+
+    from robustness_ros.core.systems.legged.observe import euler_from_quaternion, quaternion_from_euler
+
+    rng = np.random.default_rng(0)
+    for q in rng.normal(size=(200, 4)):
+        q /= np.linalg.norm(q)
+        np.testing.assert_allclose(euler_from_quaternion(*q), pybullet.getEulerFromQuaternion(q), atol=1e-9)
+    for rpy in rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi], size=(200, 3)):
+        np.testing.assert_allclose(quaternion_from_euler(*rpy), pybullet.getQuaternionFromEuler(rpy), atol=1e-12)
+
+
+def test_a_diverging_trial_is_nan_and_writes_no_mujoco_log(push, tmp_path, monkeypatch):
+    """MuJoCo resets a diverged simulation to its initial state; the trial says ``nan`` (not
+    a fall of the reset robot) and MuJoCo's warning goes to the logger, not to a file."""
+    from robustness_ros.core.dynamics.recovery import NAN
+    from robustness_ros.core.systems.mujoco.batch import run_trials
+
+    monkeypatch.chdir(tmp_path)
+    lay = push.robot.layout
+    for column in (lay.joint_qvel[0], lay.qvel + 3):
+        start = push._start.copy()
+        start[column] = 1e12
+        out = run_trials(push.engine, push._rule, start[None], lambda active, first, nstep: None, np.zeros(1))[0]
+        assert out.code == NAN and out.steps <= 1
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -74,11 +74,13 @@ class MujocoBatch:
 
 @dataclass(frozen=True)
 class Rule:
-    """What :func:`.kernel.decide_chunk` compares against: ``upright`` (the upright distance
+    """What :func:`.kernel.decide_chunk` compares against: the clock of a trial's start ``t0``,
+    ``upright`` (the upright distance
     with ``ref3`` settled z, roll, pitch and ``scale``) or the ``coords`` of the observation;
     the fall ``limits``, ``state_limit``, whether non-foot contacts fail, the attractor
     ``target`` (``angular``, ``phase_free``) and the recovery rule's ``params``."""
 
+    t0: float
     dt: float
     max_steps: int
     upright: bool
@@ -126,7 +128,7 @@ def run_trials(engine: BatchEngine, rule: Rule, starts: np.ndarray, forcing: For
     offsets = np.array([layout.time, layout.qpos, layout.qvel], dtype=np.int64)
 
     def decide(states, contacts, active, first):
-        decide_chunk(states, contacts, active, first, rule.dt, offsets, layout.joint_qpos, layout.joint_qvel,
+        decide_chunk(states, contacts, active, first, rule.t0, rule.dt, offsets, layout.joint_qpos, layout.joint_qvel,
                      rule.upright, rule.coords, rule.ref3, rule.scale, rule.limits, rule.state_limit,
                      rule.use_contacts, rule.target, rule.angular, rule.phase_free, rule.params, converge_from,
                      codes, steps, inside, outside, last, last_finite)

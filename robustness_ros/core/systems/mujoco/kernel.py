@@ -6,8 +6,9 @@ no Python per step.
 ``states[a, t]`` is trial ``active[a]``'s state after step ``first + t`` (``t = 0`` of the first
 call is the disturbed start itself); ``contacts[a, t]`` are its non-foot contact counts from the
 collision detection of that step (pybullet's contact manifold lags the same way). A state is
-finite when its base is within ``failure.state_limit`` and its clock says it was stepped (an
-engine that resets a diverged simulation restarts its clock).
+finite when its base is within ``failure.state_limit``, its joints are finite and its clock
+reads ``t0 + k dt``: MuJoCo resets a diverged simulation to its initial state and clock (a
+trial starts at the settled state's clock, seconds after 0, so a reset never passes for a step).
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def observe_states(states, qpos, qvel, joint_qpos, joint_qvel):
 
 
 @njit(cache=True)
-def decide_chunk(states, contacts, active, first, dt, layout, joint_qpos, joint_qvel, upright, coords, ref3,
+def decide_chunk(states, contacts, active, first, t0, dt, layout, joint_qpos, joint_qvel, upright, coords, ref3,
                  scale, limits, state_limit, use_contacts, target, angular, phase_free, rule, converge_from,
                  codes, steps, inside, outside, last, last_finite):
     """Decide each active trial over its chunk; the per-trial arrays (``codes`` ... ``last_finite``,
@@ -70,9 +71,9 @@ def decide_chunk(states, contacts, active, first, dt, layout, joint_qpos, joint_
             k = first + t
             s = states[a, t]
             fastest = observe_state(s, qpos, qvel, joint_qpos, joint_qvel, obs)
-            finite = within_limit(obs[:12], state_limit) and abs(s[time] - k * dt) < 0.5 * dt
+            finite = within_limit(obs[:12], state_limit) and abs(s[time] - (t0 + k * dt)) < 0.5 * dt
             for j in range(joint_qpos.shape[0]):
-                if not np.isfinite(obs[12 + j]):
+                if not (np.isfinite(obs[12 + j]) and np.isfinite(s[joint_qvel[j]])):
                     finite = False
             failure = 0
             if finite:

@@ -95,7 +95,7 @@ class MujocoLaikago(LeggedSpec, SettledSystem):
     def settle(self) -> Attractor:
         """Stand the robot in its pose 1 mm above the floor and step it until its generalized
         velocities show a fixed point (then polished); that state starts every trial."""
-        m, d, lay = self.robot.model, self.robot.data, self.robot.layout
+        m, d = self.robot.model, self.robot.data
         mujoco.mj_resetData(m, d)
         base = self.robot.base_qposadr
         d.qpos[base:base + 7] = [0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]
@@ -109,7 +109,6 @@ class MujocoLaikago(LeggedSpec, SettledSystem):
         found = settle_fixed_point(lambda: d.qvel.copy(), advance, self.dt, self.eps, self.window_steps,
                                    self.settle_steps)
         start = self.robot.get_state(d)
-        start[lay.time] = 0.0                                # trials count time from their start
         obs = self.observe(start)[0]
         if found is None:
             raise self.settle_failed(obs[self._coords])
@@ -125,7 +124,8 @@ class MujocoLaikago(LeggedSpec, SettledSystem):
         else:
             target, rule = self.recovery()
         ref, angular, phase_free = target.target()
-        return Rule(dt=self.dt, max_steps=self.max_steps, upright=self._upright, coords=self._coords,
+        return Rule(t0=float(self._start[self.robot.layout.time]), dt=self.dt, max_steps=self.max_steps,
+                    upright=self._upright, coords=self._coords,
                     ref3=settled[2:5].copy(), scale=upright_scale(self.settings), limits=fall_limits(self.failure),
                     state_limit=self.failure["state_limit"], use_contacts=bool(self.failure["non_foot_contact"]),
                     target=ref, angular=angular, phase_free=phase_free, params=rule.params())
