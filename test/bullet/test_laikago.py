@@ -365,8 +365,11 @@ def test_an_unexpected_attractor_is_reported():
 
 def test_shaken_robot_slides_only_above_the_friction_limit():
     """Coulomb friction: on a ground accelerating at peak A (2 pi f)^2, a body with friction
-    coefficient mu = 0.1 (toes 0.1 x plane 1.0) sticks below mu g = 0.98 m/s^2 and slides above."""
-    exp = load_experiment("laikago_swing", {"parameters": None, "system.settings.foot_friction": 0.1})
+    coefficient mu = 0.1 (toes 0.1 x plane 1.0) sticks below mu g = 0.98 m/s^2 and slides above.
+    At pybullet's own 50 solver iterations: at 0.1 (below P's 0.4) the experiments' 20 leave the
+    feet creeping too slowly to notice but too fast for the settled state's polish."""
+    exp = load_experiment("laikago_swing", {"parameters": None, "system.settings.foot_friction": 0.1,
+                                            "system.settings.solver_iterations": 50})
     system = build_system(exp)
     try:
         system.world.restore(system._state_id)
