@@ -66,8 +66,9 @@ def minrad_goal(experiment: str, parameters: Mapping[str, float] | None = None, 
 
 
 def settings_goal(experiment: str, parameters: Mapping[str, float], settings: MinRadSettings, **fields) -> MinRad.Goal:
-    """The goal that runs ``settings`` (every goal setting of it; ``fields`` override)."""
-    values = {row.name: getattr(settings, row.name) for row in GOAL_SETTINGS}
+    """The goal that runs ``settings`` (each goal setting it was given; one that follows others,
+    e.g. ``refine_budget``, follows them on the server too; ``fields`` override)."""
+    values = {row.name: getattr(settings, row.name) for row in GOAL_SETTINGS if row.name not in settings.derived}
     return minrad_goal(experiment, parameters, **{**values, **fields})
 
 

@@ -20,6 +20,7 @@ from ..core.minrad.run import MinRadRun
 from ..core.minrad.wording import result_lines
 from ..core.model.minrad_settings import LOG_MODES, SETTINGS
 from ..core.model.options import ExperimentError, RequestError
+from .goal_limits import MINRAD_LIMITS, GoalLimits, declare_concurrent_goals, declare_load_policy
 from .goal_server import RESULT_TIMEOUT, GoalServer
 from .minrad_messages import MinRadFeedback, MinRadRequest, absolute, minrad_result
 from .parameters import Parameters, one_of, writable_directory
@@ -60,6 +61,9 @@ class MinRadServer(GoalServer):
         self.result_timeout = params.declare("result_timeout", RESULT_TIMEOUT, "s a finished goal's result stays "
                                              "available to clients (rclpy's default 900)",
                                              integer_range=(1, 86400), read_only=True)
+        self.policy = declare_load_policy(params)
+        self.limits = GoalLimits.declare(params, MINRAD_LIMITS)
+        self.max_goals = declare_concurrent_goals(params, 16)
         if self.backend not in (*BACKENDS, "ros"):
             raise ValueError(f"parameter backend: {self.backend!r} is not one of {[*BACKENDS, 'ros']}")
         check_simulator_names(self.simulators, "parameter simulators")
@@ -74,8 +78,9 @@ class MinRadServer(GoalServer):
         try:
             request = MinRadRequest.of(goal_handle.request, log_mode=self.default_log_mode)
             run = MinRadRun.from_request(request.experiment, request.parameters, **request.settings,
-                                         log_directory=self.log_directory or None,
+                                         log_directory=self.log_directory or None, policy=self.policy,
                                          command=f"MinRad goal {bytes(goal_handle.goal_id.uuid).hex()}")
+            self.limits.check_minrad(run.settings)
             simulators = goal_simulators(run.experiment, run.parameters, backend=request.backend,
                                          simulators=request.simulators, server_backend=self.backend,
                                          server_simulators=self.simulators, workers=self.workers,

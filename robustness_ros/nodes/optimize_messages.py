@@ -15,6 +15,7 @@ from robustness_interfaces.action import MinRad, Optimize
 from ..core.model.experiment import Experiment, ExperimentError, load_experiment
 from ..core.model.minrad_settings import MinRadSettings
 from ..core.model.options import RequestError
+from ..core.model.trust import LoadPolicy
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.records import GenerationRecord
 from ..core.optimize.result import OptimizationResult
@@ -65,18 +66,20 @@ def optimize_result(result: OptimizationResult) -> Optimize.Result:
         warnings=list(result.warnings), message="; ".join(result.stop_reasons))
 
 
-def experiment_reference(experiment: Experiment, field: str = "resume") -> str:
+def experiment_reference(experiment: Experiment, field: str = "resume", policy: LoadPolicy | None = None) -> str:
     """How the candidates' MinRad goals name the run's experiment: by name, or by its file
     (an absolute path: the minrad server may run elsewhere) when that is what gives the same
-    document. Raises a :class:`RequestError` naming ``field`` when neither does."""
+    document (loaded as ``policy`` allows). Raises a :class:`RequestError` naming ``field``
+    when neither does."""
     for reference in (experiment.name, str(Path(experiment.source).resolve()) if experiment.source else ""):
         try:
-            if reference and load_experiment(reference).raw == experiment.raw:
+            if reference and load_experiment(reference, policy=policy).raw == experiment.raw:
                 return reference
         except ExperimentError:
             pass
     raise RequestError(field, f"the run's experiment {experiment.name!r} is not one the minrad server can load "
-                              "as it was (was it changed, or made with --set overrides?)")
+                              "as it was (was it changed, made with --set overrides, or is its file outside "
+                              "the node's experiment_directories?)")
 
 
 def candidate_goal(candidate: Candidate, experiment: str, settings: MinRadSettings, log_mode: str,

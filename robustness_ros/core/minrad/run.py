@@ -32,6 +32,7 @@ from ..model.experiment import Experiment, ExperimentError, load_experiment
 from ..model.minrad_settings import STRATEGIES, MinRadSettings
 from ..model.options import RequestError
 from ..model.spaces import DisturbanceSpace
+from ..model.trust import LoadPolicy
 from ..systems.registry import check_system, robot_description
 from .attractor_check import check_experiment, refuse_unstable
 from .bisection import Adaptive, Bisection
@@ -46,14 +47,15 @@ assert tuple(STRATEGY_TYPES) == STRATEGIES, "every strategy of the settings tabl
 LogOpener = Callable[[list[str]], RunLog]  # the attractor check's warnings -> the run's open log
 
 
-def request_experiment(experiment: str | Experiment) -> Experiment:
-    """The experiment a request names (a name from ``config/`` or a YAML path), or the one given,
-    checked whole: its system's own options too (``systems/registry.check_system``). A
-    :class:`RequestError` names ``experiment``."""
+def request_experiment(experiment: str | Experiment, policy: LoadPolicy | None = None) -> Experiment:
+    """The experiment a request names (a name from ``config/`` or a YAML path, loaded as
+    ``policy`` allows: ``core/model/trust.py``), or the one given, checked whole: its system's
+    own options too (``systems/registry.check_system``). A :class:`RequestError` names
+    ``experiment``."""
     if not isinstance(experiment, (str, Experiment)) or not experiment:
         raise RequestError("experiment", "is empty; name one of the experiments in config/")
     try:
-        exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
+        exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment, policy=policy)
         check_system(exp)
     except ExperimentError as exc:
         raise RequestError("experiment", str(exc)) from None
@@ -88,12 +90,14 @@ class MinRadRun:
 
     @classmethod
     def from_request(cls, experiment: str | Experiment, parameters: Mapping[str, float] | None = None, *,
-                     log_directory: str | None = None, command: str = "", **fields) -> MinRadRun:
-        """Validate a request: the experiment (a name, a path or an :class:`Experiment`) and its
-        system's options, design ``parameters`` and the settings ``fields`` (None or "" = the
-        experiment's); logged as ``log_mode`` says to ``log_directory`` (default the
-        experiment's ``log.directory``). Raises :class:`RequestError` naming the field."""
-        exp = request_experiment(experiment)
+                     log_directory: str | None = None, command: str = "", policy: LoadPolicy | None = None,
+                     **fields) -> MinRadRun:
+        """Validate a request: the experiment (a name, a path or an :class:`Experiment`, loaded as
+        ``policy`` allows: ``core/model/trust.py``) and its system's options, design ``parameters``
+        and the settings ``fields`` (None or "" = the experiment's); logged as ``log_mode`` says
+        to ``log_directory`` (default the experiment's ``log.directory``). Raises
+        :class:`RequestError` naming the field."""
+        exp = request_experiment(experiment, policy)
         values = exp.design(parameters)
         settings = MinRadSettings.for_experiment(exp, **fields)
         factory = ExperimentSystemFactory.from_experiment(exp)

@@ -15,34 +15,19 @@ import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from .minrad_settings import LOG_MODES, SETTINGS, MinRadSettings, settings_from_file
 from .options import ExperimentError, RequestError, read_field, reject_unknown
+from .share import config_dirs
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
-CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
+if TYPE_CHECKING:
+    from .trust import LoadPolicy
+
 ATTRACTOR_TYPES = ("fixed_point", "limit_cycle")
-
-
-def share_dirs(name: str) -> list[Path]:
-    """Existing folders named ``name`` (``config``, ``urdf``) of this package: the source
-    tree's first, then ``share/robustness_ros/<name>`` of every prefix on
-    ``AMENT_PREFIX_PATH`` (a colcon or pip install)."""
-    import os
-
-    dirs = [CONFIG_DIR.parent / name]
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            dirs.append(Path(prefix) / "share" / "robustness_ros" / name)
-    return [d for d in dict.fromkeys(dirs) if d.is_dir()]
-
-
-def config_dirs() -> list[Path]:
-    """Where experiments are looked up (see :func:`share_dirs`)."""
-    return share_dirs("config")
 
 
 def available_experiments() -> dict[str, Path]:
@@ -357,14 +342,21 @@ def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
     return doc
 
 
-def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Experiment:
-    """Load an experiment by name (from :func:`config_dirs`) or path, apply overrides, validate."""
+def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None,
+                    policy: LoadPolicy | None = None) -> Experiment:
+    """Load an experiment by name (from :func:`config_dirs`) or path, apply overrides, validate;
+    ``policy`` (:mod:`.trust`, default: any file, any system type) says what may be loaded."""
     path = Path(name_or_path)
-    if not (path.suffix in (".yaml", ".yml") and path.exists()):
+    is_path = path.suffix in (".yaml", ".yml")
+    if policy is not None and is_path:
+        policy.check_file(path)  # before the file is looked at
+    if not (is_path and path.exists()):
         known = available_experiments()
         if str(name_or_path) not in known:
             raise ExperimentError(f"unknown experiment {str(name_or_path)!r}; available: {sorted(known)}")
         path = known[str(name_or_path)]
+        if policy is not None:
+            policy.check_file(path)
     try:
         with path.open() as fh:
             doc = yaml.safe_load(fh)
@@ -377,6 +369,8 @@ def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | Non
     if overrides:
         doc = apply_overrides(doc if isinstance(doc, dict) else {}, overrides)
     try:
+        if policy is not None:
+            policy.check_document(doc)  # before anything imports the system's class
         return parse_experiment(doc, source=str(path))
     except ExperimentError as exc:
         raise ExperimentError(f"{path.name}: {exc}") from None

@@ -183,6 +183,11 @@ class MinRadSettings:
         object.__setattr__(self, "_derived", frozenset(derived))
 
     @property
+    def derived(self) -> frozenset[str]:
+        """The settings whose value follows others because none was given (``refine_budget`` ...)."""
+        return self._derived
+
+    @property
     def resolution(self) -> float:
         """The bracket width after every iteration: ``max_radius * 2^-iterations``."""
         return self.max_radius * 2.0 ** -self.iterations

@@ -31,7 +31,7 @@ SYSTEM_TYPES: dict[str, str] = {  # type -> "module:Class", modules relative to 
     "cloth": ".ode.cloth:Cloth",
     "ellipsoid": ".ode.ellipsoid:Ellipsoid",
     "analytic_ellipsoid": ".analytic:AnalyticEllipsoid",
-    "laikago": ".bullet.laikago:LaikagoSystem",
+    "laikago": ".legged.engines:Laikago",  # system.settings.engine: pybullet or mujoco
     "bullet_pendulum": ".bullet.pendulum:BulletPendulum",
     "ros": ".external:ExternalSystem",  # simulated by ROS nodes (docs/simulator_contract.md)
 }
