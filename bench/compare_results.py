@@ -38,7 +38,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 NOT_ANSWERS = {"log_path", "wall_duration", "elapsed", "run_dir", "report_path", "plot", "start_ns", "end_ns",
-               "path", "file", "command", "package_version", "started", "time", "plots"}
+               "path", "file", "command", "package_version", "started", "time", "plots", "experiment_source"}
 TIMING = {"simulations_total"}  # with several workers: how many trials started depends on timing
 
 # --------------------------------------------------------------------------------------
