@@ -1,7 +1,9 @@
 """Experiments: a YAML file in ``config/`` naming a system, its time step and horizon,
 attractor and failure criteria, the disturbance space D, the parameter space P and the
 algorithm defaults. Loading validates every field; errors name the field (``minrad.samples``,
-``disturbances[1].lower``) and the file.
+``disturbances[1].lower``) and the file. The ``minrad`` section is the settings table's
+(:mod:`.minrad_settings`); what a system reads (``system.settings``, ``failure``) its class
+checks (``core/systems/registry.check_system``), when a run's system is first made.
 
 Overrides (goal fields, ``--set key=value`` flags) use the same dotted paths, so
 ``minrad.samples=32`` or ``system.dt=0.002`` change a loaded experiment before validation.
@@ -13,35 +15,19 @@ import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from .options import ExperimentError, read_field, reject_unknown
-from .registry import check_system
+from .minrad_settings import LOG_MODES, SETTINGS, MinRadSettings, settings_from_file
+from .options import ExperimentError, RequestError, read_field, reject_unknown
+from .share import config_dirs
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
 
-CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
-LOG_MODES = ("off", "trials", "failures", "all")
+if TYPE_CHECKING:
+    from .trust import LoadPolicy
+
 ATTRACTOR_TYPES = ("fixed_point", "limit_cycle")
-
-
-def share_dirs(name: str) -> list[Path]:
-    """Existing folders named ``name`` (``config``, ``urdf``) of this package: the source
-    tree's first, then ``share/robustness_ros/<name>`` of every prefix on
-    ``AMENT_PREFIX_PATH`` (a colcon or pip install)."""
-    import os
-
-    dirs = [CONFIG_DIR.parent / name]
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            dirs.append(Path(prefix) / "share" / "robustness_ros" / name)
-    return [d for d in dict.fromkeys(dirs) if d.is_dir()]
-
-
-def config_dirs() -> list[Path]:
-    """Where experiments are looked up (see :func:`share_dirs`)."""
-    return share_dirs("config")
 
 
 def available_experiments() -> dict[str, Path]:
@@ -98,18 +84,6 @@ class AttractorConfig:
 
 
 @dataclass(frozen=True)
-class MinRadConfig:
-    """``minrad``: algorithm defaults (goals and CLI flags override them)."""
-
-    samples: int = 16
-    iterations: int = 8
-    max_radius: float = 1.0
-    strategy: str = "critical"
-    seed: int = 0
-    workers: int = 1
-
-
-@dataclass(frozen=True)
 class OptimizeConfig:
     """``optimize``: design optimisation defaults."""
 
@@ -125,7 +99,7 @@ class OptimizeConfig:
 class LogConfig:
     """``log``: what goes into the MCAP log of a run."""
 
-    mode: str = "all"          # off | trials | failures | all (every trajectory, the default)
+    mode: str = SETTINGS["log_mode"].default  # off | trials | failures | all (every trajectory)
     decimation: int = 1        # record every n-th step of a trajectory
     max_steps: int = 100000    # cap on recorded steps per trial
     directory: str = "logs"
@@ -142,7 +116,7 @@ class Experiment:
     failure: dict
     space: DisturbanceSpace
     parameters: ParameterSpace
-    minrad: MinRadConfig
+    minrad: MinRadSettings  # its minRad settings: the minrad section and log.mode, defaults resolved
     optimize: OptimizeConfig
     log: LogConfig
     raw: dict
@@ -150,6 +124,16 @@ class Experiment:
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.raw, sort_keys=False)
+
+    def design(self, parameters: Mapping[str, float] | None = None) -> dict[str, float]:
+        """Every design parameter: the defaults with ``parameters`` (physical units) applied;
+        unknown names and values out of bounds are a :class:`RequestError` naming ``parameters``."""
+        try:
+            return self.parameters.resolve(dict(parameters or {}))
+        except SpaceError as exc:
+            raise RequestError("parameters", str(exc)) from None
+        except (TypeError, ValueError) as exc:
+            raise RequestError("parameters", f"expected a name -> number mapping, got {parameters!r} ({exc})") from None
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Experiment:
         """A new experiment with dotted-path overrides applied and validated."""
@@ -288,11 +272,6 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
     except SpaceError as exc:
         section = "disturbances" if "disturbance" in str(exc) else "parameters"
         raise ExperimentError(f"{section}: {exc}") from None
-    minrad = _parse_section(doc.get("minrad"), "minrad", MinRadConfig, {
-        "samples": (int, {"positive": True}), "iterations": (int, {"positive": True}),
-        "max_radius": (float, {"positive": True}), "strategy": (str, {}),
-        "seed": (int, {"nonneg": True}), "workers": (int, {"positive": True}),
-    })
     optimize = _parse_section(doc.get("optimize"), "optimize", OptimizeConfig, {
         "method": (str, {}), "budget": (int, {"positive": True}),
         "resolution": (int, {"positive": True}), "sigma0": (float, {"positive": True}),
@@ -306,8 +285,9 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
     })
     if log.mode not in LOG_MODES:
         raise ExperimentError(f"log.mode: {log.mode!r} is not one of {list(LOG_MODES)}")
+    minrad = settings_from_file(doc.get("minrad"), log.mode)
     failure = dict(read_field(doc, "failure", "", dict, {}))
-    experiment = Experiment(
+    return Experiment(
         name=name,
         description=read_field(doc, "description", "", str, ""),
         system=system,
@@ -321,8 +301,6 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
         raw=copy.deepcopy(doc),
         source=source,
     )
-    check_system(experiment)  # the system's own options, kinds and parameters: refused now, not in a worker
-    return experiment
 
 
 def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
@@ -364,14 +342,21 @@ def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
     return doc
 
 
-def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Experiment:
-    """Load an experiment by name (from :func:`config_dirs`) or path, apply overrides, validate."""
+def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None,
+                    policy: LoadPolicy | None = None) -> Experiment:
+    """Load an experiment by name (from :func:`config_dirs`) or path, apply overrides, validate;
+    ``policy`` (:mod:`.trust`, default: any file, any system type) says what may be loaded."""
     path = Path(name_or_path)
-    if not (path.suffix in (".yaml", ".yml") and path.exists()):
+    is_path = path.suffix in (".yaml", ".yml")
+    if policy is not None and is_path:
+        policy.check_file(path)  # before the file is looked at
+    if not (is_path and path.exists()):
         known = available_experiments()
         if str(name_or_path) not in known:
             raise ExperimentError(f"unknown experiment {str(name_or_path)!r}; available: {sorted(known)}")
         path = known[str(name_or_path)]
+        if policy is not None:
+            policy.check_file(path)
     try:
         with path.open() as fh:
             doc = yaml.safe_load(fh)
@@ -384,6 +369,8 @@ def load_experiment(name_or_path: str | Path, overrides: Mapping[str, Any] | Non
     if overrides:
         doc = apply_overrides(doc if isinstance(doc, dict) else {}, overrides)
     try:
+        if policy is not None:
+            policy.check_document(doc)  # before anything imports the system's class
         return parse_experiment(doc, source=str(path))
     except ExperimentError as exc:
         raise ExperimentError(f"{path.name}: {exc}") from None

@@ -2,8 +2,8 @@
 
 :func:`resolve_optimize` fills what a request (a goal, a CLI command, a Python call) did
 not give from the experiment's ``optimize``, ``minrad`` and ``log`` sections and raises a
-:class:`~..minrad.settings.RequestError` naming the first invalid field. The candidates'
-minRad runs are one :class:`~..minrad.settings.MinRadSettings` (validated there, once);
+:class:`~..model.options.RequestError` naming the first invalid field. The candidates'
+minRad runs are one :class:`~..model.minrad_settings.MinRadSettings` (validated there, once);
 each generation only replaces its seed.
 """
 
@@ -16,8 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from ..minrad.settings import MinRadSettings, RequestError, request_experiment
+from ..minrad.run import request_experiment
 from ..model.experiment import Experiment, parse_experiment
+from ..model.minrad_settings import MinRadSettings
+from ..model.options import RequestError
+from ..model.trust import LoadPolicy
 from .search import default_popsize
 
 METHODS = ("cmaes", "grid")
@@ -110,11 +113,12 @@ def resolve_optimize(
     resolution: int | Sequence[int] | None = None, sigma0: float | None = None, popsize: int | None = None,
     samples: int | None = None, iterations: int | None = None, seed: int | None = None,
     max_generations: int | None = None, max_time: float | None = None, log_mode: str | None = None,
-    tie_break: bool = False, cma_options: Mapping[str, Any] | None = None,
+    tie_break: bool = False, cma_options: Mapping[str, Any] | None = None, policy: LoadPolicy | None = None,
 ) -> OptimizeSettings:
     """Validate a request; ``None`` fields take the experiment's ``optimize``/``minrad``/``log``
-    defaults. Raises :class:`RequestError` naming the first invalid field."""
-    exp = request_experiment(experiment)
+    defaults (the experiment loaded as ``policy`` allows: :mod:`..model.trust`). Raises
+    :class:`RequestError` naming the first invalid field."""
+    exp = request_experiment(experiment, policy)
     minrad = MinRadSettings.for_experiment(exp, samples=samples, iterations=iterations, log_mode=log_mode)
     dim = exp.parameters.dim
     if dim == 0:
