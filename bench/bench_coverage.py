@@ -14,6 +14,11 @@ with ``max_radius = 1``. Per cell:
   fraction of the sphere ``|u| = R_lo`` (Monte Carlo, 20,000 points) is below the reported
   ``failure_fraction_bound`` (a run without a bound claims nothing and counts as ok); at 95 %
   confidence this should be >= 95 %;
+- ``ball ok``: the same for the ball statement (critical): the true failing fraction of the ball
+  ``|u| < ball_radius`` under the distribution sampled (radius and direction uniform; Monte
+  Carlo, 20,000 points) is below ``ball_failure_fraction_bound``;
+- ``stmt``: both statements true and no "R* >= max_radius" claimed (the lower end's statement);
+  ``hi+stmt``: that and ``hi ok`` at once, the criterion for failing sets inside the ball;
 - ``med dR``: the median of ``R_hi - R*`` over the certified runs;
 - mean and max counted simulations.
 
@@ -78,9 +83,17 @@ def true_failing_fraction(case: S.Case, radius: float, seed: int, n: int = MC_PO
     return float(np.mean(~case.recovers(radius * g / np.linalg.norm(g, axis=1, keepdims=True))))
 
 
+def true_ball_fraction(case: S.Case, radius: float, seed: int, n: int = MC_POINTS) -> float:
+    """Monte Carlo failing fraction of the ball ``|u| < radius`` with radius and direction uniform."""
+    rng = np.random.default_rng([27183, seed])
+    g = rng.standard_normal((n, case.space.dim))
+    r = radius * rng.random(n)
+    return float(np.mean(~case.recovers(r[:, None] * g / np.linalg.norm(g, axis=1, keepdims=True))))
+
+
 def score(cases: list[S.Case], results: list) -> dict:
     """The cell's fractions and costs (see the module docstring)."""
-    lo, hi, calib, gaps = [], [], [], []
+    lo, hi, calib, ball, claims, gaps = [], [], [], [], [], []
     for k, (case, res) in enumerate(zip(cases, results, strict=True)):
         check_certificate(case, res)
         lo.append(res.radius <= case.r_star + LO_TOL)
@@ -89,9 +102,13 @@ def score(cases: list[S.Case], results: list) -> dict:
             gaps.append(res.radius_upper - case.r_star)
         bound = res.failure_fraction_bound
         calib.append(bound is None or true_failing_fraction(case, res.radius, k) <= bound)
-    lo, hi = np.array(lo), np.array(hi)
+        b = getattr(res, "ball_failure_fraction_bound", None)
+        ball.append(b is None or true_ball_fraction(case, res.ball_radius, k) <= b)
+        claims.append(not any("R* >=" in w for w in res.warnings))
+    lo, hi, stmt = np.array(lo), np.array(hi), np.array(calib) & np.array(ball) & np.array(claims)
     sims = np.array([r.simulations for r in results])
-    return {"lo": lo.mean(), "hi": hi.mean(), "both": (lo & hi).mean(), "p": np.mean(calib),
+    return {"lo": lo.mean(), "hi": hi.mean(), "both": (lo & hi).mean(), "p": np.mean(calib), "ball": np.mean(ball),
+            "stmt": stmt.mean(), "hi_stmt": (hi & stmt).mean(),
             "gap": float(np.median(gaps)) if gaps else None, "mean": sims.mean(), "max": int(sims.max())}
 
 
@@ -121,11 +138,11 @@ def cell(cases: list[S.Case], strategy: str, critical_mean: float | None) -> tup
 
 def row(case: str, label: str, sc: dict) -> str:
     gap = "-" if sc["gap"] is None else f"{sc['gap']:.4f}"
-    return (f"| {case} | {label} | {sc['lo']:.0%} | {sc['hi']:.0%} | {sc['both']:.0%} | {sc['p']:.0%} | {gap} | "
-            f"{sc['mean']:.0f} | {sc['max']} |")
+    return (f"| {case} | {label} | {sc['lo']:.0%} | {sc['hi']:.0%} | {sc['both']:.0%} | {sc['p']:.0%} | "
+            f"{sc['ball']:.0%} | {sc['stmt']:.0%} | {sc['hi_stmt']:.0%} | {gap} | {sc['mean']:.0f} | {sc['max']} |")
 
 
-PHASES = ("origin", "search", "ray", "normal", "step", "es", "verify")
+PHASES = ("origin", "search", "ray", "normal", "step", "es", "verify", "interior")
 
 
 def anatomy_row(case: str, results: list) -> str:
@@ -163,9 +180,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     print(f"{seeds} seeds per cell, n_s = {SAMPLES}, n_i = {ITERATIONS}, max_radius = 1, "
           f"critical {CRITICAL_SETTINGS or 'defaults'}; lo ok: R_lo <= R* + {LO_TOL}; hi ok: R_hi - R* <= {HI_TOL}\n")
-    print("| case | strategy | lo ok | hi ok | both | p ok | med dR | mean sims | max sims |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    acceptance, anatomy = [], []
+    print("| case | strategy | lo ok | hi ok | both | p ok | ball ok | stmt | hi+stmt | med dR | mean sims | max sims |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    acceptance, interior, unhittable, anatomy = [], [], [], []
     for name in cases:
         instances = [S.make_case(name, k) for k in range(seeds)]
         critical_mean = None
@@ -177,6 +194,10 @@ def main(argv=None) -> int:
                 anatomy.append(anatomy_row(name, results))
                 if name in S.ACCEPTANCE:
                     acceptance.append(sc)
+                if name in S.INTERIOR:
+                    interior.append(sc)
+                if name in S.UNHITTABLE:
+                    unhittable.append(sc)
             print(row(name, label, sc), flush=True)
             print(f"  {name} / {label}: {time.perf_counter() - t:.1f} s", file=sys.stderr)
     if args.phases and anatomy:
@@ -190,6 +211,16 @@ def main(argv=None) -> int:
         print(f"\nacceptance (critical: lo ok and hi ok >= 90 %, mean sims <= {2 * SAMPLES * ITERATIONS}, "
               f"on {len(acceptance)} acceptance cases): {'PASS' if ok else 'FAIL'}")
         status = 0 if ok else 1
+    if interior:
+        ok = all(sc["hi_stmt"] >= 0.9 for sc in interior)
+        print(f"interior (critical: hi ok and the statement true >= 90 % on {len(interior)} cases whose failing set "
+              f"reaches no outer sphere): {'PASS' if ok else 'FAIL'}")
+        status |= 0 if ok else 1
+    if unhittable:
+        ok = all(sc["stmt"] == 1.0 for sc in unhittable)
+        print(f"too small to hit (critical: the statement true in every seed on {len(unhittable)} cases): "
+              f"{'PASS' if ok else 'FAIL'}")
+        status |= 0 if ok else 1
     print(f"total {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     return status
 

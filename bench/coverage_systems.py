@@ -389,6 +389,12 @@ CASES = {
 ACCEPTANCE = ("halfspace d=2", "halfspace d=4", "halfspace d=6", "ellipsoid axis d=4", "ellipsoid rotated d=4")
 
 
+# failing sets that reach no outer sphere: the upper end within 0.01 and the statement true in >= 90 %
+INTERIOR = ("shell d=2", "shell d=4", "shell d=6", "fail-recover-fail d=4", "fail-recover-fail d=6")
+# failing sets too small for the default budget to hit: the statement printed must be true every time
+UNHITTABLE = ("cone d=4", "island d=3")
+
+
 # families drawn from another family's generator: the same instances, so rows compare in pairs
 SAME_INSTANCES = {"kink undeclared d=4": "fold-kink d=4"}
 

@@ -16,6 +16,11 @@ float64[] critical_direction
 float64 radius_lower
 uint32 lower_samples
 float64 failure_fraction_bound      # 1.0 when no sphere below radius_upper passed
+# critical: ball_samples points of the ball |u| < ball_radius (radius and direction uniform)
+# all recovered, so the ball's failing fraction is below ball_failure_fraction_bound.
+float64 ball_radius
+uint32 ball_samples
+float64 ball_failure_fraction_bound  # 1.0 when no ball point was sampled
 float64 confidence
 float64 resolution
 string refinement

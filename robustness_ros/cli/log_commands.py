@@ -125,7 +125,10 @@ def cmd_inspect(args) -> int:
                 bound = r["failure_fraction_bound"] if r["lower_samples"] else None
                 print("upper end: " + upper_end(r["radius_upper"], r["certified"], r["dimension_names"],
                                                 r["closest_failure"], r["critical_direction"]))
-                print("lower end: " + lower_end(r["radius_lower"], r["lower_samples"], bound, r["confidence"]))
+                ball = r.get("ball_samples", 0)
+                print("lower end: " + lower_end(r["radius_lower"], r["lower_samples"], bound, r["confidence"],
+                                                r.get("ball_radius", 0.0), ball,
+                                                r.get("ball_failure_fraction_bound") if ball else None))
             elif log.iterations:  # an interrupted run: where its ends were after the last iteration
                 last = log.iterations[-1]
                 print(f"after the last iteration: closest failure at |u| = {_fmt(last.radius_upper)}, "

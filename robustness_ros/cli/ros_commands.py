@@ -55,7 +55,9 @@ def result_lines(experiment: str, result, units=()) -> list[str]:
     lines = [f"[result] {experiment} (strategy {result.strategy}, {result.simulations} simulations): "
              + upper_end(result.radius_upper, result.certified, result.dimension_names, result.closest_failure,
                          result.critical_direction, units),
-             "[result] " + lower_end(result.radius_lower, result.lower_samples, bound, result.confidence)]
+             "[result] " + lower_end(result.radius_lower, result.lower_samples, bound, result.confidence,
+                                     result.ball_radius, result.ball_samples,
+                                     result.ball_failure_fraction_bound if result.ball_samples else None)]
     if len(result.profile_radius):
         lines.append("[result] p(r) " + "  ".join(
             f"{r:.4g}: {f}/{n}" for r, n, f in sorted(zip(result.profile_radius, result.profile_samples,

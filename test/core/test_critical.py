@@ -179,8 +179,9 @@ def test_refine_budget_and_verify_samples_are_honoured():
         assert res.phase_simulations["verify"] == n == res.lower_samples
         assert res.radius == pytest.approx(res.radius_upper - res.resolution)
         assert res.failure_fraction_bound == pytest.approx(1 - 0.05 ** (1 / n))
-    # same draws up to the verification sphere, which costs 48 fewer simulations
-    assert cheap.radius_upper == full.radius_upper and full.simulations - cheap.simulations == 64 - 16
+    # same draws up to the verification sphere; the 48 simulations it saves go to the interior ball
+    assert cheap.radius_upper == full.radius_upper and full.simulations == cheap.simulations
+    assert cheap.ball_samples - full.ball_samples == 64 - 16
 
 
 # ---------------------------------------------------------------- (e) cancellation
@@ -205,10 +206,14 @@ def test_cancel_mid_run_returns_partial_result_with_certified_upper_end():
 def test_nothing_fails_within_max_radius_is_statistical_not_certified():
     res = critical(lambda S: np.linalg.norm(S, axis=1) < 1.5, space_of(3), seed=0)
     assert not res.certified and res.closest_failure is None and res.critical_direction is None
-    assert res.radius == res.radius_upper == res.max_radius == 1.0
-    assert res.lower_samples == 16 * 8 == res.simulations - 1
-    assert res.failure_fraction_bound == pytest.approx(1 - 0.05 ** (1 / 128))
-    assert any("R* >= max_radius" in w for w in res.warnings)
+    assert res.radius == res.radius_upper == res.max_radius == 1.0 == res.ball_radius
+    # every simulation but the origin sampled the outer sphere or the ball inside it
+    assert res.lower_samples + res.ball_samples == res.simulations - 1 <= 2 * 16 * 8
+    assert res.lower_samples >= 16 and res.ball_samples >= 64
+    assert res.failure_fraction_bound == pytest.approx(1 - 0.05 ** (1 / res.lower_samples))
+    assert res.ball_failure_fraction_bound == pytest.approx(1 - 0.05 ** (1 / res.ball_samples))
+    assert any("R* is not measured" in w for w in res.warnings)
+    assert not any("R* >=" in w for w in res.warnings)  # no claim beyond what was sampled
 
 
 def test_origin_fails_gives_zero():

@@ -122,11 +122,12 @@ def test_origin_that_fails_gives_zero_with_warning_after_one_simulation():
     assert not res.origin_recovered and "does not recover" in res.warnings[0]
 
 
-def test_everything_recovers_warns_r_star_at_least_max_radius():
+def test_everything_recovers_warns_r_star_not_measured():
     res = estimate_min_radius(lambda s: True, space_of(2), samples=8, iterations=4, max_radius=1.0,
                               strategy="bisection")
     assert res.radius == 1.0 and res.simulations == 1 + 8 and len(res.history) == 1
-    assert any("R* >= max_radius" in w for w in res.warnings)
+    assert any("R* is not measured" in w for w in res.warnings)
+    assert not any("R* >=" in w for w in res.warnings)  # 8 samples of one sphere claim nothing about the ball
     assert res.failure_fraction_bound == pytest.approx(1 - 0.05 ** (1 / 8))
 
 

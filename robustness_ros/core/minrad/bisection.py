@@ -226,8 +226,9 @@ class Bisection:
         max_radius = self.max_radius
         went_up = [h.all_recovered for h in history]
         if history and r_lo >= max_radius:
-            return [f"every sample recovered at max_radius = {max_radius:g}: R* >= max_radius; "
-                    "increase max_radius to measure it"]
+            return [f"every sample recovered at max_radius = {max_radius:g}: R* is not measured (no failure "
+                    "on the spheres tested; a failing set inside the ball is not looked for by this strategy); "
+                    "increase max_radius, or use the critical strategy"]
         if len(went_up) >= 2 and not any(went_up) and not cancelled:
             return [f"the history only went down: R* < {r_hi:g}, below the smallest radius tested; "
                     "max_radius is too large or iterations too few"]

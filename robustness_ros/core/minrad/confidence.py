@@ -140,3 +140,17 @@ def lower_end(spheres: list[SphereSample], below: float | None, confidence: floa
         return 0.0, 0, None
     top = max(passed, key=lambda s: (s.radius, s.samples))
     return float(top.radius), int(top.samples), clopper_pearson_upper(0, int(top.samples), confidence)
+
+
+def ball_end(radii: list[float], radius: float, confidence: float) -> tuple[int, float | None]:
+    """What the ball samples say about ``|u| < radius``: ``(samples, bound)`` with ``samples``
+    the recovered ball points inside it and ``bound`` the Clopper-Pearson bound on the failing
+    fraction of the ball under the sampled distribution (radius uniform in ``[0, radius)``,
+    direction uniform); ``(0, None)`` when none lies inside. Stratified radii are at least as
+    good as iid draws for this bound: the chance that draws from ``n`` equal strata all miss a
+    set is ``prod(1 - p_k) <= (1 - mean p_k)^n`` (exact for batches with ``r_top = radius``,
+    close to it for the points of larger balls that fall inside)."""
+    inside = sum(1 for r in radii if r < radius)
+    if not inside:
+        return 0, None
+    return inside, clopper_pearson_upper(0, inside, confidence)

@@ -4,8 +4,10 @@ The upper end is certified: a failing disturbance was simulated at ``|u| = radiu
 (``closest_failure``, in physical units; ``critical_direction`` is its unit direction), so
 ``R* <= radius_upper``. The lower end is statistical: ``lower_samples`` iid uniform points on
 ``|u| = radius`` all recovered, so the failing fraction of that sphere is below
-``failure_fraction_bound`` with ``confidence`` (Clopper-Pearson). It is never a proof that
-``R* >= radius``: a failing cap thinner than that can hide between the two.
+``failure_fraction_bound`` with ``confidence`` (Clopper-Pearson); the critical strategy adds the ball ``|u| < ball_radius``
+(``ball_samples`` points, radius and direction uniform, all recovered, failing fraction below
+``ball_failure_fraction_bound``). Neither is a proof that ``R* >= radius``: a failing cap or
+island thinner than the bound can hide below it.
 
 A strategy says what it found as an :class:`Outcome` (both ends, how sure, why it stopped);
 :meth:`MinRadResult.of_run` adds what the engine counted and what the settings were, in one
@@ -26,7 +28,8 @@ from .confidence import ProfileRow, profile_of
 @dataclass
 class Outcome:
     """What a strategy found (normalised units): the lower end ``radius`` (its ``lower_samples``
-    uniform samples all recovered; ``bound`` their failing fraction's bound), the upper end
+    uniform samples all recovered; ``bound`` their failing fraction's bound; ``ball_samples``
+    points of the ball ``|u| < ball_radius`` all recovered, ``ball_bound`` likewise), the upper end
     ``radius_upper`` and the failing point there (``closest``, None: none failed; ``closest_norm``
     its norm), its own ``warnings``, whether it was ``cancelled``, whether the undisturbed system
     recovered, and (critical) how the refinement ended and the simulations per phase."""
@@ -37,6 +40,9 @@ class Outcome:
     closest_norm: float | None = None
     bound: float | None = None
     lower_samples: int = 0
+    ball_radius: float = 0.0
+    ball_samples: int = 0
+    ball_bound: float | None = None
     warnings: list[str] = field(default_factory=list)
     cancelled: bool = False
     origin_recovered: bool = True
@@ -84,6 +90,9 @@ class MinRadResult:
     phase_simulations: dict[str, int] = field(default_factory=dict)
     refinement: str = ""
     attractor_warnings: list[str] = field(default_factory=list)  # what the system found wrong with its attractor
+    ball_radius: float = 0.0  # the ball |u| < ball_radius whose ball_samples points all recovered (critical)
+    ball_samples: int = 0
+    ball_failure_fraction_bound: float | None = None
 
     @classmethod
     def of_run(cls, outcome: Outcome, session, settings) -> MinRadResult:
@@ -104,7 +113,8 @@ class MinRadResult:
             iterations=settings.iterations, max_radius=settings.max_radius, dimension_names=space.names,
             origin_recovered=outcome.origin_recovered, lower_samples=outcome.lower_samples,
             profile=profile_of(session.spheres, settings.confidence), phase_simulations=outcome.phase_simulations,
-            refinement=outcome.refinement, attractor_warnings=attractor)
+            refinement=outcome.refinement, attractor_warnings=attractor, ball_radius=float(outcome.ball_radius),
+            ball_samples=int(outcome.ball_samples), ball_failure_fraction_bound=outcome.ball_bound)
 
     @property
     def certified(self) -> bool:
@@ -137,7 +147,10 @@ class MinRadResult:
             "profile_radius": [r.radius for r in self.profile], "profile_samples": [r.samples for r in self.profile],
             "profile_failures": [r.failures for r in self.profile], "profile_low": [r.p_low for r in self.profile],
             "profile_high": [r.p_high for r in self.profile], "warnings": list(self.warnings),
-            "attractor_warnings": list(self.attractor_warnings),
+            "attractor_warnings": list(self.attractor_warnings), "ball_radius": float(self.ball_radius),
+            "ball_samples": int(self.ball_samples),
+            "ball_failure_fraction_bound": 1.0 if self.ball_failure_fraction_bound is None
+            else float(self.ball_failure_fraction_bound),
         }
 
     def to_dict(self) -> dict:

@@ -28,7 +28,7 @@ import numpy as np
 from ..model.records import ORIGIN_ITERATION, IterationRecord, TrialRecord
 from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult
-from .confidence import SphereSample, lower_end
+from .confidence import SphereSample, ball_end, lower_end
 from .context import RunContext
 from .lookahead import Lookahead
 from .rays import Ray, ahead_points
@@ -71,6 +71,7 @@ class Session:
         self.phase_simulations: dict[str, int] = {}
         self.history: list[IterationRecord] = []
         self.spheres: list[SphereSample] = []
+        self.ball_radii: list[float] = []  # norms of the decided ball samples (:meth:`ball`), all recovered but a last
         self.best: np.ndarray | None = None  # the closest failing point, normalised (folded)
         self.best_r = math.inf
         self._trial_id = 0
@@ -251,6 +252,25 @@ class Session:
             last.failures += self.last_flags.count(False)
             last.sequential = last.failures > 0
         return self.fold(pts[len(flags) - 1]) if not flags[-1] else None
+
+    def ball(self, r_top: float, n: int, rng: np.random.Generator, phase: str) -> np.ndarray | None:
+        """Up to ``n`` points of the ball ``|u| < r_top``, stopping at the first failure: radii
+        stratified (one uniform draw in each of ``n`` equal intervals of ``[0, r_top)``, smallest
+        first), directions iid uniform. Returns the failing point, or None."""
+        n = min(n, self.total.left)
+        if n <= 0:
+            raise OutOfBudget
+        radii = r_top * (np.arange(n) + rng.random(n)) / n
+        pts = radii[:, None] * random_directions(n, self.d, rng)
+        try:
+            flags = self.run(pts, True, phase)
+        finally:  # a cancelled batch still counts what it decided
+            self.ball_radii.extend(float(r) for r in radii[:len(self.last_flags)])
+        return self.fold(pts[len(flags) - 1]) if not flags[-1] else None
+
+    def ball_end(self, radius: float) -> tuple[int, float | None]:
+        """``(samples, bound)`` of the ball samples inside ``|u| < radius`` (see :func:`.confidence.ball_end`)."""
+        return ball_end(self.ball_radii, radius, self.confidence)
 
     def lower_end(self) -> tuple[float, int, float | None]:
         """``(radius, samples, bound)`` of the largest all-recovered sphere below the closest failure."""

@@ -3,7 +3,7 @@
 One phrasing for every place a person reads a result (the CLI, the ROS client and server
 logs, the demo), so none of them claims more than the run showed: the upper end is a fact
 (a failing disturbance was simulated there), the lower end is a statement about one
-sphere's failing fraction at a confidence, and "R* in [lo, hi]" is never printed.
+sphere's (and a ball's) failing fraction at a confidence, and "R* in [lo, hi]" is never printed.
 """
 
 from __future__ import annotations
@@ -28,12 +28,20 @@ def upper_end(radius_upper: float, certified: bool, names: Sequence[str], closes
     return text
 
 
-def lower_end(radius_lower: float, samples: int, bound: float | None, confidence: float) -> str:
-    """The statistical statement about the sphere at the lower end."""
+def lower_end(radius_lower: float, samples: int, bound: float | None, confidence: float,
+              ball_radius: float = 0.0, ball_samples: int = 0, ball_bound: float | None = None) -> str:
+    """The statistical statements: the sphere at the lower end, and the ball below it when
+    the run sampled one (each about the set that was sampled, nothing beyond it)."""
     if not samples or bound is None:
-        return "no sphere below the upper end had all its uniform samples recover: no lower end"
-    return (f"no failure in {samples} uniform samples at |u| = {radius_lower:.6g}: the failing fraction of "
-            f"that sphere is below {bound:.3g} with {confidence:.0%} confidence")
+        text = "no sphere below the upper end had all its uniform samples recover: no lower end"
+    else:
+        text = (f"no failure in {samples} uniform samples at |u| = {radius_lower:.6g}: the failing fraction of "
+                f"that sphere is below {bound:.3g} with {confidence:.0%} confidence")
+    if ball_samples and ball_bound is not None:
+        text += (f"; no failure in {ball_samples} points of the ball |u| < {ball_radius:.6g} (radius and "
+                 f"direction uniform): its failing fraction is below {ball_bound:.3g} with {confidence:.0%} "
+                 "confidence")
+    return text
 
 
 def brief(radius_lower: float, radius_upper: float) -> str:
@@ -49,4 +57,5 @@ def result_lines(result, units: Sequence[str] = ()) -> list[str]:
     closest = [] if result.closest_failure is None else list(result.closest_failure)
     direction = [] if result.critical_direction is None else list(result.critical_direction)
     return [upper_end(result.radius_upper, result.certified, result.dimension_names, closest, direction, units),
-            lower_end(result.radius, result.lower_samples, result.failure_fraction_bound, result.confidence)]
+            lower_end(result.radius, result.lower_samples, result.failure_fraction_bound, result.confidence,
+                      result.ball_radius, result.ball_samples, result.ball_failure_fraction_bound)]
