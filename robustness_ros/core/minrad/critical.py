@@ -257,13 +257,14 @@ class _Run:
     # ---- the result ------------------------------------------------------------------------
 
     def regions(self) -> list[tuple[float, np.ndarray]]:
-        """The closest failure found in each region, closest first: where each refinement
-        ended, points within :data:`REGION_ANGLE` and ``4 h`` in radius of a closer one being
+        """The closest failure found in each region, closest first (the upper end's first):
+        where each refinement ended, points within :data:`REGION_ANGLE` and ``4 h`` in radius of a closer one being
         the same region. A refinement abandoned (its plane predicted nothing closer) counts
         only when it ended more than ``4 h`` above the closest failure: on a ball-shaped
         failing set every direction's boundary is at R*, and those are one region."""
         out: list[tuple[float, np.ndarray]] = []
-        for r, p, converged in sorted(self.minima, key=lambda m: m[0]):
+        found = [(self.session.best_r, self.session.best, True)] if self.session.best is not None else []
+        for r, p, converged in sorted(found + self.minima, key=lambda m: m[0]):
             if not converged and r - self.session.best_r <= 4 * self.h:
                 continue
             if all(_angle(p, q) > REGION_ANGLE or abs(r - rq) > 4 * self.h for rq, q in out):
