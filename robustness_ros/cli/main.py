@@ -19,7 +19,7 @@ from .log_commands import add_log_commands
 from .minrad_commands import add_minrad_commands
 from .optimize_commands import add_optimize_commands
 from .ros_commands import add_ros_commands
-from .sigterm import exit_on_sigterm
+from .sigterm import exit_if_terminating, exit_on_sigterm
 
 REGISTER = (
     add_minrad_commands,    # experiments, minrad, grid
@@ -46,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with contextlib.nullcontext() if args.command in ROS_COMMANDS else exit_on_sigterm():
             status = args.func(args)
+            exit_if_terminating()  # SIGTERM's exception was swallowed somewhere: the command still ends 143
             sys.stdout.flush()  # a closed pipe fails here, inside the handler, not at exit
             return status
     except (UsageError, *USAGE_ERRORS, ValueError) as exc:

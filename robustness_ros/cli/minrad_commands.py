@@ -35,6 +35,7 @@ from .common import (
     progress,
     stdout_to_stderr,
 )
+from .sigterm import exit_if_terminating, terminating
 
 
 def _pool(args, experiment):
@@ -56,7 +57,10 @@ def _run_minrad(args, experiment, pool, params, log_mode: str | None = None) -> 
         def on_iteration(rec):
             bar.set_postfix_str(f"{rec.phase} R_hi {rec.radius_upper:.4g} R_lo {rec.radius_lower:.4g}", refresh=False)
 
-        return run.execute(pool, on_trial=lambda rec: bar.update(1), on_iteration=on_iteration)
+        result = run.execute(pool, on_trial=lambda rec: bar.update(1), on_iteration=on_iteration,
+                             should_stop=terminating)
+    exit_if_terminating()  # stopped by SIGTERM: the log is closed, no partial result printed
+    return result
 
 
 def summary(result: MinRadResult, experiment) -> str:
@@ -136,7 +140,9 @@ def cmd_grid(args) -> int:
     with stdout_to_stderr(), _pool(args, experiment) as pool:
         evaluate = functools.partial(pool.evaluate, factory, parameters=params)
         with progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
-            grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1))
+            grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1),
+                            should_stop=terminating)
+        exit_if_terminating()
         result = None if args.no_minrad else _run_minrad(args, experiment, pool, params, args.log_mode or "off")
     if args.plot:
         from ..core.analysis.plots import plot_grid

@@ -27,6 +27,7 @@ from ..core.optimize.search import default_popsize
 from ..core.optimize.settings import resolve_optimize
 from ..core.optimize.variance import radius_spread
 from .common import UsageError, add_command, experiment_args, load_experiment_arg, parameter_values, progress
+from .sigterm import exit_if_terminating, terminating
 
 
 def _ints(text: str, flag: str) -> list[int]:
@@ -106,7 +107,8 @@ def cmd_optimize(args) -> int:
             bar.set_postfix_str(_postfix(rec, sims[0]), refresh=True)
 
         result = opt.run(opt.pool_evaluator(pool, on_trial=on_trial), on_generation=on_generation,
-                         landscape=landscape)
+                         landscape=landscape, should_stop=terminating)
+    exit_if_terminating()  # stopped by SIGTERM: checkpoint and logs written, no partial result printed
     if args.json:
         print(json.dumps(result.to_dict(), indent=1))
     else:
@@ -191,7 +193,8 @@ def cmd_variance(args) -> int:
             progress(plan.total(), f"variance {experiment.name}", args.quiet, "sim") as bar:
         study = radius_spread(experiment, pool, samples, args.repeats, parameters=params, iterations=args.iterations,
                               seed=args.seed, on_trial=lambda _n: bar.update(1),
-                              on_run=lambda n, *_: plan.run_done(n, bar))
+                              on_run=lambda n, *_: plan.run_done(n, bar), should_stop=terminating)
+    exit_if_terminating()
     plot = None
     if args.plot:
         from ..core.optimize.plots import plot_variance

@@ -169,6 +169,40 @@ def test_sigterm_to_robustness_minrad_finalises_its_log(tmp_path):
         assert len(log.iterations) < 12  # it was stopped, not finished
 
 
+
+SWALLOWING_FORK = """
+import os, signal, sys
+sys.argv[0] = "robustness"
+from robustness_ros.cli.main import main
+fired = []
+def before_fork():  # the pool forks its first worker: SIGTERM arrives inside the fork's hooks
+    if not fired:
+        fired.append(True)
+        os.kill(os.getpid(), signal.SIGTERM)
+os.register_at_fork(before=before_fork)
+sys.exit(main({argv!r}))
+"""
+
+
+def test_sigterm_whose_exception_is_swallowed_still_ends_the_run_143(tmp_path):
+    """SIGTERM while the interpreter runs a fork hook: the handler's SystemExit is printed and
+    lost there (what logging's at-fork handler did to a worker fork), yet the run stops at its
+    next batch, its log is complete and the command exits 143, printing no result."""
+    logs = tmp_path / "logs"
+    argv = ["minrad", "analytic_ball", "--set", "system.settings.sleep=0.01", "--set", "system.settings.batch=false",
+            "--samples", "200", "--iterations", "12", "--workers", "2", "--log-mode", "trials", "--log-dir", str(logs),
+            "--quiet"]
+    proc = subprocess.run([sys.executable, "-c", SWALLOWING_FORK.format(argv=argv)], capture_output=True, text=True,
+                          cwd=ROOT, timeout=300)
+    assert "SystemExit: 143" in proc.stderr, proc.stderr[-3000:]  # the exception was swallowed in the hook
+    assert proc.returncode == 128 + signal.SIGTERM, proc.stderr[-3000:]
+    assert proc.stdout == ""
+    (path,) = logs.glob("*.mcap")
+    with open_log(path) as log:  # complete: no recover needed
+        assert log.run_info.experiment == "analytic_ball"
+        assert log.result is not None and len(log.iterations) < 12  # stopped, not finished
+
+
 def trials_on_disk(directory: Path) -> int:
     """The /trial messages in the complete chunks of the one log in ``directory`` (0: none yet)."""
     from mcap.records import Channel, Message
