@@ -15,6 +15,7 @@ import json
 import math
 
 from ..core.minrad.wording import brief, lower_end, upper_end
+from ..core.model.minrad_settings import LOG_MODES
 from .common import UsageError, add_command
 
 TOPICS = {  # topic -> (package.module, type name, latched: the publisher keeps the last message)
@@ -240,7 +241,7 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--max-radius", type=float)
     p.add_argument("--strategy")
     p.add_argument("--seed", type=int)
-    p.add_argument("--log-mode", choices=("off", "trials", "failures", "all"))
+    p.add_argument("--log-mode", choices=LOG_MODES)
     p.add_argument("--backend", choices=("ros",), help="ros: every trial an evaluate request to a simulator node "
                    "(spawned by the server unless --simulator names running ones; docs/simulator_contract.md)")
     p.add_argument("--simulator", action="append", metavar="NAMESPACE",

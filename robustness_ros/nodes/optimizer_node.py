@@ -23,7 +23,7 @@ from pathlib import Path
 from robustness_interfaces.action import MinRad, Optimize
 
 from ..core.minrad.wording import brief
-from ..core.model.minrad_settings import LOG_MODES, MinRadSettings
+from ..core.model.minrad_settings import LOG_MODES, SETTINGS, MinRadSettings
 from ..core.model.options import RequestError
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.run import DEFAULT_RUNS_DIR, Optimization
@@ -153,7 +153,7 @@ class OptimizerNode(GoalServer):
         params.declare("output_directory", DEFAULT_RUNS_DIR, "parent of the run directories (report, plots, "
                        "checkpoints) of the goals that start from now on", check=writable_directory,
                        apply=lambda v: setattr(self, "output_directory", v))
-        params.declare("log_mode", "all", "log_mode of the candidates' MinRad goals of the goals that start from "
+        params.declare("log_mode", SETTINGS["log_mode"].default, "log_mode of the candidates' MinRad goals of the goals that start from "
                        "now on: off, trials, failures or all ('' = the experiment's log.mode)",
                        check=one_of(LOG_MODES, empty="the experiment's log.mode"),
                        apply=lambda v: setattr(self, "log_mode", v))

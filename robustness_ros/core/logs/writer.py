@@ -51,6 +51,7 @@ from typing import Any
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
+from ..model.minrad_settings import LOG_MODES as MODES  # the settings table's, one list
 from ..model.records import IterationRecord, TrialRecord
 from . import schemas as ros2_schemas
 from .cdr import encode, encode_joint_states, encode_poses, encode_tf, floats, header
@@ -61,7 +62,6 @@ from .topics import TOPICS, WORLD, channel_metadata
 
 log = logging.getLogger(__name__)
 
-MODES = ("off", "trials", "failures", "all")
 FORMAT_VERSION = "3"  # 2: /tf, /robot_description, /base_pose in frame world; 3: /trial counted
 LIBRARY = "robustness_ros mcap_log"
 DEFAULT_CHUNK_SIZE = 256 * 1024
