@@ -27,7 +27,6 @@ import signal
 import threading
 from collections.abc import Iterator
 
-
 _received: int | None = None  # the signal that asked this command to end, once it came
 
 
