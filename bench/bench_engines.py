@@ -24,7 +24,7 @@ import numpy as np
 from robustness_ros.core.analysis.brute_force import grid_map
 from robustness_ros.core.analysis.plots import _pyplot, _save, radius_curve
 from robustness_ros.core.evaluation import ExperimentSystemFactory, ProcessPool
-from robustness_ros.core.minrad.api import run_experiment_minrad
+from robustness_ros.core.minrad.run import run_experiment_minrad
 from robustness_ros.core.model.experiment import load_experiment
 
 print = functools.partial(print, flush=True)  # noqa: A001

@@ -22,7 +22,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ..core.minrad.settings import MAX_ITERATIONS, MinRadSettings, RequestError
+from ..core.model.minrad_settings import MAX_ITERATIONS, MinRadSettings
+from ..core.model.options import RequestError
 from ..core.model.trust import CUSTOM_SYSTEMS_PARAMETER, EXPERIMENTS_PARAMETER, LoadPolicy, default_goal_experiment_dirs
 from ..core.optimize.search import GRID_BATCH, default_popsize
 from ..core.optimize.settings import OptimizeSettings
@@ -81,8 +82,9 @@ class GoalLimits:
                                           f"(its parameter limits.{field} = {self.largest[field]})")
 
     def check_minrad(self, s: MinRadSettings) -> None:
-        self.check(samples=s.samples, iterations=s.iterations, refine_budget=s.refine_budget,
-                   verify_samples=s.verify_samples)
+        """A goal's settings; a default that follows ``samples`` and ``iterations`` is bounded by theirs."""
+        given = {name: None if name in s.derived else getattr(s, name) for name in ("refine_budget", "verify_samples")}
+        self.check(samples=s.samples, iterations=s.iterations, **given)
 
     def check_optimize(self, s: OptimizeSettings) -> None:
         """The settings' candidates in flight at once count as ``popsize`` whether set or not."""

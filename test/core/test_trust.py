@@ -18,8 +18,10 @@ import pytest
 import yaml
 
 from robustness_ros.core.evaluation import SerialPool
-from robustness_ros.core.minrad.settings import RequestError, request_experiment
-from robustness_ros.core.model.experiment import CONFIG_DIR, ExperimentError, load_experiment
+from robustness_ros.core.minrad.run import request_experiment
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment
+from robustness_ros.core.model.options import RequestError
+from robustness_ros.core.model.share import CONFIG_DIR
 from robustness_ros.core.model.trust import FULL_TRUST, LoadPolicy, NotAllowed
 from robustness_ros.core.optimize import checkpoint
 from robustness_ros.core.optimize.run import Optimization, optimize_experiment
@@ -83,8 +85,8 @@ def test_a_custom_system_type_is_refused_before_it_is_imported(dirs, tmp_path, m
         load_experiment(allowed / "custom.yaml", policy=policy)
     assert not marker.exists()
     allowing = LoadPolicy.for_goals([allowed], custom_systems=True)
-    with pytest.raises(ExperimentError, match="has no class method"):  # imported: it is no system
-        load_experiment(allowed / "custom.yaml", policy=allowing)
+    with pytest.raises(RequestError, match="has no class method"):  # imported (by its check): it is no system
+        request_experiment(str(allowed / "custom.yaml"), allowing)
     assert marker.exists()
     # registered types and their import paths are not custom
     doc["system"]["type"] = "robustness_ros.core.systems.analytic:AnalyticEllipsoid"

@@ -27,8 +27,7 @@ def push():
 def test_settles_standing_and_passes_the_attractor_check(push):
     from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.evaluation.factories import ExperimentSystemFactory
-    from robustness_ros.core.minrad.api import attractor_check
-    from robustness_ros.core.minrad.settings import MinRadSettings
+    from robustness_ros.core.minrad.attractor_check import check_experiment
 
     att = push.attractor
     z, roll, pitch, vx, vy, vz = att.states[0]
@@ -45,8 +44,8 @@ def test_settles_standing_and_passes_the_attractor_check(push):
     exp = push.experiment
     factory = ExperimentSystemFactory.from_experiment(exp)
     with SerialPool() as pool:
-        check = attractor_check(exp, functools.partial(pool.evaluate, factory, parameters=exp.parameters.defaults()),
-                                MinRadSettings.for_experiment(exp))
+        check = check_experiment(exp, functools.partial(pool.evaluate, factory, parameters=exp.parameters.defaults()),
+                                 exp.minrad.seed)
     assert check.stable and len(check.probes) == exp.attractor.stability_samples
 
 
@@ -169,7 +168,7 @@ def test_ground_shake_and_joint_torque_act():
 
 def test_same_seed_same_radius_serial_and_two_workers():
     from robustness_ros.core.evaluation import ProcessPool, SerialPool
-    from robustness_ros.core.minrad.api import run_experiment_minrad
+    from robustness_ros.core.minrad.run import run_experiment_minrad
 
     exp = load_experiment("laikago_push_mujoco")
     kwargs = {"samples": 8, "iterations": 4, "seed": 7}

@@ -8,8 +8,9 @@ A ROS goal comes from whoever reaches the node's DDS domain, so the nodes pass
 - experiment files only inside the package's config directories (where experiment names
   resolve) and the operator's directories, compared after resolving the path (``..`` and
   symlinks out of them are refused), and refused before the file is opened or looked at;
-- only registered system types (:data:`~.registry.SYSTEM_TYPES`; ``module:Class`` only when
-  the operator allows it), checked before anything is imported;
+- only this package's system types (the names of ``core/systems/registry.SYSTEM_TYPES``, or
+  the import path of a class under ``robustness_ros.core.systems``; any other ``module:Class``
+  only when the operator allows it), checked before anything is imported;
 - resuming only a run id: a directory directly inside the runs directory, not a symlink,
   owned by this process's user, whose checkpoint is a plain file of this user and holds no
   string among its pycma options (pycma evaluates those as expressions: its word filter stops
@@ -28,11 +29,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .options import ExperimentError
-from .registry import SYSTEM_TYPES
+from .share import config_dirs, share_dirs
 
 EXPERIMENT_SUFFIXES = (".yaml", ".yml")
 EXPERIMENTS_PARAMETER = "experiment_directories"  # the nodes' parameters the refusals point to
 CUSTOM_SYSTEMS_PARAMETER = "allow_custom_systems"
+OWN_SYSTEMS = "robustness_ros.core.systems."  # the package's own system modules: not custom
 
 
 class NotAllowed(ExperimentError):
@@ -50,8 +52,6 @@ def default_goal_experiment_dirs() -> list[Path]:
     """The directories goals may load experiment files from unless the operator says
     otherwise (beyond the package's config directories, always allowed): the user's own
     (:func:`user_experiment_dir`) and the package's ``examples/``."""
-    from .experiment import share_dirs
-
     return [user_experiment_dir(), *share_dirs("examples")]
 
 
@@ -74,8 +74,6 @@ class LoadPolicy:
         """The policy of goals: files in the package's config directories and
         ``experiment_dirs`` (resolved now), custom system types only if ``custom_systems``,
         resume by run id."""
-        from .experiment import config_dirs
-
         dirs = [_resolved(d) for d in [*config_dirs(), *experiment_dirs] if str(d)]
         return cls(tuple(dict.fromkeys(dirs)), bool(custom_systems), True)
 
@@ -94,15 +92,16 @@ class LoadPolicy:
                          "or put the file there")
 
     def check_document(self, doc) -> None:
-        """Refuse an experiment document naming a ``module:Class`` system type that is not
-        registered, unless custom systems are allowed (before it is parsed: parsing imports)."""
+        """Refuse an experiment document naming a ``module:Class`` system type outside this
+        package, unless custom systems are allowed (before anything imports it). A type without
+        ``:`` is a registered name: nothing it names can be imported but the registry's own."""
         if self.custom_systems or not isinstance(doc, Mapping) or not isinstance(doc.get("system"), Mapping):
             return
         kind = doc["system"].get("type")
-        if isinstance(kind, str) and ":" in kind and kind not in SYSTEM_TYPES.values():
+        if isinstance(kind, str) and ":" in kind and not kind.startswith(OWN_SYSTEMS):
             raise NotAllowed(f"system.type: {kind!r}: custom system types ('module:Class') are not allowed here "
-                             f"(the node's parameter {CUSTOM_SYSTEMS_PARAMETER} is false); known: "
-                             f"{sorted(SYSTEM_TYPES)}")
+                             f"(the node's parameter {CUSTOM_SYSTEMS_PARAMETER} is false); name one of this "
+                             "package's system types (core/systems/registry.py)")
 
     def run_directory(self, resume: str | os.PathLike, runs_dir: str | os.PathLike) -> Path:
         """The run directory ``resume`` names: as given with full trust, else the run id's

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ..model.options import ExperimentError
 from ..model.trust import FULL_TRUST, LoadPolicy
+from ..systems.registry import check_system
 from .records import OptimizationState
 from .search import new_search
 from .settings import OptimizeSettings
@@ -81,9 +82,10 @@ def load(run_dir: str | os.PathLike, policy: LoadPolicy = FULL_TRUST):
     doc = _read(path, policy)
     try:
         settings_doc = doc["settings"]
-        policy.check_document(settings_doc["experiment_raw"])  # before parsing imports its system
+        policy.check_document(settings_doc["experiment_raw"])  # before anything imports its system
         policy.check_options(settings_doc.get("cma_options"), "settings.cma_options")
         settings, state = OptimizeSettings.from_dict(settings_doc), OptimizationState.from_dict(doc)
+        check_system(settings.experiment)  # its system's own options, as a new run's are checked
     except (KeyError, TypeError, ValueError) as exc:  # ExperimentError and RequestError are ValueErrors
         raise CheckpointError(f"{path}: not a complete checkpoint: {exc!r}") from None
     return settings, state, replay(settings, state, where=str(path))

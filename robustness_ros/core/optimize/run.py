@@ -32,9 +32,8 @@ import numpy as np
 
 from ..evaluation.contract import EvaluationPool
 from ..logs.files import log_file_path
-from ..minrad.settings import RequestError
 from ..model.experiment import Experiment
-from ..model.options import ExperimentError
+from ..model.options import ExperimentError, RequestError
 from ..model.trust import FULL_TRUST, LoadPolicy
 from . import checkpoint as checkpoint
 from .evaluate import Candidate, Evaluate, PoolEvaluator, optimization_log, parameters_of, score

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from ..evaluation.contract import EvaluationPool
-from ..minrad.api import run_experiment_minrad
-from ..minrad.settings import MinRadSettings, RequestError, design_parameters, request_experiment
+from ..minrad.run import request_experiment, run_experiment_minrad
+from ..model.minrad_settings import MinRadSettings
+from ..model.options import RequestError
 from .evaluate import map_threads
 
 
@@ -73,7 +74,7 @@ def radius_spread(experiment, pool: EvaluationPool, samples: Sequence[int], repe
     if isinstance(repeats, bool) or not isinstance(repeats, (int, np.integer)) or repeats < 2:
         raise RequestError("repeats", f"must be an integer >= 2 (a spread needs two runs), got {repeats!r}")
     exp = request_experiment(experiment)
-    design = design_parameters(exp, parameters)
+    design = exp.design(parameters)
     settings = [MinRadSettings.for_experiment(exp, samples=n, iterations=iterations, seed=seed, log_mode="off")
                 for n in samples]
     seeds = [int(seed) + k for k in range(int(repeats))]
@@ -82,7 +83,7 @@ def radius_spread(experiment, pool: EvaluationPool, samples: Sequence[int], repe
     for s in settings:
         def run(k, s=s):
             trial = None if on_trial is None else (lambda _record, n=s.samples: on_trial(n))
-            result = run_experiment_minrad(exp, pool, parameters=design, settings=replace(s, seed=k),
+            result = run_experiment_minrad(exp, pool, parameters=design, settings=s.replace(seed=k),
                                            on_trial=trial, should_stop=should_stop)
             if on_run is not None:
                 on_run(s.samples, k, result.radius)

@@ -20,7 +20,7 @@ def resolve_urdf(name: str) -> str:
     ``pybullet_data`` (in that order; its URDFs serve every engine)."""
     import pybullet_data  # the data folder only: importing it loads no physics engine
 
-    from ..model.experiment import share_dirs
+    from ..model.share import share_dirs
 
     places = share_dirs("urdf")
     for candidate in [Path(name), *(d / name for d in places), Path(pybullet_data.getDataPath()) / name]:
