@@ -7,10 +7,15 @@ description: >
   landing attitude. Robust = does not tip over and comes back upright and at rest wherever its
   feet ended up.
 system:
-  type: laikago
+  type: legged
   dt: 0.002   # 1/500 s: explicit PD torques at kp 300, kd 8 are stable here (not at 1/240, docs/bullet.md)
   t_max: 4.0
   settings:
+    urdf: laikago/laikago_toes_zup.urdf   # pybullet_data's z-up Laikago
+    joints:                # the roles by name; the URDF's tree gives the same (1st, 2nd, 3rd joint of each leg)
+      abduction: ".*_hip_motor_2_chassis_joint"
+      hip: ".*_upper_leg_2_hip_motor_joint"
+      knee: ".*_lower_leg_2_upper_leg_joint"
     engine: mujoco         # the same experiment as laikago_drop, simulated by MuJoCo
     control_mode: torque   # tau = kp (q* - q) - kd q', clipped to max_force
     kp: 300.0     # N m/rad

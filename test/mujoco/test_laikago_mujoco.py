@@ -32,7 +32,7 @@ def test_settles_standing_and_passes_the_attractor_check(push):
 
     att = push.attractor
     z, roll, pitch, vx, vy, vz = att.states[0]
-    assert type(push).__name__ == "MujocoLaikago"
+    assert type(push).__name__ == "MujocoLegged"
     assert 0.30 < z < 0.40 and abs(roll) < 0.02 and abs(pitch) < 0.04
     assert max(abs(vx), abs(vy), abs(vz)) < 1e-3 and push.warnings == []
     assert 0 < att.found_at < push.experiment.attractor.settle_time

@@ -25,7 +25,8 @@ SYSTEM_TYPES: dict[str, str] = {
     "cloth": f"{_CORE}.ode.cloth:Cloth",
     "ellipsoid": f"{_CORE}.ode.ellipsoid:Ellipsoid",
     "analytic_ellipsoid": f"{_CORE}.analytic:AnalyticEllipsoid",
-    "laikago": f"{_CORE}.legged.engines:Laikago",  # system.settings.engine: pybullet or mujoco
+    "legged": f"{_CORE}.legged.engines:Legged",    # any legged robot from its URDF; engine: pybullet or mujoco
+    "laikago": f"{_CORE}.legged.engines:Laikago",  # legged with the Laikago's URDF and raked pose as defaults
     "bullet_pendulum": f"{_CORE}.bullet.pendulum:BulletPendulum",
     "ros": f"{_CORE}.external:ExternalSystem",  # simulated by ROS nodes (docs/simulator_contract.md)
 }

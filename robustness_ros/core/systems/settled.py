@@ -43,10 +43,15 @@ class SettledSystem:
     failure_spec: dict[str, Option] = {}    # failure
 
     @classmethod
+    def settings_doc(cls, experiment: Experiment) -> Mapping:
+        """The ``system.settings`` the experiment gives (a subclass may add defaults of its own)."""
+        return experiment.system.settings or {}
+
+    @classmethod
     def check(cls, experiment: Experiment) -> tuple[dict, dict]:
         """Validate options, kinds, parameters and attractor type without building a world;
         returns the read ``(settings, failure)`` options."""
-        settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
+        settings = read_options(cls.settings_doc(experiment), cls.settings_spec, "system.settings")
         failure = read_options(experiment.failure, cls.failure_spec, "failure")
         check_kinds(experiment.space, cls.kinds, cls.type_name)
         for i, p in enumerate(experiment.parameters.parameters):
@@ -166,7 +171,7 @@ class SettledSystem:
     def describe(cls, experiment: Experiment, parameters: Mapping[str, float]) -> str:
         """The ``robot_description`` (URDF text) of this system for ``parameters``, without a
         world (the log of a run is opened where no system is built)."""
-        settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
+        settings = read_options(cls.settings_doc(experiment), cls.settings_spec, "system.settings")
         return robot_description(resolve_urdf(settings["urdf"]))
 
     def robot_description(self) -> str:

@@ -16,16 +16,23 @@ from pathlib import Path
 
 
 def resolve_urdf(name: str) -> str:
-    """A URDF path: absolute, this package's ``urdf/`` (source tree or installed share), or
-    ``pybullet_data`` (in that order; its URDFs serve every engine)."""
+    """A URDF path: ``package://pkg/path`` (the ament index), absolute, this package's ``urdf/``
+    (source tree or installed share), or ``pybullet_data`` (in that order; its URDFs serve every
+    engine); mesh URIs made loadable (:func:`~.packages.loadable_urdf`)."""
     import pybullet_data  # the data folder only: importing it loads no physics engine
 
     from ..model.experiment import share_dirs
+    from .packages import PACKAGE, loadable_urdf, resolve_uri
 
+    if name.startswith(PACKAGE):
+        path = resolve_uri(name)
+        if not path.is_file():
+            raise FileNotFoundError(f"URDF {name!r}: {path} is not a file")
+        return str(loadable_urdf(path))
     places = share_dirs("urdf")
     for candidate in [Path(name), *(d / name for d in places), Path(pybullet_data.getDataPath()) / name]:
         if candidate.is_file():
-            return str(candidate)
+            return str(loadable_urdf(candidate))
     raise FileNotFoundError(f"URDF {name!r} is neither a file, in {[str(d) for d in places]} nor in pybullet_data")
 
 

@@ -43,6 +43,7 @@ class Robot:
         self.client = world.client
         self.body = body
         info = [self.client.getJointInfo(body, j) for j in range(self.client.getNumJoints(body))]
+        self.base_name = self.client.getBodyInfo(body)[0].decode()
         self.link_names = [i[12].decode() for i in info]
         self.joints = [i[0] for i in info if i[2] in ACTUATED]
         self.joint_names = [info[j][1].decode() for j in self.joints]

@@ -1,6 +1,8 @@
 """What a legged-robot experiment may say, the same for every engine: ``system.settings`` and
 ``failure`` options, the disturbance kinds, failure reasons, coordinates and tunable design
-parameters of ``system.type: laikago``.
+parameters of ``system.type: legged`` (any robot, from its URDF), the checks every engine makes
+(a stance given two ways, a robot that falls while settling) and the Laikago's preset
+(``system.type: laikago``: ``legged`` with the Laikago's URDF and raked pose as defaults).
 
 ``engine`` chooses the physics engine (``pybullet``, the default, or ``mujoco``). A few options
 belong to one engine and the other ignores them: ``control_mode`` ``position``,
@@ -10,8 +12,12 @@ belong to one engine and the other ignores them: ``control_mode`` ``position``,
 
 from __future__ import annotations
 
-from ...model.options import Option
+from collections.abc import Mapping
+
+from ...model.experiment import Experiment
+from ...model.options import ExperimentError, Option
 from ..disturbances import KINDS
+from ..settled import SettleError
 
 ENGINES = ("pybullet", "mujoco")
 CONTROL_MODES = ("torque", "position")
@@ -25,7 +31,12 @@ REASONS = ("base_height", "roll", "pitch", "non_foot_contact")
 
 SETTINGS = {
     "engine": Option("pybullet", str, choices=ENGINES, doc="physics engine (docs/engines.md)"),
-    "urdf": Option("laikago/laikago_toes_zup.urdf", str, doc="robot URDF (pybullet_data or urdf/)"),
+    "urdf": Option(None, str, doc="robot URDF: a file, package://pkg/path (ament index), this package's urdf/ "
+                                  "or pybullet_data"),
+    "trunk_link": Option(None, str, doc="the trunk (pushed, its attitude read): the URDF's root link"),
+    "joints": Option(None, dict, doc="role (abduction, hip, knee) -> joint names or a regular expression "
+                                     "(default: by depth along each leg)"),
+    "pose": Option(None, dict, doc="joint name or regular expression -> fixed standing angle (rad)"),
     "control_mode": Option("torque", str, choices=CONTROL_MODES,
                            doc="PD torques (SI gains) or legacy pybullet motors (pybullet only)"),
     "kp": Option(300.0, float, positive=True, doc="N m/rad, PD stiffness (torque mode)"),
@@ -40,10 +51,13 @@ SETTINGS = {
     "rest_speed": Option(0.03, float, positive=True, doc="m/s, base linear speed to count as at rest"),
     "rest_angular_speed": Option(0.2, float, positive=True, doc="rad/s, base angular speed to count as at rest"),
     "rest_joint_speed": Option(0.2, float, positive=True, doc="rad/s, every joint's speed to count as at rest"),
-    "abduction_angle": Option(0.0, float, doc="rad, standing pose of the hip abduction joints"),
-    "hip_angle": Option(0.67, float, doc="rad, standing pose of the upper-leg (hip pitch) joints"),
-    "knee_angle": Option(-1.25, float, doc="rad, standing pose of the knee joints"),
-    "base_mass": Option(13.715, float, positive=True, doc="kg, mass of the trunk (URDF: 13.715)"),
+    "abduction_angle": Option(0.0, float, doc="rad, standing pose of the abduction joints (positive: feet outward)"),
+    "hip_angle": Option(0.0, float, doc="rad, standing pose of the hip joints (with a stance: the solver's start)"),
+    "knee_angle": Option(0.0, float, doc="rad, standing pose of the knee joints (with a stance: the solver's start)"),
+    "stance_height": Option(None, float, positive=True,
+                            doc="m, each foot this far below its hip joint (hip and knee solved; None: the angles)"),
+    "toe_offset": Option(0.0, float, doc="m, each foot this far ahead of its hip joint (with stance_height)"),
+    "base_mass": Option(None, float, positive=True, doc="kg, mass of the trunk (None: the URDF's)"),
     "mass_scale": Option(1.0, float, positive=True, doc="factor on every link mass (and inertia)"),
     "foot_friction": Option(1.0, float, nonneg=True, doc="lateral friction coefficient of the foot links (toes, lower legs)"),
     "joint_damping": Option(0.0, float, nonneg=True, doc="N m s/rad, viscous damping of every joint"),
@@ -52,7 +66,7 @@ SETTINGS = {
     "shake_axis": Option("x", str, choices=("x", "y", "z"), doc="direction of the ground motion"),
     "shake_amplitude": Option(0.0, float, nonneg=True, doc="m, used when D has only shake_frequency"),
     "shake_frequency": Option(0.0, float, nonneg=True, doc="Hz, used when D has only shake_amplitude"),
-    "foot_links": Option(None, list, items=str, doc="links allowed to touch the ground (default: toes and lower legs)"),
+    "foot_links": Option(None, list, items=str, doc="links allowed to touch the ground (default: every link below a knee)"),
     "torque_joints": Option(None, list, items=str, doc="joints a joint_torque disturbance acts on (default: the knees)"),
     "torque_duration": Option(0.2, float, positive=True, doc="s, how long joint_torque acts"),
     "solver_iterations": Option(20, int, positive=True,
@@ -75,16 +89,76 @@ FAILURE = {
 }
 
 TUNABLE = ("kp", "kd", "position_gain", "velocity_gain", "max_force", "abduction_angle", "hip_angle", "knee_angle",
-           "base_mass", "mass_scale", "foot_friction", "joint_damping")
+           "stance_height", "toe_offset", "base_mass", "mass_scale", "foot_friction", "joint_damping")
+
+# system.type laikago: the Laikago's URDF and the raked pose of its first experiments (toes 7.4 cm
+# behind the hips); the shipped Laikago experiments are system.type legged with a stance instead
+LAIKAGO = {"urdf": "laikago/laikago_toes_zup.urdf", "hip_angle": 0.67, "knee_angle": -1.25}
+PRESETS = {"legged": {}, "laikago": LAIKAGO}
 
 
 class LeggedSpec:
-    """The class attributes a legged-robot system of any engine declares (mixed into each)."""
+    """What a legged-robot system of any engine declares and checks (mixed into each)."""
 
-    type_name = "laikago"
+    type_name = "legged"
+    preset: Mapping = {}        # settings defaults of a named robot (system.type laikago)
     kinds = LEGGED_KINDS
     reasons = REASONS
     default_coordinates = DEFAULT_COORDINATES
     tunable = TUNABLE
     settings_spec = SETTINGS
     failure_spec = FAILURE
+
+    @classmethod
+    def settings_doc(cls, experiment: Experiment) -> dict:
+        return {**cls.preset, **(experiment.system.settings or {})}
+
+    @classmethod
+    def check(cls, experiment: Experiment) -> tuple[dict, dict]:
+        """The shared checks, then: a URDF is named, and the standing pose is given one way
+        (a stance or the hip and knee angles, never a parameter the other one would ignore)."""
+        settings, failure = super().check(experiment)
+        if settings["urdf"] is None:
+            raise ExperimentError(f"system.settings.urdf: system type {cls.type_name!r} needs the robot's URDF "
+                                  "(a file, package://pkg/path.urdf or a pybullet_data path)")
+        names = [p.name for p in experiment.parameters.parameters]
+        stance = settings["stance_height"] is not None or "stance_height" in names
+        given = cls.settings_doc(experiment)
+        if not stance:
+            if "toe_offset" in names or given.get("toe_offset") is not None:
+                where = "parameters" if "toe_offset" in names else "system.settings.toe_offset"
+                raise ExperimentError(f"{where}: toe_offset places the feet of a stance; set "
+                                      "system.settings.stance_height (or make it a parameter) too")
+        else:
+            angles = [n for n in ("hip_angle", "knee_angle") if n in names]
+            if angles:
+                raise ExperimentError(f"parameters: {angles} and stance_height both set the hip and knee angles; "
+                                      "with a stance they are only the solver's start: drop one")
+        return settings, failure
+
+    def check_trunk(self, tree) -> None:
+        """The trunk is the URDF's root link (the floating base every engine moves) and has a mass."""
+        trunk = self.settings["trunk_link"]
+        if trunk is not None and trunk != tree.root:
+            raise ExperimentError(f"system.settings.trunk_link: {trunk!r} is not the root link of "
+                                  f"{self.settings['urdf']} ({tree.root!r}); the trunk is the floating base, so make "
+                                  "it the URDF's root")
+        if not tree.links[tree.root]:
+            raise ExperimentError(f"system.settings.urdf: the root link {tree.root!r} has no mass (pybullet would "
+                                  "pin it to the world); make the trunk, with its <inertial>, the URDF's root link")
+
+    def check_standing(self, base, fall: int, contact_links=()) -> None:
+        """Refuse a settled robot that has fallen (a fall predicate holds for its settled
+        ``base``), naming the pose settings and what fired."""
+        if not fall:
+            return
+        reason = self.reasons[fall - 1]
+        what = {"base_height": f"trunk at {base[2]:.3f} m < failure.min_base_height {self.failure['min_base_height']}",
+                "roll": f"roll {base[3]:.3f} rad beyond failure.max_roll {self.failure['max_roll']}",
+                "pitch": f"pitch {base[4]:.3f} rad beyond failure.max_pitch {self.failure['max_pitch']}",
+                "non_foot_contact": f"{list(contact_links) or 'a link'} not in system.settings.foot_links on the "
+                                    "ground"}[reason]
+        pose = ("stance_height, toe_offset" if self.settings["stance_height"] is not None
+                else "hip_angle, knee_angle")
+        raise SettleError(f"{self.type_name}: the robot falls while settling ({what}) with parameters "
+                          f"{self.parameters}; check system.settings {pose}, abduction_angle, kp and max_force")

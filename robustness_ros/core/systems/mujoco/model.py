@@ -58,13 +58,14 @@ def urdf_spec(urdf_path: str) -> mujoco.MjSpec:
     """The URDF at ``urdf_path`` as a MuJoCo spec: every link a body, collision geometry only,
     the root link on a free joint."""
     root = ET.parse(urdf_path).getroot()
-    children = {j.find("child").get("link") for j in root.iter("joint")}
-    roots = [link.get("name") for link in root.iter("link") if link.get("name") not in children]
+    children = {j.find("child").get("link") for j in root.findall("joint")}   # not a <transmission>'s joints
+    roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
     if len(roots) != 1:
         raise ValueError(f"{urdf_path}: expected one root link, found {roots}")
     ext = ET.SubElement(root, "mujoco")
     ET.SubElement(ext, "compiler", {"meshdir": os.path.dirname(os.path.abspath(urdf_path)), "fusestatic": "false",
-                                    "discardvisual": "true"})
+                                    "discardvisual": "true", "strippath": "false",
+                                    "balanceinertia": "true"})
     ET.SubElement(root, "link", {"name": "world"})
     base = ET.SubElement(root, "joint", {"name": "floating_base", "type": "floating"})
     ET.SubElement(base, "parent", {"link": "world"})
@@ -107,12 +108,12 @@ class LeggedModel:
             act.gaintype, act.biastype = mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_AFFINE
             act.gainprm[0] = 0.0
             act.forcelimited, act.forcerange = mujoco.mjtLimited.mjLIMITED_TRUE, [-1.0, 1.0]   # set by the design
-        for name in [self.base_link, *self.link_names]:
-            if name not in feet:
-                sensor = spec.add_sensor(name=f"contact_{name}", type=mujoco.mjtSensor.mjSENS_CONTACT,
-                                         objtype=mujoco.mjtObj.mjOBJ_BODY, objname=name,
-                                         reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=FLOOR)
-                sensor.intprm[0], sensor.intprm[1], sensor.intprm[2] = 1, 0, 1   # data "found", 1 slot
+        self.contact_links = [n for n in [self.base_link, *self.link_names] if n not in feet]   # sensor order
+        for name in self.contact_links:
+            sensor = spec.add_sensor(name=f"contact_{name}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                                     objtype=mujoco.mjtObj.mjOBJ_BODY, objname=name,
+                                     reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=FLOOR)
+            sensor.intprm[0], sensor.intprm[1], sensor.intprm[2] = 1, 0, 1   # data "found", 1 slot
         m = self.model = spec.compile()
         self.data = mujoco.MjData(m)
         self.body_ids = [m.body(n).id for n in [self.base_link, *self.link_names]]

@@ -1,7 +1,7 @@
-"""The Laikago quadruped standing under PD joint torques, in MuJoCo (``system.type: laikago``,
-``system.settings.engine: mujoco``).
+"""A legged robot standing under PD joint torques, in MuJoCo (``system.type: legged`` or
+``laikago``, ``system.settings.engine: mujoco``).
 
-The same experiment as the pybullet engine's (:mod:`robustness_ros.core.systems.bullet.laikago`):
+The same experiment as the pybullet engine's (:mod:`robustness_ros.core.systems.bullet.legged`):
 the same URDF (compiled by MuJoCo, :mod:`.model`), settings, disturbance kinds, failure
 predicates, upright-and-at-rest recovery and settling onto the standing fixed point, read by the
 engine-neutral legged layer (:mod:`robustness_ros.core.systems.legged`). What differs is how
@@ -28,8 +28,9 @@ from ...dynamics.recovery import RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
 from ...model.system import Trajectory, TrialResult
 from ..disturbances import Disturbance
+from ..legged.kinematics import UrdfTree
 from ..legged.layout import LeggedLayout
-from ..legged.observe import euler_from_quaternion, fall_limits, quaternion_from_euler, upright_scale
+from ..legged.observe import euler_from_quaternion, fall_code, fall_limits, quaternion_from_euler, upright_scale
 from ..legged.spec import BASE_COORDINATES, LeggedSpec
 from ..settled import SettledSystem
 from ..urdf import resolve_urdf
@@ -38,8 +39,8 @@ from .kernel import observe_states
 from .model import LeggedModel
 
 
-class MujocoLaikago(LeggedSpec, SettledSystem):
-    """Laikago standing under PD control in MuJoCo; see the module docstring."""
+class MujocoLegged(LeggedSpec, SettledSystem):
+    """A legged robot standing under PD control in MuJoCo; see the module docstring."""
 
     @classmethod
     def check(cls, experiment: Experiment) -> tuple[dict, dict]:
@@ -52,8 +53,13 @@ class MujocoLaikago(LeggedSpec, SettledSystem):
     def __init__(self, experiment: Experiment):
         super().__init__(experiment)
         st = self.settings
-        self.robot = LeggedModel.load(resolve_urdf(st["urdf"]))
-        self.layout = LeggedLayout.from_names(self.robot.joint_names, self.robot.link_names, st)
+        urdf = resolve_urdf(st["urdf"])
+        tree = UrdfTree.read(urdf)
+        self.check_trunk(tree)
+        self.robot = LeggedModel.load(urdf)
+        self.layout = LeggedLayout.from_urdf(tree, self.robot.joint_names, self.robot.link_names, st)
+        if st["base_mass"] is None:
+            st["base_mass"] = tree.links[tree.root]
         self.robot.compile(self.dt, self.gravity, st["mujoco_integrator"], st["mujoco_cone"], self.layout.foot_links,
                            st["mujoco_noslip_iterations"])
         self.check_coordinates()
@@ -112,6 +118,10 @@ class MujocoLaikago(LeggedSpec, SettledSystem):
         obs = self.observe(start)[0]
         if found is None:
             raise self.settle_failed(obs[self._coords])
+        touching = [n for n, c in zip(self.robot.contact_links, self.engine.contacts(start[None])[0], strict=True)
+                    if c > 0]
+        self.check_standing(obs[:12], fall_code(obs[:12], bool(touching) and self.failure["non_foot_contact"],
+                                                fall_limits(self.failure)), touching)
         self._start = start
         attractor = self.settled(found, obs[self._coords])
         self._rule = self._make_rule(obs)

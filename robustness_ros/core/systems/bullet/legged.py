@@ -1,12 +1,12 @@
-"""The Laikago quadruped standing on flat ground under a PD pose controller, in pybullet
-(``system.type: laikago``, ``system.settings.engine: pybullet``, the default).
+"""A legged robot standing on flat ground under a PD pose controller, in pybullet
+(``system.type: legged`` or ``laikago``, ``system.settings.engine: pybullet``, the default).
 
-The robot (``pybullet_data``'s z-up ``laikago/laikago_toes_zup.urdf``) is placed on the
-plane in its standing pose and left to settle; the attractor is the standing fixed point
-of the base coordinates (``base_z``, ``roll``, ``pitch`` and the base's linear velocity by default).
+The robot (``system.settings.urdf``) is placed on the plane in its standing pose and left to
+settle; the attractor is the standing fixed point of the base coordinates (``base_z``,
+``roll``, ``pitch`` and the base's linear velocity by default).
 
 A trial fails when the robot tips over: the base is too low, rolls or pitches too far, touches
-the ground with anything but the toes, or the state blows up. It *recovers* (``recovery:
+the ground with anything but the feet, or the state blows up. It *recovers* (``recovery:
 upright``, the default) when it stands upright and at rest again, wherever its feet ended up:
 base height, roll and pitch within the ``upright_*`` tolerances of the settled values and the
 base and joint speeds below the ``rest_*`` ones, for ``attractor.window`` s. The distance the
@@ -27,26 +27,33 @@ import pybullet
 from ...dynamics.attractors import Attractor
 from ...dynamics.recovery import RecoveryRule
 from ..disturbances import Disturbance
+from ..legged.kinematics import UrdfTree
 from ..legged.layout import LeggedLayout
 from ..legged.observe import fall_code, fall_limits, upright_distance, upright_scale, within_limit
 from ..legged.spec import BASE_COORDINATES, LeggedSpec
+from ..urdf import resolve_urdf
 from .base_system import BulletSystem
 from .controller import PDController
 from .robot import Dynamics, Robot
 
 
-class LaikagoSystem(LeggedSpec, BulletSystem):
-    """Laikago standing under PD control in pybullet; see the module docstring."""
+class BulletLegged(LeggedSpec, BulletSystem):
+    """A legged robot standing under PD control in pybullet; see the module docstring."""
 
     # ---- world ----------------------------------------------------------------------
 
     def build_world(self) -> None:
         self.world.set_solver(self.settings["solver_iterations"], self.settings["substeps"])
         self.plane = self.world.load("plane.urdf")
-        self.robot = Robot(self.world, self.world.load(self.settings["urdf"], (0.0, 0.0, 0.5)))
-        self.layout = LeggedLayout.from_names(self.robot.joint_names, self.robot.link_names, self.settings)
+        urdf = resolve_urdf(self.settings["urdf"])
+        tree = UrdfTree.read(urdf)
+        self.check_trunk(tree)
+        self.robot = Robot(self.world, self.world.load(urdf, (0.0, 0.0, 0.5)))
+        self.layout = LeggedLayout.from_urdf(tree, self.robot.joint_names, self.robot.link_names, self.settings)
+        if self.settings["base_mass"] is None:
+            self.settings["base_mass"] = self.robot.urdf_mass(-1)
         self.feet = {self.robot.link_names.index(n) for n in self.layout.foot_links}
-        self.toes = tuple(self.robot.links_named(lambda n: n.startswith("toe")))
+        self.toes = tuple(self.robot.link_names.index(n) for n in self.layout.feet)
         self._torque_mask = self.layout.torque_mask
         self._base = np.zeros(12)
         st = self.settings
@@ -81,6 +88,11 @@ class LaikagoSystem(LeggedSpec, BulletSystem):
         # does not bring back: remember the settled ones for each trial's first record
         self._settled_effort = self.robot.joint_state()[2]
         self.upright_state()
+        fall = self.predicates()
+        if fall:
+            self.world.discard(self._state_id)
+            self._state_id = None
+            self.check_standing(self._base, fall, self.touching_links())
         self._upright_ref = self._base[2:5].copy()
         return attractor
 
@@ -147,6 +159,13 @@ class LaikagoSystem(LeggedSpec, BulletSystem):
             cp[3] not in self.feet and cp[8] <= 0.0
             for cp in self.world.client.getContactPoints(bodyA=self.robot.body, bodyB=self.plane))
         return fall_code(self._base, contact, self._fall_limits)
+
+    def touching_links(self) -> list[str]:
+        """The links but the feet that touch the ground now."""
+        names = [self.robot.base_name, *self.robot.link_names]
+        return sorted({names[cp[3] + 1] for cp in self.world.client.getContactPoints(bodyA=self.robot.body,
+                                                                                      bodyB=self.plane)
+                       if cp[3] not in self.feet and cp[8] <= 0.0})
 
     # ---- disturbances ---------------------------------------------------------------
 
