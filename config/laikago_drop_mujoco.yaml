@@ -27,7 +27,9 @@ system:
     rest_speed: 0.03                 # m/s, base speed below this
     rest_angular_speed: 0.2          # rad/s, base angular speed below this
     rest_joint_speed: 0.2            # rad/s, every joint speed below this
-    hip_angle: 0.67
+    stance_height: 0.296   # m, each toe this far below its hip (pitch) joint: the height of the first experiments' pose
+    toe_offset: 0.0        # m, toes under the hips (the first experiments' raked pose had them 0.122 m behind: docs/bullet.md)
+    hip_angle: 0.67        # rad, the stance solver's start (the knee bends behind the hip)
     knee_angle: -1.25
 attractor:
   type: fixed_point
@@ -36,7 +38,7 @@ attractor:
   window: 0.3
   settle_time: 8.0
   expected: [0.346, 0.0, 0.0, 0.0, 0.0, 0.0]   # standing: trunk 0.35 m up, level, at rest
-  expected_tolerance: 0.03
+  expected_tolerance: 0.05   # RMSE: every design in P stands within it; a fallen robot is > 0.09 away
 failure:
   min_base_height: 0.2
   max_roll: 0.8
@@ -48,7 +50,7 @@ disturbances:
 parameters:
   - {name: kp, lower: 150.0, upper: 450.0, default: 300.0, unit: N m/rad}
   - {name: kd, lower: 4.0, upper: 10.0, default: 8.0, unit: N m s/rad}
-  - {name: knee_angle, lower: -1.6, upper: -1.2, default: -1.25, unit: rad}   # straighter legs tip over while settling under torque PD
+  - {name: toe_offset, lower: -0.13, upper: 0.08, default: 0.0, unit: m}   # toes ahead of (behind) the hips; -0.122 the raked pose
 minrad:
   samples: 16
   iterations: 6

@@ -1,8 +1,8 @@
 name: laikago_swing
 description: >
   Laikago standing under PD joint torques (kp in N m/rad, kd in N m s/rad) on a ground that
-  shakes horizontally (along x) as x(t) = amplitude sin(2 pi frequency t) for shake_duration s
-  (the seed's swing test). The shaking is simulated exactly in the ground's frame as the extra
+  shakes horizontally (along x) as x(t) = amplitude sin(2 pi frequency t) for shake_duration s,
+  faded out over its last shake_ramp_periods periods (the seed's swing test). The shaking is simulated exactly in the ground's frame as the extra
   inertial acceleration -x''(t) added to gravity. Robust = does not tip over and is upright and
   at rest again after the shaking, wherever its feet ended up.
 system:
@@ -25,9 +25,12 @@ system:
     rest_speed: 0.03                 # m/s, base speed below this
     rest_angular_speed: 0.2          # rad/s, base angular speed below this
     rest_joint_speed: 0.2            # rad/s, every joint speed below this
-    hip_angle: 0.67
+    stance_height: 0.296   # m, each toe this far below its hip (pitch) joint: the height of the first experiments' pose
+    toe_offset: 0.0        # m, toes under the hips (the first experiments' raked pose had them 0.122 m behind: docs/bullet.md)
+    hip_angle: 0.67        # rad, the stance solver's start (the knee bends behind the hip)
     knee_angle: -1.25
     shake_duration: 2.0
+    shake_ramp_periods: 1.0   # the last period fades out: R* no longer depends on where the drive is cut (docs/bullet.md)
     shake_axis: x
 attractor:
   type: fixed_point
@@ -36,7 +39,7 @@ attractor:
   window: 0.3
   settle_time: 8.0
   expected: [0.346, 0.0, 0.0, 0.0, 0.0, 0.0]   # standing: trunk 0.35 m up, level, at rest
-  expected_tolerance: 0.03
+  expected_tolerance: 0.05   # RMSE: every design in P stands within it; a fallen robot is > 0.09 away
 failure:
   min_base_height: 0.2
   max_roll: 0.8

@@ -1,6 +1,8 @@
-"""``robustness experiments | minrad | grid``: listing experiments and estimating R*.
+"""``robustness experiments | new-experiment | minrad | grid``: listing and starting experiments,
+estimating R*.
 
     robustness experiments [--json]
+    robustness new-experiment --urdf PATH [--name NAME] [--engine pybullet|mujoco] [--output FILE]
     robustness minrad EXPERIMENT [--samples N] [--iterations N] [--max-radius R] [--strategy S]
                                  [--workers N] [--seed S] [--set key=value ...] [--param name=value ...] [--json]
                                  [--backend serial|process|ray [--ray-address ADDR]]
@@ -158,6 +160,27 @@ def cmd_grid(args) -> int:
     return 0
 
 
+def cmd_new_experiment(args) -> int:
+    """Write a starting legged-robot experiment for a URDF (to ``--output`` or stdout)."""
+    from pathlib import Path
+
+    from ..core.systems.legged.template import experiment_template
+    from ..core.systems.urdf import resolve_urdf
+
+    try:
+        path = resolve_urdf(args.urdf)
+    except FileNotFoundError as exc:
+        raise UsageError(f"--urdf: {exc}") from None
+    name = args.name or Path(args.urdf).stem
+    text = experiment_template(args.urdf, path, name, args.engine)
+    if args.output:
+        Path(args.output).write_text(text)
+        print(f"wrote {args.output}: check the GUESS lines, then `robustness minrad {args.output}`", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def _minrad_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, help="samples per radius n_s")
     p.add_argument("--iterations", type=int, help="bisection iterations n_i")
@@ -183,9 +206,15 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
 
 
 def add_minrad_commands(subparsers) -> None:
-    """Register ``experiments``, ``minrad`` and ``grid``."""
+    """Register ``experiments``, ``new-experiment``, ``minrad`` and ``grid``."""
     p = add_command(subparsers, "experiments", cmd_experiments, "list the experiments (name and description)")
     p.add_argument("--json", action="store_true", help="print name -> file as JSON")
+    p = add_command(subparsers, "new-experiment", cmd_new_experiment,
+                    "write a starting legged-robot experiment file from a URDF")
+    p.add_argument("--urdf", required=True, help="the robot: a file, package://pkg/path.urdf or a pybullet_data path")
+    p.add_argument("--name", help="experiment name (default: the URDF's file name)")
+    p.add_argument("--engine", choices=("pybullet", "mujoco"), default="pybullet", help="physics engine")
+    p.add_argument("--output", "-o", metavar="FILE", help="where to write it (default: stdout)")
     p = add_command(subparsers, "minrad", cmd_minrad, "estimate the minimal radius R* of an experiment")
     experiment_args(p)
     _minrad_args(p)

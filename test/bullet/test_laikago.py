@@ -66,7 +66,7 @@ def _abduction_spread(**overrides):
     """laikago_push with one dimension: a torque on the two rear hip-abduction joints for
     0.5 s, on high-friction feet (they spread the rear feet, which then stick)."""
     rear = ["RR_hip_motor_2_chassis_joint", "RL_hip_motor_2_chassis_joint"]
-    dims = [{"name": "abduction", "kind": "joint_torque", "lower": -80.0, "upper": 80.0, "unit": "N m"}]
+    dims = [{"name": "abduction", "kind": "joint_torque", "lower": -120.0, "upper": 120.0, "unit": "N m"}]
     return experiment_with("laikago_push", dims, parameters=None, **{
         "system.settings.torque_joints": rear, "system.settings.torque_duration": 0.5,
         "system.settings.foot_friction": 1.2, **overrides})
@@ -91,8 +91,8 @@ def test_upright_at_rest_on_moved_feet_is_recovered_and_a_tipped_robot_fails():
         result = system.run_trial(np.array([30.0]))
         q, toes = system.robot.joint_state()[0], _toes(system)
         rear = [i for i, n in enumerate(names) if n.startswith("R") and "hip_motor_2_chassis" in n]
-        # a different stance: the rear feet are > 1.5 cm farther apart, their joints deflected
-        assert (np.ptp(toes[2:, 1]) - np.ptp(toes0[2:, 1])) > 0.015
+        # a different stance: the rear feet are > 1 cm farther apart, their joints deflected
+        assert (np.ptp(toes[2:, 1]) - np.ptp(toes0[2:, 1])) > 0.01
         assert np.abs(q - q0)[rear].min() > 0.02
         assert result.recovered and result.reason == "" and 0.0 <= result.info["distance"] < 1.0
         # upright and at rest indeed: level and still (independent read-out of pybullet)
@@ -104,7 +104,7 @@ def test_upright_at_rest_on_moved_feet_is_recovered_and_a_tipped_robot_fails():
         assert np.linalg.norm(lin) < 0.03 and np.linalg.norm(ang) < 0.2
         old = joint_rule.run_trial(np.array([30.0]))
         assert not old.recovered and old.reason == "timeout"
-        tipped = system.run_trial(np.array([-80.0]))      # twice as hard the other way: it falls
+        tipped = system.run_trial(np.array([-120.0]))     # four times as hard the other way: it falls
         assert not tipped.recovered and tipped.reason in FALLS
         # it fell while the torque acted, before the distance counts: still a finite one (was inf)
         assert tipped.sim_duration < system.settings["torque_duration"]
@@ -167,8 +167,22 @@ def test_upward_push_lifts_the_trunk():
 def test_push_boundary_is_inside_the_bounds(push):
     assert push.run_trial(np.array([100.0, 0.0])).recovered
     assert push.run_trial(np.array([0.0, 100.0])).recovered
-    assert not push.run_trial(np.array([300.0, 0.0])).recovered
     assert not push.run_trial(np.array([0.0, 300.0])).recovered
+    assert not push.run_trial(np.array([0.0, -300.0])).recovered
+
+
+def test_toes_under_the_hips_stand_a_forward_push_that_tips_the_raked_stance(push):
+    """The stance is the robot's: 250 N forward for 0.1 s tips the first experiments' raked
+    stance (toes 0.122 m behind the hips: the centre of mass 0.10 m behind the front toes) over
+    its front legs, and the shipped stance (toes under the hips) stands it."""
+    default = push.experiment.parameters.defaults()
+    try:
+        assert push.run_trial(np.array([250.0, 0.0])).recovered
+        push.set_parameters({**default, "toe_offset": -0.122})
+        raked = push.run_trial(np.array([250.0, 0.0]))
+        assert not raked.recovered and raked.reason in FALLS
+    finally:
+        push.set_parameters(default)
 
 
 def test_restore_gives_bit_identical_trials(push):
@@ -206,7 +220,7 @@ def test_parameter_change_resettles_and_changes_dynamics(push):
     default = push.experiment.parameters.defaults()
     z0 = push.attractor.states[0, 0]
     pushed = push.run_trial(np.array([150.0, 0.0]), record=True).trajectory
-    push.set_parameters({**default, "knee_angle": -1.6})      # deeper crouch: lower base
+    push.set_parameters({**default, "stance_height": 0.26})   # deeper crouch: lower base
     assert push.attractor.states[0, 0] < z0 - 0.03
     assert push.warnings == []                # still within the expected tolerance
     push.set_parameters({**default, "kp": 150.0})             # softer gains (N m/rad): another response
@@ -253,7 +267,7 @@ def test_drop_starts_higher_and_tilted_and_a_big_drop_fails():
         system.world.restore(system._state_id)
         system.apply_disturbance(system_plan(system, [0.1, 0.3]))
         assert system.robot.lowest_point() == pytest.approx(low + 0.1, abs=1e-6)   # released 0.1 m above the ground
-        big = system.run_trial(np.array([0.4, 0.5]))
+        big = system.run_trial(np.array([0.4, -0.1]))          # high, landing nose up
         assert not big.recovered and big.reason in FALLS
         assert big.sim_duration < system.t_max
     finally:
@@ -268,18 +282,24 @@ def system_plan(system, values):
 
 def test_drop_outcome_is_not_a_function_of_impact_speed():
     """laikago_drop's two dimensions are two: at one drop height (one impact speed
-    sqrt(2 g h)) the landing attitude decides, and at one pitch a higher, faster drop can
-    recover where a lower one fails (so no impact-speed threshold separates the outcomes).
-    The old D (height, downward velocity) had a single combined variable sqrt(v^2 + 2 g h)."""
-    system = build_system(load_experiment("laikago_drop"))
-    try:
-        def ok(h, pitch):
-            return system.run_trial(np.array([h, pitch])).recovered
+    sqrt(2 g h)) the landing attitude decides; on the raked stance of the first experiments
+    also at one pitch a higher, faster drop recovers where a lower one fails (so no
+    impact-speed threshold separates the outcomes). The old D (height, downward velocity) had
+    a single combined variable sqrt(v^2 + 2 g h)."""
+    for raked in (False, True):
+        pose = {"system.settings.stance_height": None, "system.settings.toe_offset": None} if raked else {}
+        system = build_system(load_experiment("laikago_drop", {"parameters": None, **pose}))
+        try:
+            def ok(h, pitch):
+                return system.run_trial(np.array([h, pitch])).recovered
 
-        assert ok(0.1, 0.0) and not ok(0.1, 0.3)            # same impact speed, different outcome
-        assert not ok(0.0, -0.3) and ok(0.2, -0.3)          # slower impact fails, faster recovers
-    finally:
-        system.close()
+            if raked:
+                assert ok(0.1, 0.0) and not ok(0.1, 0.3)        # same impact speed, different outcome
+                assert not ok(0.0, -0.3) and ok(0.2, -0.3)      # slower impact fails, faster recovers
+            else:
+                assert ok(0.4, 0.3) and not ok(0.4, -0.1)       # same impact speed, different outcome
+        finally:
+            system.close()
 
 
 def test_ground_shake_fails_when_strong_and_gravity_comes_back():

@@ -59,7 +59,7 @@ def test_undisturbed_trial_recovers_after_one_window(push):
 def test_small_push_recovers_and_large_pushes_tip(push):
     assert push.run_trial(np.array([100.0, 0.0])).recovered
     assert push.run_trial(np.array([0.0, 100.0])).recovered
-    for big in ([300.0, 0.0], [0.0, 300.0], [3000.0, 0.0]):
+    for big in ([0.0, 300.0], [0.0, -300.0], [3000.0, 0.0]):
         result = push.run_trial(np.array(big), record=True)
         assert not result.recovered and result.reason in FALLS
         assert result.sim_duration < 0.5 * push.t_max
@@ -134,7 +134,7 @@ def test_drop_starts_higher_and_tilted_and_a_big_drop_fails():
         low = system.robot.lowest_point(system.robot.set_state(system._start, mujoco.MjData(system.robot.model)))
         lifted = system.robot.lowest_point(system.robot.set_state(start, mujoco.MjData(system.robot.model)))
         assert lifted == pytest.approx(low + 0.1, abs=1e-9)
-        big = system.run_trial(np.array([0.4, 0.5]))
+        big = system.run_trial(np.array([0.4, -0.5]))          # high, landing nose up
         assert not big.recovered and big.reason in FALLS
     finally:
         system.close()

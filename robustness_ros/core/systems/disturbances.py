@@ -26,7 +26,8 @@ KINDS: dict[str, str] = {
     "drop_height": "m, extra initial height of the settled robot above its standing height",
     "drop_velocity": "m/s, initial downward base velocity (negative: upward)",
     "drop_pitch": "rad, initial trunk pitch about world y (positive: nose down), lowest point kept, then dropped",
-    "shake_amplitude": "m, amplitude of a sinusoidal ground motion along shake_axis for shake_duration s",
+    "shake_amplitude": "m, amplitude of a sinusoidal ground motion along shake_axis for shake_duration s "
+                       "(faded out over its last shake_ramp_periods periods)",
     "shake_frequency": "Hz, frequency of that ground motion",
     "joint_torque": "N m, extra torque on the torque_joints for torque_duration s",
     "initial_angle": "rad, initial joint angle offset (pendulum)",
@@ -56,6 +57,7 @@ class Disturbance:
     shake_amplitude: float = 0.0
     shake_frequency: float = 0.0
     shake_steps: int = 0
+    shake_ramp_steps: int = 0        # the last steps of the shaking, over which it fades out
     shake_axis: int = 0
     joint_torque: float = 0.0
     torque_steps: int = 0
@@ -86,6 +88,8 @@ class Disturbance:
             if d.shake_amplitude and d.shake_frequency:
                 d.shake_steps = steps("shake_duration")
                 d.shake_axis = "xyz".index(settings.get("shake_axis", "x"))
+                ramp = settings.get("shake_ramp_periods", 0.0) / d.shake_frequency
+                d.shake_ramp_steps = min(d.shake_steps, round(ramp / dt))
         d.joint_torque = by_kind.get("joint_torque", 0.0)
         if d.joint_torque:
             d.torque_steps = steps("torque_duration")
@@ -99,8 +103,20 @@ class Disturbance:
         """Steps until the last forcing has ended (recovery is only checked after)."""
         return max(self.push_steps, self.shake_steps, self.torque_steps)
 
-    def ground_acceleration(self, step: int, dt: float) -> float:
-        """Ground acceleration along the shake axis at ``step`` for a ground motion
-        ``x(t) = A sin(2 pi f t)``: ``-A (2 pi f)^2 sin(2 pi f t)``."""
+    def ground_acceleration(self, step, dt: float):
+        """Ground acceleration along the shake axis at ``step`` (an int or an array of them) for
+        a ground motion ``x(t) = A sin(2 pi f t)``: ``-A (2 pi f)^2 sin(2 pi f t)``, times the
+        fade-out :meth:`shake_envelope` (simulated in the ground's frame, only the acceleration
+        counts: the velocity the fade leaves the ground with changes nothing)."""
         w = 2.0 * math.pi * self.shake_frequency
-        return -self.shake_amplitude * w * w * math.sin(w * step * dt)
+        sin = math.sin if np.ndim(step) == 0 else np.sin
+        return -self.shake_amplitude * w * w * sin(w * step * dt) * self.shake_envelope(step)
+
+    def shake_envelope(self, step):
+        """1 until the last ``shake_ramp_steps`` steps of the shaking, then a half cosine down to
+        0 at ``shake_steps`` (smooth at both ends)."""
+        if not self.shake_ramp_steps:
+            return 1.0
+        start = self.shake_steps - self.shake_ramp_steps
+        x = np.clip((np.asarray(step, dtype=float) - start) / self.shake_ramp_steps, 0.0, 1.0)
+        return 0.5 * (1.0 + np.cos(np.pi * x))

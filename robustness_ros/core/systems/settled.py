@@ -24,8 +24,10 @@ from .disturbances import check_kinds
 from .urdf import resolve_urdf, robot_description
 
 
-class SettleError(RuntimeError):
-    """The undisturbed system did not reach a fixed point within ``attractor.settle_time``."""
+class SettleError(ExperimentError, RuntimeError):
+    """The undisturbed system did not reach a fixed point within ``attractor.settle_time`` (or
+    did, fallen): a design or setting that cannot stand, so an error naming the fields to change
+    (the command line prints it as one line, the optimiser scores the design as failing)."""
 
 
 class SettledSystem:
@@ -132,9 +134,10 @@ class SettledSystem:
     def settle_failed(self, state) -> SettleError:
         """The error of a design that found no fixed point, with the tracked ``state`` it ended in."""
         att = self.experiment.attractor
+        where = {c: round(float(v), 4) for c, v in zip(self.coordinates, state, strict=True)}
         return SettleError(f"{self.type_name}: no fixed point within attractor.settle_time = "
                            f"{att.settle_time} s (eps {self.eps}, window {att.window} s) with parameters "
-                           f"{self.parameters}; state {dict(zip(self.coordinates, state, strict=True))}")
+                           f"{self.parameters}; state {where}")
 
     def settled(self, found_step: int, state: np.ndarray) -> Attractor:
         """The attractor of a settled system: the fixed point ``state`` (tracked coordinates),

@@ -88,13 +88,17 @@ class BulletLegged(LeggedSpec, BulletSystem):
         # does not bring back: remember the settled ones for each trial's first record
         self._settled_effort = self.robot.joint_state()[2]
         self.upright_state()
-        fall = self.predicates()
-        if fall:
+        fallen = self.fallen(self._base, self.predicates(), self.touching_links())
+        if fallen is not None:
             self.world.discard(self._state_id)
             self._state_id = None
-            self.check_standing(self._base, fall, self.touching_links())
+            raise fallen
         self._upright_ref = self._base[2:5].copy()
         return attractor
+
+    def settle_failed(self, state):
+        self.upright_state()
+        return self.fallen(self._base, self.predicates(), self.touching_links()) or super().settle_failed(state)
 
     # ---- recovery: upright and at rest -----------------------------------------------
 
@@ -197,7 +201,7 @@ class BulletLegged(LeggedSpec, BulletSystem):
                                      pybullet.WORLD_FRAME)
             if step < plan.shake_steps:
                 g = [0.0, 0.0, -self.gravity]
-                g[plan.shake_axis] -= plan.ground_acceleration(step, self.dt)
+                g[plan.shake_axis] -= float(plan.ground_acceleration(step, self.dt))
                 c.setGravity(*g)
             elif step == plan.shake_steps and step:
                 c.setGravity(0.0, 0.0, -self.gravity)

@@ -79,11 +79,14 @@ class UrdfJoint:
 
 class UrdfTree:
     """The kinematic tree of a URDF: :attr:`root` link, :attr:`links` (name -> mass in kg, None
-    without ``<inertial>``), :attr:`joints` (name -> :class:`UrdfJoint`, document order)."""
+    without ``<inertial>``), each link's centre of mass :attr:`coms` (in its frame),
+    :attr:`joints` (name -> :class:`UrdfJoint`, document order)."""
 
-    def __init__(self, links: Mapping[str, float | None], joints: list[UrdfJoint], source: str = ""):
+    def __init__(self, links: Mapping[str, float | None], joints: list[UrdfJoint], source: str = "",
+                 coms: Mapping[str, np.ndarray] | None = None):
         self.source = source
         self.links = dict(links)
+        self.coms = {name: np.zeros(3) for name in self.links} | dict(coms or {})
         self.joints = {j.name: j for j in joints}
         self.parent_joint = {j.child: j for j in joints}
         self.child_joints: dict[str, list[UrdfJoint]] = {name: [] for name in self.links}
@@ -101,10 +104,12 @@ class UrdfTree:
     def read(cls, path: str | Path, text: str | None = None) -> UrdfTree:
         """Parse the URDF at ``path`` (or its ``text``)."""
         root = ET.fromstring(text if text is not None else Path(path).read_text())
-        links = {}
+        links, coms = {}, {}
         for link in root.findall("link"):
             mass = link.find("inertial/mass")
             links[link.get("name")] = float(mass.get("value")) if mass is not None else None
+            origin = link.find("inertial/origin")
+            coms[link.get("name")] = _floats(origin.get("xyz") if origin is not None else None)
         joints = []
         for j in root.findall("joint"):
             origin = j.find("origin")
@@ -122,7 +127,7 @@ class UrdfTree:
                     lower = upper = None
             joints.append(UrdfJoint(j.get("name"), kind, j.find("parent").get("link"), j.find("child").get("link"),
                                     transform(rotation_rpy(*rpy), xyz), axis, lower, upper))
-        return cls(links, joints, str(path))
+        return cls(links, joints, str(path), coms)
 
     # ---- structure ------------------------------------------------------------------
 
@@ -169,6 +174,18 @@ class UrdfTree:
 
     def position(self, link: str, q: Mapping[str, float]) -> np.ndarray:
         return self.pose(link, q)[:3, 3]
+
+    def inertia_about(self, joint: str) -> float:
+        """kg m^2: the links below ``joint`` as point masses at their centres of mass, about its
+        axis (a lower bound of what the joint's servo moves; their own inertia is left out)."""
+        j = self.joints[joint]
+        frame = self.pose(j.child, {})
+        axis, point = frame[:3, :3] @ j.axis, frame[:3, 3]
+        total = 0.0
+        for link in self.subtree(j.child):
+            r = (self.pose(link, {}) @ np.append(self.coms[link], 1.0))[:3] - point
+            total += (self.links[link] or 0.0) * float(r @ r - (r @ axis) ** 2)
+        return total
 
 
 def solve_leg(tree: UrdfTree, foot: str, hip: str, knee: str, q: Mapping[str, float], offset: float, height: float,

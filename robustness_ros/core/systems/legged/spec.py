@@ -63,6 +63,8 @@ SETTINGS = {
     "joint_damping": Option(0.0, float, nonneg=True, doc="N m s/rad, viscous damping of every joint"),
     "push_duration": Option(0.1, float, positive=True, doc="s, how long push_* forces act"),
     "shake_duration": Option(2.0, float, positive=True, doc="s, how long the ground shakes"),
+    "shake_ramp_periods": Option(0.0, float, nonneg=True,
+                                 doc="periods at the end of the shaking over which it fades out (0: cut off)"),
     "shake_axis": Option("x", str, choices=("x", "y", "z"), doc="direction of the ground motion"),
     "shake_amplitude": Option(0.0, float, nonneg=True, doc="m, used when D has only shake_frequency"),
     "shake_frequency": Option(0.0, float, nonneg=True, doc="Hz, used when D has only shake_amplitude"),
@@ -147,18 +149,19 @@ class LeggedSpec:
             raise ExperimentError(f"system.settings.urdf: the root link {tree.root!r} has no mass (pybullet would "
                                   "pin it to the world); make the trunk, with its <inertial>, the URDF's root link")
 
-    def check_standing(self, base, fall: int, contact_links=()) -> None:
-        """Refuse a settled robot that has fallen (a fall predicate holds for its settled
-        ``base``), naming the pose settings and what fired."""
+    def fallen(self, base, fall: int, contact_links=()) -> SettleError | None:
+        """The error of a robot that fell while settling (a fall predicate holds for its
+        ``base``, naming the pose settings and what fired); None when ``fall`` is 0."""
         if not fall:
-            return
+            return None
         reason = self.reasons[fall - 1]
         what = {"base_height": f"trunk at {base[2]:.3f} m < failure.min_base_height {self.failure['min_base_height']}",
                 "roll": f"roll {base[3]:.3f} rad beyond failure.max_roll {self.failure['max_roll']}",
                 "pitch": f"pitch {base[4]:.3f} rad beyond failure.max_pitch {self.failure['max_pitch']}",
                 "non_foot_contact": f"{list(contact_links) or 'a link'} not in system.settings.foot_links on the "
                                     "ground"}[reason]
-        pose = ("stance_height, toe_offset" if self.settings["stance_height"] is not None
-                else "hip_angle, knee_angle")
-        raise SettleError(f"{self.type_name}: the robot falls while settling ({what}) with parameters "
-                          f"{self.parameters}; check system.settings {pose}, abduction_angle, kp and max_force")
+        stance = self.settings["stance_height"] is not None or "stance_height" in self.parameters
+        pose = "stance_height, toe_offset" if stance else "hip_angle, knee_angle"
+        return SettleError(f"{self.type_name}: the robot falls while settling ({what}) with parameters "
+                           f"{self.parameters}; check system.settings {pose}, abduction_angle, kp, kd, max_force "
+                           "(and system.dt: an explicit PD needs kd dt / the leg's inertia below 2)")

@@ -116,12 +116,14 @@ class MujocoLegged(LeggedSpec, SettledSystem):
                                    self.settle_steps)
         start = self.robot.get_state(d)
         obs = self.observe(start)[0]
-        if found is None:
-            raise self.settle_failed(obs[self._coords])
         touching = [n for n, c in zip(self.robot.contact_links, self.engine.contacts(start[None])[0], strict=True)
                     if c > 0]
-        self.check_standing(obs[:12], fall_code(obs[:12], bool(touching) and self.failure["non_foot_contact"],
-                                                fall_limits(self.failure)), touching)
+        fallen = self.fallen(obs[:12], fall_code(obs[:12], bool(touching) and self.failure["non_foot_contact"],
+                                                 fall_limits(self.failure)), touching)
+        if fallen is not None:
+            raise fallen
+        if found is None:
+            raise self.settle_failed(obs[self._coords])
         self._start = start
         attractor = self.settled(found, obs[self._coords])
         self._rule = self._make_rule(obs)
@@ -206,8 +208,7 @@ class MujocoLegged(LeggedSpec, SettledSystem):
                 out[a, on, lay.xfrc + 6 * base:lay.xfrc + 6 * base + 3] = plan.push
                 on = steps < plan.shake_steps
                 if on.any():
-                    w = 2.0 * np.pi * plan.shake_frequency
-                    accel = -plan.shake_amplitude * w * w * np.sin(w * steps[on] * self.dt)
+                    accel = plan.ground_acceleration(steps[on], self.dt)
                     columns = lay.xfrc + 6 * np.arange(1, len(masses)) + plan.shake_axis
                     out[np.ix_([a], np.flatnonzero(on), columns)] = -accel[None, :, None] * masses[None, None, 1:]
                 on = steps < plan.torque_steps

@@ -1,0 +1,63 @@
+name: a1_swing_mujoco
+description: >
+  a1_swing on the MuJoCo engine (docs/engines.md), otherwise the same experiment:
+  Unitree A1 (12.46 kg, pybullet_data's a1/a1.urdf) standing under PD joint torques
+  (kp in N m/rad, kd in N m s/rad), on a ground that shakes horizontally (along x) as amplitude sin(2 pi frequency t) for shake_duration s, faded out over its last shake_ramp_periods periods. Robust = does not tip over and comes back upright and
+  at rest wherever its feet ended up; gains by the rule every robot here shares (docs/robots.md).
+system:
+  type: legged
+  dt: 0.002   # 1/500 s: kd dt / I_knee stays below 1 (docs/robots.md)
+  t_max: 5.0
+  settings:
+    engine: mujoco         # the same experiment as a1_swing, simulated by MuJoCo
+    urdf: a1/a1.urdf
+    trunk_link: trunk
+    joints:                # the roles by name; the URDF's tree gives the same (1st, 2nd, 3rd joint of each leg)
+      abduction: ".*_hip_joint"
+      hip: ".*_upper_joint"
+      knee: ".*_lower_joint"
+    stance_height: 0.269   # m, each foot this far below its hip joint, under it (3/4 of the leg's reach)
+    toe_offset: 0.0
+    hip_angle: 0.833     # rad, the stance solver's start (the knee bends behind the hip)
+    knee_angle: -1.666
+    control_mode: torque   # tau = kp (q* - q) - kd q', clipped to max_force
+    kp: 150.0     # N m/rad: 12 per kg of robot
+    kd: 2.15       # N m s/rad: kp / 50, at most I_knee / dt (I_knee = 0.0043 kg m^2)
+    max_force: 55.0   # N m, the URDF's hip and knee effort limit
+    recovery: upright                # upright and at rest in any stance (the feet may have moved)
+    shake_duration: 2.0
+    shake_ramp_periods: 1.0   # the last period fades out (docs/bullet.md)
+    shake_axis: x
+attractor:
+  type: fixed_point
+  coordinates: [base_z, roll, pitch, base_vx, base_vy, base_vz]
+  eps: 0.01
+  window: 0.3
+  settle_time: 8.0
+  expected: [0.285, 0.0, 0.0, 0.0, 0.0, 0.0]   # standing, level, at rest
+  expected_tolerance: 0.05   # RMSE: every design in P stands within it; a fallen robot is > 0.09 away
+failure:
+  min_base_height: 0.14   # m, about half the standing trunk height
+  max_roll: 0.8
+  max_pitch: 0.8
+  non_foot_contact: true
+disturbances:
+  - {name: amplitude, kind: shake_amplitude, lower: 0.0, upper: 0.1, unit: m}
+  - {name: frequency, kind: shake_frequency, lower: 0.0, upper: 4.0, unit: Hz}
+parameters:
+  - {name: kp, lower: 75, upper: 225, default: 150, unit: N m/rad}
+  - {name: foot_friction, lower: 0.4, upper: 1.2, default: 1.0}
+  - {name: base_mass, lower: 3.3, upper: 6.6, default: 4.713, unit: kg}
+minrad:
+  samples: 16
+  iterations: 6
+  max_radius: 1.0
+  seed: 0
+  workers: 2
+optimize:
+  method: cmaes
+  budget: 24
+  resolution: 3
+log:
+  mode: all
+  decimation: 4
