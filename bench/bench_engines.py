@@ -1,4 +1,4 @@
-"""R* across engines: each Laikago experiment at its defaults on pybullet and on MuJoCo, a
+"""R* across engines: each legged experiment at its defaults on pybullet and on MuJoCo, a
 brute-force map from both drawn over each other, and minRad's two ends from both.
 
 Per experiment: a 15 x 15 grid of D on each engine (every node simulated), the nodes whose
@@ -8,6 +8,7 @@ certified R_hi and critical disturbances). The numbers go to stdout as a table a
 ``--json`` for docs/engines.md.
 
     ./run.sh -- python bench/bench_engines.py [--resolution 15] [--workers 2] [--experiments laikago_push ...]
+    ./run.sh -- python bench/bench_engines.py --experiments a1_push aliengo_push mini_cheetah_push vision60_push
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ def plot_overlay(name: str, runs: dict, path: Path) -> None:
     pb, mj = runs["pybullet"]["grid"], runs["mujoco"]["grid"]
     s0, s1 = pb.physical_axes
     x, y = np.meshgrid(s0, s1, indexing="ij")
-    fig, ax = plt.subplots(figsize=(6.8, 5.4))
+    fig, ax = plt.subplots(figsize=(5.6, 4.6))
     kinds = [(pb.recovered & mj.recovered, "o", "tab:green", "recovers in both"),
              (~pb.recovered & ~mj.recovered, "x", "tab:red", "fails in both"),
              (pb.recovered & ~mj.recovered, "^", COLOURS["mujoco"], "fails in MuJoCo only"),
@@ -68,15 +69,16 @@ def plot_overlay(name: str, runs: dict, path: Path) -> None:
         result = run["result"]
         if result.closest_failure is None:
             continue
-        hi = radius_curve(space, result.radius_upper)
+        hi, lo = radius_curve(space, result.radius_upper), radius_curve(space, result.radius)
         ax.plot(hi[:, 0], hi[:, 1], "-", c=COLOURS[engine], lw=1.5, label=f"{engine} R_hi = {result.radius_upper:.3f}")
+        ax.plot(lo[:, 0], lo[:, 1], "--", c=COLOURS[engine], lw=0.9, label=f"{engine} R_lo = {result.radius:.3f}")
         ax.plot([result.closest_failure[0]], [result.closest_failure[1]], "*", ms=13, c=COLOURS[engine],
                 markeredgecolor="k")
     d0, d1 = space.dimensions
     ax.set_xlabel(f"{d0.name} [{d0.unit}]" if d0.unit else d0.name)
     ax.set_ylabel(f"{d1.name} [{d1.unit}]" if d1.unit else d1.name)
-    ax.set_title(f"{name}: pybullet and MuJoCo at the defaults ({pb.recovered.shape[0]}x{pb.recovered.shape[1]})")
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
+    ax.set_title(f"{name}: pybullet and MuJoCo ({pb.recovered.shape[0]}x{pb.recovered.shape[1]})", fontsize=9)
+    ax.legend(loc="upper right", fontsize=6, framealpha=0.85)
     _save(plt, fig, path)
 
 

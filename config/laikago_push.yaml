@@ -49,7 +49,7 @@ disturbances:
 parameters:
   - {name: kp, lower: 150.0, upper: 450.0, default: 300.0, unit: N m/rad}
   - {name: stance_height, lower: 0.26, upper: 0.33, default: 0.296, unit: m}
-  - {name: toe_offset, lower: -0.13, upper: 0.08, default: 0.0, unit: m}   # toes ahead of (behind) the hips; -0.122 the raked pose
+  - {name: toe_offset, lower: -0.13, upper: 0.06, default: 0.0, unit: m}   # toes ahead of (behind) the hips; -0.122 the raked pose
 minrad:
   samples: 16
   iterations: 6

@@ -45,7 +45,7 @@ disturbances:
 parameters:
   - {name: kp, lower: 55, upper: 165, default: 110, unit: N m/rad}
   - {name: stance_height, lower: 0.248, upper: 0.321, default: 0.292, unit: m}
-  - {name: toe_offset, lower: -0.05, upper: 0.05, default: 0.0, unit: m}   # feet ahead of (behind) the hips
+  - {name: toe_offset, lower: -0.03, upper: 0.05, default: 0.0, unit: m}   # feet ahead of (behind) the hips; further back, pybullet's contacts jitter too much to find the fixed point
 minrad:
   samples: 16
   iterations: 6

@@ -142,7 +142,7 @@ def run_goal(action, goal, timeout=240.0, feedback=None):
     return wait_future(result_future, timeout).result
 
 
-@pytest.mark.parametrize("experiment", ["pendulum", "laikago_push", "laikago_push_mujoco"])
+@pytest.mark.parametrize("experiment", ["pendulum", "laikago_push", "laikago_push_mujoco", "a1_push_mujoco"])
 def test_spawned_simulators_give_the_process_backends_radii(client, server, experiment):
     result = run_goal(client, MinRad.Goal(experiment=experiment, samples=4, iterations=3, seed=3, backend="ros"))
     same_answer(result, core_minrad(experiment, samples=4, iterations=3, seed=3))
