@@ -290,7 +290,7 @@ def test_drop_outcome_is_not_a_function_of_impact_speed():
         pose = {"system.settings.stance_height": None, "system.settings.toe_offset": None} if raked else {}
         system = build_system(load_experiment("laikago_drop", {"parameters": None, **pose}))
         try:
-            def ok(h, pitch):
+            def ok(h, pitch, system=system):
                 return system.run_trial(np.array([h, pitch])).recovered
 
             if raked:

@@ -237,3 +237,25 @@ def test_new_experiment_writes_a_file_that_stands(tmp_path, urdf):
     bad_urdf = subprocess.run([sys.executable, "-m", "robustness_ros.cli", "new-experiment", "--urdf", "nope.urdf"],
                               capture_output=True, text=True, timeout=60)
     assert bad_urdf.returncode == 2 and "--urdf: URDF 'nope.urdf'" in bad_urdf.stderr
+
+
+def test_new_experiment_from_a_package_urdf_stands(tmp_path):
+    """The README's steps: a URDF in the user's installed package, named package://, through
+    the ament index, into a starting file that settles standing on MuJoCo."""
+    import os
+
+    uri = scratch_package(tmp_path / "install")
+    env = {**os.environ, "AMENT_PREFIX_PATH": f"{tmp_path / 'install'}:{os.environ.get('AMENT_PREFIX_PATH', '')}"}
+    out = tmp_path / "my_robot_push.yaml"
+    done = subprocess.run([sys.executable, "-m", "robustness_ros.cli", "new-experiment", "--urdf", uri, "--engine",
+                           "mujoco", "--output", str(out)], capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    assert f"urdf: {uri}" in out.read_text()
+    done = subprocess.run([sys.executable, "-m", "robustness_ros.cli", "minrad", str(out), "--workers", "1",
+                           "--samples", "4", "--iterations", "3", "--log-mode", "off", "--json", "--quiet"],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0, done.stderr
+    import json
+
+    result = json.loads(done.stdout)
+    assert result["attractor_warnings"] == [] and 0.0 < result["radius_upper"] < 1.0

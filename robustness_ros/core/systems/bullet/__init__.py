@@ -1,6 +1,6 @@
 """pybullet systems: one DIRECT world per process, settled once and reset by restoreState.
 
-``laikago`` (the quadruped under PD pose control, :mod:`.laikago`) and ``bullet_pendulum``
+``legged`` (any legged robot under PD pose control, :mod:`.legged`) and ``bullet_pendulum``
 (a damped pendulum URDF, :mod:`.pendulum`), on shared machinery: :mod:`.world`,
 :mod:`.robot`, :mod:`.controller`, :mod:`.disturbances`, :mod:`.base_system`.
 """

@@ -6,9 +6,10 @@ knee joint (by the tree's depth, :func:`~.layout.assign_roles`), the feet (every
 knee), the mass and the joints' effort limits. What it cannot say is guessed and marked so in
 the file: a standing pose (each foot under its hip at 3/4 of the leg's reach, the knee bent
 backwards, solved from the URDF's kinematics), PD gains that scale with the mass, push bounds
-of twice the robot's weight, the parameter bounds and the fall height. The user checks the guess
-by running it (``robustness minrad FILE``), fills in ``attractor.expected`` from the settled
-state it reports, and adjusts.
+of twice the robot's weight, the parameter bounds, the standing trunk height
+(``attractor.expected``) and the fall height. The user checks the guess by running it
+(``robustness minrad FILE``: a robot settled away from ``attractor.expected`` is a warning
+naming the state found) and adjusts.
 """
 
 from __future__ import annotations
@@ -85,8 +86,8 @@ def experiment_template(urdf: str, path: str, name: str, engine: str = "pybullet
     abduction = f"      abduction: {_names(roles['abduction'])}\n" if roles["abduction"] else ""
     force_note = "the URDF's smallest hip/knee effort limit" if efforts else "GUESS"
     return f"""# Written by `robustness new-experiment` from {urdf}: what the URDF says as found, the rest guessed
-# (marked GUESS). Run it (`robustness minrad THIS_FILE`), then fill in attractor.expected from the
-# settled state it reports and adjust the guesses (README: "Measure your own legged robot").
+# (marked GUESS). Run it (`robustness minrad THIS_FILE`): it warns if the robot settles away from
+# attractor.expected, naming the state found; then adjust the guesses (docs/robots.md).
 name: {name}
 description: >
   The robot of {urdf} ({mass:.2f} kg, {len(legs)} legs) standing under PD joint torques, pushed at the trunk
@@ -120,8 +121,8 @@ attractor:
   eps: 0.01
   window: 0.3
   settle_time: 8.0
-  expected: null   # fill in: the settled [base_z, roll, pitch, 0, 0, 0] the first run reports
-  expected_tolerance: 0.03
+  expected: [{trunk_z:.3f}, 0.0, 0.0, 0.0, 0.0, 0.0]   # GUESS: the trunk's height standing, level, at rest
+  expected_tolerance: 0.03   # RMSE; a run whose robot settles farther away warns with the state found: copy it here
 failure:
   min_base_height: {max(0.5 * trunk_z, 0.02):.3f}   # m (GUESS: half the standing trunk height)
   max_roll: 0.8

@@ -1,7 +1,7 @@
 """The MuJoCo engine of the legged-robot experiments (``system.settings.engine: mujoco``): the
 URDF compiled with a free base, a floor, PD servos and contact sensors (:mod:`.model`), batches
 of trials rolled out in chunks and decided by compiled code (:mod:`.batch`, :mod:`.kernel`), and
-the Laikago system on top (:mod:`.laikago`). docs/engines.md compares it with pybullet.
+the legged system on top (:mod:`.legged`). docs/engines.md compares it with pybullet.
 
 Nothing here renders: unless ``MUJOCO_GL`` says otherwise, ``mujoco`` is imported without its
 OpenGL context (its search for a GL library costs ~0.6 s in every process that imports it).
