@@ -32,7 +32,7 @@ system:
     hip_angle: 0.67        # rad, the stance solver's start (the knee bends behind the hip)
     knee_angle: -1.25
     shake_duration: 2.0
-    shake_ramp_periods: 1.0   # the last period fades out: R* no longer depends on where the drive is cut (docs/bullet.md)
+    shake_ramp_periods: 1.0   # the last period fades out: on MuJoCo R* no longer depends on where the drive is cut (docs/bullet.md)
     shake_axis: x
 attractor:
   type: fixed_point
