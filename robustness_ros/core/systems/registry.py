@@ -31,7 +31,8 @@ SYSTEM_TYPES: dict[str, str] = {  # type -> "module:Class", modules relative to 
     "cloth": ".ode.cloth:Cloth",
     "ellipsoid": ".ode.ellipsoid:Ellipsoid",
     "analytic_ellipsoid": ".analytic:AnalyticEllipsoid",
-    "laikago": ".legged.engines:Laikago",  # system.settings.engine: pybullet or mujoco
+    "legged": ".legged.engines:Legged",    # any legged robot from its URDF; engine: pybullet or mujoco
+    "laikago": ".legged.engines:Laikago",  # legged with the Laikago's URDF and stance as defaults
     "bullet_pendulum": ".bullet.pendulum:BulletPendulum",
     "ros": ".external:ExternalSystem",  # simulated by ROS nodes (docs/simulator_contract.md)
 }

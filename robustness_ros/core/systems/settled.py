@@ -24,8 +24,10 @@ from .disturbances import check_kinds
 from .urdf import resolve_urdf, robot_description
 
 
-class SettleError(RuntimeError):
-    """The undisturbed system did not reach a fixed point within ``attractor.settle_time``."""
+class SettleError(ExperimentError, RuntimeError):
+    """The undisturbed system did not reach a fixed point within ``attractor.settle_time`` (or
+    did, fallen): a design or setting that cannot stand, so an error naming the fields to change
+    (the command line prints it as one line, the optimiser scores the design as failing)."""
 
 
 class SettledSystem:
@@ -43,10 +45,15 @@ class SettledSystem:
     failure_spec: dict[str, Option] = {}    # failure
 
     @classmethod
+    def settings_doc(cls, experiment: Experiment) -> Mapping:
+        """The ``system.settings`` the experiment gives (a subclass may add defaults of its own)."""
+        return experiment.system.settings or {}
+
+    @classmethod
     def check(cls, experiment: Experiment) -> tuple[dict, dict]:
         """Validate options, kinds, parameters and attractor type without building a world;
         returns the read ``(settings, failure)`` options."""
-        settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
+        settings = read_options(cls.settings_doc(experiment), cls.settings_spec, "system.settings")
         failure = read_options(experiment.failure, cls.failure_spec, "failure")
         check_kinds(experiment.space, cls.kinds, cls.type_name)
         for i, p in enumerate(experiment.parameters.parameters):
@@ -127,9 +134,10 @@ class SettledSystem:
     def settle_failed(self, state) -> SettleError:
         """The error of a design that found no fixed point, with the tracked ``state`` it ended in."""
         att = self.experiment.attractor
+        where = {c: round(float(v), 4) for c, v in zip(self.coordinates, state, strict=True)}
         return SettleError(f"{self.type_name}: no fixed point within attractor.settle_time = "
                            f"{att.settle_time} s (eps {self.eps}, window {att.window} s) with parameters "
-                           f"{self.parameters}; state {dict(zip(self.coordinates, state, strict=True))}")
+                           f"{self.parameters}; state {where}")
 
     def settled(self, found_step: int, state: np.ndarray) -> Attractor:
         """The attractor of a settled system: the fixed point ``state`` (tracked coordinates),
@@ -166,7 +174,7 @@ class SettledSystem:
     def describe(cls, experiment: Experiment, parameters: Mapping[str, float]) -> str:
         """The ``robot_description`` (URDF text) of this system for ``parameters``, without a
         world (the log of a run is opened where no system is built)."""
-        settings = read_options(experiment.system.settings, cls.settings_spec, "system.settings")
+        settings = read_options(cls.settings_doc(experiment), cls.settings_spec, "system.settings")
         return robot_description(resolve_urdf(settings["urdf"]))
 
     def robot_description(self) -> str:
