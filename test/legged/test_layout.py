@@ -14,7 +14,7 @@ import pybullet
 import pytest
 
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
-from robustness_ros.core.systems import build_system
+from robustness_ros.core.systems import build_system, check_system
 from robustness_ros.core.systems.disturbances import Disturbance
 from robustness_ros.core.systems.legged.kinematics import UrdfTree, solve_leg
 from robustness_ros.core.systems.legged.layout import LeggedLayout
@@ -170,17 +170,17 @@ def test_a_stance_and_the_angles_it_would_ignore_are_refused():
     doc = load_experiment("a1_push_mujoco").raw
     doc["parameters"].append({"name": "knee_angle", "lower": -2.0, "upper": -1.0, "default": -1.6})
     with pytest.raises(ExperimentError, match=r"parameters: \['knee_angle'\] and stance_height both set"):
-        parse_experiment(doc)
+        check_system(parse_experiment(doc))
     doc = load_experiment("a1_push_mujoco").raw
     doc["system"]["settings"]["stance_height"] = None
     doc["parameters"] = [p for p in doc["parameters"] if p["name"] != "stance_height"]
     with pytest.raises(ExperimentError, match=r"parameters: toe_offset places the feet of a stance"):
-        parse_experiment(doc)
+        check_system(parse_experiment(doc))
     doc["parameters"] = []
     with pytest.raises(ExperimentError, match=r"system\.settings\.toe_offset: toe_offset places the feet"):
-        parse_experiment(doc)
+        check_system(parse_experiment(doc))
     with pytest.raises(ExperimentError, match=r"system\.settings\.urdf: system type 'legged' needs the robot's URDF"):
-        load_experiment("a1_push_mujoco", {"system.settings.urdf": None})
+        check_system(load_experiment("a1_push_mujoco", {"system.settings.urdf": None}))
 
 
 def scratch_package(prefix, name="my_robot"):

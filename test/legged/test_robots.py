@@ -28,14 +28,12 @@ def robot(request):
 def passes_attractor_check(system) -> bool:
     from robustness_ros.core.evaluation import SerialPool
     from robustness_ros.core.evaluation.factories import ExperimentSystemFactory
-    from robustness_ros.core.minrad.api import attractor_check
-    from robustness_ros.core.minrad.settings import MinRadSettings
+    from robustness_ros.core.minrad.attractor_check import check_experiment
 
     exp = system.experiment
     with SerialPool() as pool:
-        check = attractor_check(exp, functools.partial(pool.evaluate, ExperimentSystemFactory.from_experiment(exp),
-                                                       parameters=exp.parameters.defaults()),
-                                MinRadSettings.for_experiment(exp))
+        check = check_experiment(exp, functools.partial(pool.evaluate, ExperimentSystemFactory.from_experiment(exp),
+                                                        parameters=exp.parameters.defaults()), seed=0)
     return check.stable and len(check.probes) == exp.attractor.stability_samples
 
 
