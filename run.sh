@@ -56,6 +56,26 @@ build_interfaces() {
   fi
 }
 
+# install_share: the data files setup.py's data_files install (ament index marker, package.xml,
+# config, urdf, launch), copied into the prefix as real files at every set-up. An editable install
+# leaves them in the source tree; ros2 launch finds launch files by walking share/robustness_ros
+# with os.walk, which does not follow a linked folder, so no folder here is a link. Experiments
+# and URDFs are read from the source tree first (core/model/experiment.py), so edits to them
+# apply at once; an edited launch or parameter file reaches share/ at the next ./run.sh.
+install_share() {
+  local share="$VENV/share/robustness_ros" stage="$VENV/share/.robustness_ros.new" index="$VENV/share/ament_index/resource_index/packages"
+  rm -rf "$stage"; mkdir -p "$stage/config/ros" "$stage/urdf" "$stage/launch" "$index"
+  cp "$ROOT/package.xml" "$stage/"
+  cp "$ROOT"/config/*.yaml "$stage/config/"
+  cp "$ROOT"/config/ros/*.yaml "$stage/config/ros/"
+  cp "$ROOT"/urdf/*.urdf "$stage/urdf/"
+  cp "$ROOT"/launch/*.launch.py "$stage/launch/"
+  rm -rf "$share.old"
+  if [ -e "$share" ] || [ -L "$share" ]; then mv "$share" "$share.old"; fi
+  mv "$stage" "$share"; rm -rf "$share.old"
+  rm -f "$index/robustness_ros"; cp "$ROOT/resource/robustness_ros" "$index/robustness_ros"
+}
+
 setup() {
   local t0=$SECONDS
   # one set-up at a time (parallel test runs, several shells)
@@ -96,11 +116,7 @@ setup() {
     pip_install robustness_ros --no-deps --no-build-isolation -e "$ROOT"
     stamp_write package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"
   fi
-  # An editable install leaves data files in the source tree; link them into the prefix
-  # the ROS way, so the ament index and share/robustness_ros find this package.
-  mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/robustness_ros"
-  ln -sfn "$ROOT/resource/robustness_ros" "$VENV/share/ament_index/resource_index/packages/robustness_ros"
-  for item in package.xml config urdf launch; do ln -sfn "$ROOT/$item" "$VENV/share/robustness_ros/$item"; done
+  install_share
   flock -u 9
   log "environment ready in $((SECONDS - t0)) s ($VENV)"
 }

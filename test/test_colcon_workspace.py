@@ -106,8 +106,12 @@ def test_plain_colcon_build_and_test_with_the_link(tmp_path):
     assert (share / "robustness_ros" / "package.xml").is_file()
     assert (share / "robustness_ros" / "config" / "laikago_push.yaml").is_file()
     assert (share / "robustness_ros" / "urdf" / "pendulum.urdf").is_file()
-    for launch_file in ("minrad.launch.py", "replay.launch.py"):
-        assert (share / "robustness_ros" / "launch" / launch_file).is_file(), launch_file
+    from test.test_launch_files import find_share_file  # as `ros2 launch robustness_ros FILE` finds it
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("AMENT_PREFIX_PATH", f"{install / 'robustness_ros'}{os.pathsep}{os.environ['AMENT_PREFIX_PATH']}")
+        for launch_file in ("minrad.launch.py", "replay.launch.py", "minrad_server.yaml", "simulator_node.yaml"):
+            assert len(find_share_file("robustness_ros", launch_file)) == 1, launch_file
     for node in ("minrad_server", "simulator_node", "replay_node", "optimizer_node", "robustness"):
         assert os.access(install / "robustness_ros" / "lib" / "robustness_ros" / node, os.X_OK), node
 

@@ -1,5 +1,5 @@
 # ros2 run robustness_ros minrad_server --ros-args --params-file config/ros/minrad_server.yaml
-minrad_server:
+/**:   # any node that loads this file, in any namespace
   ros__parameters:
     workers: 2            # simulator worker processes shared by all goals
     backend: process      # process | serial | ray

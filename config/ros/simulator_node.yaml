@@ -1,5 +1,5 @@
 # ros2 run robustness_ros simulator_node --ros-args --params-file config/ros/simulator_node.yaml
-simulator_node:
+/**:   # any node that loads this file, in any namespace
   ros__parameters:
     experiment: laikago_push   # any experiment in config/
     rate: 50.0                 # joint_states Hz

@@ -4,9 +4,11 @@
 tool, and these are its equivalents of ``ros2 action send_goal /minrad`` (and ``/optimize``),
 ``ros2 topic pub /disturbance``, ``ros2 service call /evaluate`` and ``ros2 topic echo``.
 Ctrl-C or SIGTERM on a sent goal cancels it by id, waits (bounded) for the server to
-acknowledge, prints one line and exits 130; on ``echo`` they end it with status 0. ``replay`` runs
-the replay node on a log. Registered by :func:`add_ros_commands`; ROS is imported only when
-one of them runs.
+acknowledge, prints one line and exits 130; on ``echo`` they end it with status 0. No server
+(said after 2 s, given up after ``--wait``), a server that leaves the graph mid-goal (within
+seconds, also when it was killed) and a service that is not there end ``send`` with one line
+on stderr and status 1. ``replay`` runs the replay node on a log. Registered by
+:func:`add_ros_commands`; ROS is imported only when one of them runs.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import json
 import math
 
 from ..core.minrad.wording import brief, lower_end, upper_end
-from .common import UsageError, add_command
+from .common import UsageError, add_command, parameter_values
 
 TOPICS = {  # topic -> (package.module, type name, latched: the publisher keeps the last message)
     "status": ("robustness_interfaces.msg", "SimulatorStatus", True),
@@ -76,12 +78,32 @@ def _units(experiment: str) -> list[str]:
         return []
 
 
+def _failed(args, exc) -> int:
+    """The one line (on stderr) a send that could not finish ends with; status 1."""
+    import sys
+
+    print(f"robustness send {args.what}: error: {exc}", file=sys.stderr, flush=True)
+    return 1
+
+
+def _waiting(action: str):
+    """What ``send`` prints while no ``action`` server is found yet."""
+    def on_waiting(seconds: float) -> None:
+        import sys
+
+        from ..nodes.client import graph_hint
+
+        print(f"[waiting] no {action} action server found yet ({seconds:.0f} s; {graph_hint()}); start one, e.g. "
+              f"`ros2 run robustness_ros {'minrad_server' if action.endswith('minrad') else 'optimizer_node'}`",
+              file=sys.stderr, flush=True)
+    return on_waiting
+
+
 def cmd_send_minrad(args) -> int:
     from ..nodes.client import GoalInterrupted, send_minrad_goal
     from ..nodes.convert import minrad_goal
 
-    params = [p.partition("=") for p in args.param or []]
-    goal = minrad_goal(args.experiment, {n: float(v) for n, _, v in params}, samples=args.samples,
+    goal = minrad_goal(args.experiment, parameter_values(args), samples=args.samples,
                        iterations=args.iterations, max_radius=args.max_radius, strategy=args.strategy,
                        seed=args.seed, log_mode=args.log_mode)
     goal.backend = args.backend or ""
@@ -95,19 +117,24 @@ def cmd_send_minrad(args) -> int:
             print(feedback_line(fb), flush=True)
 
     try:
-        result = send_minrad_goal(goal, on_feedback, timeout=args.timeout)
+        result = send_minrad_goal(goal, on_feedback, timeout=args.timeout, discovery_timeout=args.wait,
+                                  on_waiting=_waiting("minrad"))
     except GoalInterrupted as stop:
         partial = stop.result
         bracket = (f"; partial result {brief(partial.radius_lower, partial.radius_upper)} after "
                    f"{partial.simulations} simulations") if partial is not None else ""
         return _interrupted(stop, bracket)
+    except (TimeoutError, RuntimeError) as exc:  # no server, the server left, a timeout
+        return _failed(args, exc)
     if args.json:
         fields = result.get_fields_and_field_types()
         print(json.dumps({k: _plain(getattr(result, k)) for k in fields}, indent=2))
     elif result.success:
         print("\n".join(result_lines(args.experiment, result, _units(args.experiment))))
     else:
-        print(f"[result] {result.message}")
+        partial = (f"; partial result {brief(result.radius_lower, result.radius_upper)} after "
+                   f"{result.simulations} simulations") if result.simulations else ""
+        print(f"[result] {result.message}{partial}")
     return 0 if result.success else 1
 
 
@@ -115,6 +142,10 @@ def _interrupted(stop, detail: str = "") -> int:
     """The one line a signal ends a sent goal with; exit status 130 (as for Ctrl-C)."""
     import signal
 
+    if stop.goal_id is None:
+        print(f"[interrupted] {signal.Signals(stop.signum).name}: no goal was sent (no action server had been found)",
+              flush=True)
+        return 130
     state = "cancelled (the server acknowledged)" if stop.acknowledged else \
         "cancel requested (no acknowledgement within 10 s)"
     print(f"[interrupted] {signal.Signals(stop.signum).name}: goal {stop.goal_id} {state}{detail}", flush=True)
@@ -139,12 +170,15 @@ def cmd_send_optimize(args) -> int:
                   f"best R* {fb.best_radius:.4g} at ({best})  sigma {fb.sigma:.3g}", flush=True)
 
     try:
-        result = send_goal(Optimize, args.action, goal, on_feedback, timeout=args.timeout)
+        result = send_goal(Optimize, args.action, goal, on_feedback, timeout=args.timeout,
+                           discovery_timeout=args.wait, on_waiting=_waiting(args.action))
     except GoalInterrupted as stop:
         partial = stop.result
         detail = (f"; best R* so far {partial.best_radius_lower:.4g} after {partial.evaluations} evaluations"
                   if partial is not None and partial.evaluations else "")
         return _interrupted(stop, detail)
+    except (TimeoutError, RuntimeError) as exc:  # no server, the server left, a timeout
+        return _failed(args, exc)
     if args.json:
         fields = result.get_fields_and_field_types()
         print(json.dumps({k: _plain(getattr(result, k)) for k in fields}, indent=2))
@@ -183,8 +217,12 @@ def cmd_send_evaluate(args) -> int:
     from ..nodes.client import call_service
 
     names, values = _name_values(args.values)
-    response = call_service(Evaluate, args.service, Evaluate.Request(disturbance=Disturbance(names=names,
-                                                                                            values=values)))
+    try:
+        response = call_service(Evaluate, args.service, Evaluate.Request(disturbance=Disturbance(names=names,
+                                                                                                values=values)),
+                                discovery_timeout=args.wait)
+    except TimeoutError as exc:
+        return _failed(args, exc)
     if not response.success:
         print(f"rejected: {response.message}")
         return 1
@@ -246,6 +284,7 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--simulator", action="append", metavar="NAMESPACE",
                    help="a running simulator node to measure with, e.g. /sim_a (repeatable; implies --backend ros)")
     p.add_argument("--timeout", type=float, default=3600.0, help="cancel the goal after this many seconds")
+    p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the action server (default 30)")
     p.add_argument("--json", action="store_true", help="print the result message as JSON")
     p = kinds.add_parser("optimize", help="an Optimize goal to optimizer_node; prints feedback per generation "
                          "and the result")
@@ -263,6 +302,7 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--resume", metavar="DIR", help="run directory of an interrupted optimisation to continue")
     p.add_argument("--action", default="optimize", help="the Optimize action's name")
     p.add_argument("--timeout", type=float, default=86400.0, help="cancel the goal after this many seconds")
+    p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the action server (default 30)")
     p.add_argument("--json", action="store_true", help="print the result message as JSON")
     p = kinds.add_parser("disturbance", help="publish a Disturbance for simulator_node")
     p.set_defaults(func=cmd_send_disturbance)
@@ -271,7 +311,8 @@ def add_ros_commands(subparsers) -> None:
     p = kinds.add_parser("evaluate", help="call simulator_node's Evaluate service and print the outcome")
     p.set_defaults(func=cmd_send_evaluate)
     p.add_argument("values", nargs="+", metavar="NAME=VALUE")
-    p.add_argument("--service", default="evaluate")
+    p.add_argument("--service", default="evaluate", help="the Evaluate service, e.g. /sim_a/evaluate")
+    p.add_argument("--wait", type=float, default=10.0, help="seconds to wait for the service (default 10)")
     p = subparsers.add_parser("echo", help="print messages a node publishes (status, outcome, joint_states, "
                               "base_pose, robot_description, tf)")
     p.set_defaults(func=cmd_echo)

@@ -8,7 +8,6 @@ embedded set-up's stand-ins for ``ros2 action send_goal`` / ``ros2 topic pub`` /
 from __future__ import annotations
 
 import signal
-import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -19,35 +18,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from .goals import GoalClient, ResultRetry, expired
-
-
-class StopSignals:
-    """While inside, SIGINT and SIGTERM only set :attr:`caught` (the signal's number), so a
-    client loop can end its work through a still-working ROS context (cancel its goal)
-    instead of dying mid-call. Installed from the main thread only; the previous handlers
-    come back on leaving."""
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self):
-        self.caught: int | None = None
-        self._previous: dict = {}
-
-    def __call__(self) -> bool:
-        return self.caught is not None
-
-    def _handle(self, signum, _frame) -> None:
-        self.caught = signum
-
-    def __enter__(self) -> StopSignals:
-        if threading.current_thread() is threading.main_thread():
-            self._previous = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
+from .goals import GoalClient, ResultRetry, ServerWatch, expired
+from .runtime import StopSignals
 
 
 class ClientNode:
@@ -90,35 +62,51 @@ class ClientNode:
 class GoalInterrupted(Exception):
     """A signal stopped a goal: it was cancelled by id. ``acknowledged`` tells whether the
     server confirmed the cancel within the bound; ``result`` is the goal's (partial) result
-    message when it arrived, else None."""
+    message when it arrived, else None. ``goal_id`` is None when no goal was sent (no server
+    had been found)."""
 
-    def __init__(self, signum: int, goal_id: str, acknowledged: bool, result=None):
+    def __init__(self, signum: int, goal_id: str | None, acknowledged: bool, result=None):
         self.signum, self.goal_id, self.acknowledged, self.result = signum, goal_id, acknowledged, result
-        super().__init__(f"{signal.Signals(signum).name}: goal {goal_id} "
-                         + ("cancelled" if acknowledged else "cancel requested, not acknowledged"))
+        super().__init__(f"{signal.Signals(signum).name}: " + ("no goal was sent" if goal_id is None else
+                         f"goal {goal_id} " + ("cancelled" if acknowledged else "cancel requested, not acknowledged")))
+
+
+class ServerGone(RuntimeError):
+    """The action server left the graph (stopped or killed) before the goal's result came."""
 
 
 CANCEL_TIMEOUT = 10.0  # s to wait for the server to acknowledge a cancel, and again for the result
+GONE_AFTER = 5.0       # s without a server in the graph that end the wait for a result (its liveliness: at once)
+WAITING_EVERY = 10.0   # s between the lines that say no server was found yet
 
 
 def send_goal(action_type, action: str, goal, on_feedback: Callable | None = None, *,
-              discovery_timeout: float = 60.0, timeout: float = 3600.0):
+              discovery_timeout: float = 60.0, timeout: float = 3600.0,
+              on_waiting: Callable[[float], None] | None = None):
     """Send a goal to ``action`` and wait for its result; returns the result message.
 
+    While no server is found, ``on_waiting(seconds waited)`` is called after 2 s and then
+    every :data:`WAITING_EVERY` s; none within ``discovery_timeout`` raises ``TimeoutError``.
     SIGINT or SIGTERM while waiting cancel the goal by its id, wait (at most
     :data:`CANCEL_TIMEOUT` s each) for the server to acknowledge the cancel and for the
-    partial result, and raise :class:`GoalInterrupted`. A timeout cancels the goal too and
-    raises ``TimeoutError``; other failures raise ``RuntimeError`` with a reason."""
+    partial result, and raise :class:`GoalInterrupted`. A server that leaves the graph before
+    the result came raises :class:`ServerGone` (its liveliness lapses within seconds, even
+    when it was killed). A timeout cancels the goal too and raises ``TimeoutError``; other
+    failures raise ``RuntimeError`` with a reason."""
     with StopSignals() as stop, ClientNode("robustness_goal_client") as client:
         action_client = GoalClient(client.node, action_type, action)
         try:
-            if not client.spin_while(lambda: not action_client.server_is_ready() and not stop(), discovery_timeout):
-                raise TimeoutError(f"no {action} action server found over DDS within {discovery_timeout:g} s")
+            if not _discover(client, action_client, stop, discovery_timeout, on_waiting):
+                raise TimeoutError(f"no {action} action server found within {discovery_timeout:g} s "
+                                   f"({graph_hint()}); is the server running?")
             if stop():
-                raise GoalInterrupted(stop.caught, "(not sent)", True)
+                raise GoalInterrupted(stop.caught, None, True)
+            watch = ServerWatch(action_client, GONE_AFTER)
             feedback = (lambda msg: on_feedback(msg.feedback)) if on_feedback else None
             handle = action_client.send(goal, feedback_callback=feedback, wait=client.spin_until, timeout=timeout,
-                                        should_stop=stop)
+                                        should_stop=lambda: stop() or watch.gone())
+            if handle is None and not stop():
+                raise ServerGone(f"the {action} action server left the graph before it accepted the goal")
             if handle is None:  # a signal before the acceptance: GoalClient cancels it by id if it runs
                 raise GoalInterrupted(stop.caught, "(not accepted yet)", False)
             if not handle.accepted:
@@ -130,10 +118,13 @@ def send_goal(action_type, action: str, goal, on_feedback: Callable | None = Non
 
             def waiting() -> bool:
                 overdue.poll(handle, answers.append)
-                return not answers and not stop()
+                return not answers and not stop() and not watch.gone()
 
             client.spin_while(waiting, timeout)
             response = answers[0].result() if answers else None
+            if response is None and watch.gone() and not stop():
+                raise ServerGone(f"the {action} action server left the graph during the goal (stopped or killed); "
+                                 "its result is lost (the log it wrote so far is readable)")
             if response is None:  # a signal or the timeout: cancel by id, bounded waits
                 goal_id = uuid.UUID(bytes=bytes(handle.goal_id.uuid)).hex
                 cancel = client.spin_until(handle.cancel_goal_async(), CANCEL_TIMEOUT)
@@ -150,6 +141,29 @@ def send_goal(action_type, action: str, goal, on_feedback: Callable | None = Non
             return response.result
         finally:
             action_client.destroy()
+
+
+def _discover(client: ClientNode, action_client, stop, timeout: float, on_waiting) -> bool:
+    """Spin until the action server is found (True), a signal came or ``timeout`` passed."""
+    start = time.monotonic()
+    next_line = start + 2.0
+    while not action_client.server_is_ready() and not stop():
+        now = time.monotonic()
+        if now - start >= timeout:
+            return False
+        if on_waiting is not None and now >= next_line:
+            on_waiting(now - start)
+            next_line = now + WAITING_EVERY
+        client.executor.spin_once(timeout_sec=0.1)
+    return True
+
+
+def graph_hint() -> str:
+    """Where this client looked: its ROS domain and discovery range."""
+    import os
+
+    return (f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}, "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')}")
 
 
 def send_minrad_goal(goal, on_feedback: Callable | None = None, *, action: str = "minrad", **kwargs):
@@ -172,16 +186,23 @@ def publish_once(topic: str, message, *, wait_for_subscriber: float = 10.0) -> b
         return matched
 
 
-def call_service(srv_type, name: str, request, *, timeout: float = 600.0, attempt: float = 60.0):
-    """Call an idempotent service and return its response; raises ``TimeoutError``.
+def call_service(srv_type, name: str, request, *, timeout: float = 600.0, attempt: float = 60.0,
+                 discovery_timeout: float = 10.0):
+    """Call an idempotent service and return its response; raises ``TimeoutError`` (for a
+    service that is not found within ``discovery_timeout`` s, naming the services of that
+    type that are there).
 
     Right after discovery Fast DDS may drop the *response* (the server has not matched this
     client's response reader yet: "client will not receive response"), so a call that got no
     answer within ``attempt`` seconds is sent again until ``timeout``."""
+    from .simulators import describe_services, evaluate_services
+
     with ClientNode("robustness_service_client") as client:
         cli = client.node.create_client(srv_type, name)
-        if not cli.wait_for_service(timeout_sec=30.0):
-            raise TimeoutError(f"service {name} not found over DDS within 30 s")
+        if not client.spin_while(lambda: not cli.service_is_ready(), discovery_timeout):
+            found = describe_services(evaluate_services(client.node)) if srv_type.__name__ == "Evaluate" else ""
+            raise TimeoutError(f"no service {client.node.resolve_service_name(name)} found within "
+                               f"{discovery_timeout:g} s ({graph_hint()})" + (f"; {found}" if found else ""))
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             future = cli.call_async(request)

@@ -5,10 +5,13 @@ A :class:`GoalServer` serves one action (structured like ros2/examples'
 of a multi-threaded executor, so goals run concurrently). It accepts every goal; a subclass's
 :meth:`~GoalServer.execute_goal` asks the core to validate it and ends an invalid one ABORTED
 at once with a message naming the field (:meth:`~GoalServer.reject`). The base counts the
-goals running, ends them when the node stops (:meth:`~GoalServer.request_stop`, then
+goals running, ends them when the node stops (:meth:`~GoalServer.request_stop`: each returns
+its partial result, ABORTED, while the node still spins, see runtime.py; then
 :meth:`~GoalServer.destroy_node` waits until they returned), aborts a goal the shutdown
 interrupted, and keeps deep request queues and the finished goals' results for
-``result_timeout`` seconds.
+``result_timeout`` seconds. Beside the action it offers ``<action>/_alive`` (:data:`ALIVE_QOS`):
+a topic nobody publishes on whose DDS liveliness lapses :data:`ALIVE_LEASE` s after the
+process is gone, however it ended (SIGKILL too), which :class:`~.goals.GoalClient` watches.
 """
 
 from __future__ import annotations
@@ -19,8 +22,10 @@ from collections.abc import Callable
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import LivelinessPolicy, QoSProfile
+from std_msgs.msg import Empty
 
 from ..core.minrad.settings import RequestError
 
@@ -28,6 +33,14 @@ from ..core.minrad.settings import RequestError
 # more goals than that silently lost some (the soak test sends 16 at once)
 REQUEST_QUEUE = QoSProfile(depth=256)
 RESULT_TIMEOUT = 900  # s a finished goal's result stays available (rclpy's default)
+ALIVE_LEASE = 2.0  # s after which a server process that is gone (even SIGKILLed) is known to be gone
+ALIVE_QOS = QoSProfile(depth=1, liveliness=LivelinessPolicy.AUTOMATIC,
+                       liveliness_lease_duration=Duration(seconds=ALIVE_LEASE))
+
+
+def alive_topic(action_name: str) -> str:
+    """The liveliness topic of an action's server (hidden: a segment starts with ``_``)."""
+    return f"{action_name}/_alive"
 
 
 class GoalServer(Node):
@@ -60,6 +73,7 @@ class GoalServer(Node):
             cancel_service_qos_profile=REQUEST_QUEUE,
             result_timeout=result_timeout,
         )
+        self._alive = self.create_publisher(Empty, alive_topic(action_name), ALIVE_QOS)
 
     # --- callbacks ---------------------------------------------------------------------
 
@@ -134,6 +148,10 @@ class GoalServer(Node):
     def request_stop(self) -> None:
         """Stop taking work and end what runs (called before the executor shuts down)."""
         self._stopping.set()
+
+    def busy(self) -> bool:
+        """True while a goal runs (the wind-down spins until it returned its result)."""
+        return self._active > 0
 
     def close(self) -> None:
         """Release the subclass's resources (no goal runs and the action server is gone)."""

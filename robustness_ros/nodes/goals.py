@@ -16,6 +16,12 @@ list is still queued at the server and is waited for; nothing is sent twice.
 seconds ago without an answer (the server keeps results for its ``result_timeout``).
 A *rejection* whose answer is lost is not detected (rejected goals have no status); this
 project's servers accept every goal and reject invalid ones in execute (ABORTED).
+
+A server that leaves the graph is noticed by :class:`ServerWatch`: at once when the client
+follows the server's liveliness topic (``<action>/_alive``, goal_server.py) and it lapses,
+which it does within seconds of the process ending however it ended; otherwise (another
+server) once the graph has listed no server for a while (a SIGKILLed DDS participant stays
+in the graph for its lease, ~20 s with Fast DDS's defaults).
 """
 
 from __future__ import annotations
@@ -28,8 +34,12 @@ from collections.abc import Callable
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from rclpy.action import ActionClient
 from rclpy.action.client import ClientGoalHandle
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import qos_profile_action_status_default
+from std_msgs.msg import Empty
 from unique_identifier_msgs.msg import UUID
+
+from .goal_server import ALIVE_QOS, alive_topic
 
 ENDED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
 
@@ -67,6 +77,17 @@ class GoalClient(ActionClient):
         self._status_sub = node.create_subscription(
             GoalStatusArray, f"{action_name}/_action/status", self._on_status, qos_profile_action_status_default,
             callback_group=kwargs.get("callback_group"))
+        self._alive_count: int | None = None  # servers alive by their liveliness topic (None: never heard)
+        self._alive_sub = node.create_subscription(
+            Empty, alive_topic(action_name), lambda _msg: None, ALIVE_QOS, callback_group=kwargs.get("callback_group"),
+            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
+
+    def _on_liveliness(self, info) -> None:
+        self._alive_count = info.alive_count
+
+    def server_lapsed(self) -> bool:
+        """True when the server's liveliness topic was alive and no server on it is any more."""
+        return self._alive_count == 0
 
     def _on_status(self, msg: GoalStatusArray) -> None:
         statuses = {bytes(s.goal_info.goal_id.uuid): s.status for s in msg.status_list}
@@ -118,12 +139,14 @@ class GoalClient(ActionClient):
 
     def destroy(self):
         self._status_node.destroy_subscription(self._status_sub)
+        self._status_node.destroy_subscription(self._alive_sub)
         super().destroy()
 
 
 class ServerWatch:
-    """Says when the client's action server has been unavailable for ``timeout`` seconds
-    (a server that died or was stopped mid-goal), checked at each :meth:`gone` call."""
+    """Says when the client's action server is gone: its liveliness lapsed (a
+    :class:`GoalClient` of this project's servers), or it has been unavailable in the graph
+    for ``timeout`` seconds; checked at each :meth:`gone` call."""
 
     def __init__(self, client: ActionClient, timeout: float):
         self.client = client
@@ -131,6 +154,8 @@ class ServerWatch:
         self._missing_since: float | None = None
 
     def gone(self) -> bool:
+        if getattr(self.client, "server_lapsed", lambda: False)():
+            return True
         if self.client.server_is_ready():
             self._missing_since = None
             return False

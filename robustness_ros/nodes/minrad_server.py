@@ -13,8 +13,6 @@ the one pool of ``workers`` processes. No algorithm lives here.
 
 from __future__ import annotations
 
-import time
-
 from robustness_interfaces.action import MinRad
 
 from ..core.evaluation.pools import BACKENDS, open_pool
@@ -23,7 +21,9 @@ from ..core.minrad.settings import RequestError
 from ..core.minrad.wording import result_lines
 from ..core.model.experiment import LOG_MODES
 from . import convert
+from .feedback import FeedbackSender
 from .goal_server import RESULT_TIMEOUT, GoalServer
+from .live_view import LiveView
 from .parameters import Parameters, one_of, writable_directory
 from .ros_backend import RosPool
 from .runtime import run_node
@@ -67,6 +67,7 @@ class MinRadServer(GoalServer):
         if self.backend not in (*BACKENDS, "ros"):
             raise ValueError(f"parameter backend: {self.backend!r} is not one of {[*BACKENDS, 'ros']}")
         check_simulator_names(self.simulators, "parameter simulators")
+        self.live = LiveView(self, params)  # live/*: the running goal's trials (nodes/live_view.py)
         self.ros_pools: set = set()  # the pools of running ros-backend goals (closed with the server)
         self.pool = None if self.backend == "ros" else open_pool(
             self.backend, self.workers, address=self.ray_address or None, trial_timeout=self.trial_timeout or None)
@@ -91,16 +92,12 @@ class MinRadServer(GoalServer):
         log.info(f"MinRad goal: {run.experiment.name}, {settings.samples} samples x "
                  f"{settings.iterations} iterations, strategy {settings.strategy}, seed {settings.seed}")
         feedback = convert.minrad_feedback(settings)
-        last_sent = [0.0]
-
-        def send(force=False):
-            now = time.monotonic()
-            if force or now - last_sent[0] >= FEEDBACK_PERIOD:
-                last_sent[0] = now
-                goal_handle.publish_feedback(feedback)
+        send = FeedbackSender(goal_handle.publish_feedback, feedback, FEEDBACK_PERIOD)
+        view = self.live.goal(run.experiment, run.parameters)
 
         def on_trial(record):
             convert.add_trial(feedback, record)
+            view.on_trial(record)
             if record.iteration >= 0:
                 send()
 
@@ -114,6 +111,7 @@ class MinRadServer(GoalServer):
                 result = run.execute(pool, on_trial=on_trial, on_iteration=on_iteration,
                                      should_stop=lambda: self.should_stop(goal_handle))
             finally:
+                view.finish()
                 if pool is not self.pool:  # the goal's simulators: spawned ones stop now
                     self.ros_pools.discard(pool)
                     pool.close()
@@ -136,6 +134,7 @@ class MinRadServer(GoalServer):
 
     def close(self) -> None:
         """Close the pools (worker processes, spawned simulators) once no goal uses them."""
+        self.live.close()
         for pool in list(self.ros_pools):
             pool.close()
         if self.pool is not None:

@@ -8,6 +8,9 @@ RViz or Foxglove show the robot. ``rate`` scales time (2.0 = twice as fast); ``l
 without it the node exits when the replay is done, after its subscribers acknowledged every
 message (5 s at most). ``wait_for_subscribers:=N`` holds the replay until N subscriptions of
 ``joint_states`` are matched, so a subscriber that is still being discovered misses nothing.
+With ``use_sim_time:=true`` the node is the clock, as ``ros2 bag play --clock`` is: it publishes
+the replay's time (recorded seconds played, from 0, on across loops) on ``/clock`` and stamps
+with it; its playback runs on a wall-clock timer either way.
 
     ros2 run robustness_ros replay_node --ros-args -p log:=logs/run.mcap -p trial:=3
 """
@@ -16,18 +19,18 @@ from __future__ import annotations
 
 import time
 
-from geometry_msgs.msg import PoseStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String
 
 from ..core.logs.reader import LogReadError, open_log
 from . import convert
 from .parameters import Parameters
+from .robot_topics import RobotTopics
 from .runtime import run_node
+from .sim_clock import SimClock, steady_timer
+
+CLOCK_PERIOD = 0.01  # s of replay time between /clock messages (with use_sim_time)
 
 
 def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, convert.Frame]]:
@@ -79,18 +82,18 @@ class ReplayNode(Node):
             self.frames, description = read_log(path, int(trial), float(gap))
         except LogReadError as exc:
             raise ValueError(str(exc)) from None
-        self.joint_pub = self.create_publisher(JointState, "joint_states", 50)
-        self.pose_pub = self.create_publisher(PoseStamped, "base_pose", 50)
-        self.tf_pub = self.create_publisher(convert.TFMessage, "tf", QoSProfile(depth=100)) if convert.HAS_TF else None
+        self.topics = RobotTopics(self, depth=50)
+        self.joint_pub = self.topics.joint_states
         if description:  # latched, as the simulator publishes it
-            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.create_publisher(String, "robot_description", latched).publish(convert.robot_description(description))
+            self.topics.describe(description)
         self.done = Future()
         self.published = 0
         self._next = 0
         self._start = time.monotonic()
+        self._played = 0.0  # replay time of the passes before this one (loop)
+        self.clock = SimClock(self)
         self._waiting = self.wait_for > 0
-        self.timer = self.create_timer(0.002, self._tick)
+        self.timer = steady_timer(self, 0.002, self._tick)
         trials = sorted({trial_id for trial_id, _ in self.frames})
         waiting = f", once {self.wait_for} subscriber(s) match" if self._waiting else ""
         self.get_logger().info(f"replaying {len(self.frames)} steps of trial(s) {trials} from {path} "
@@ -111,30 +114,25 @@ class ReplayNode(Node):
             self._start = time.monotonic()
             self.get_logger().info(f"{self.joint_pub.get_subscription_count()} subscriber(s) matched: starting")
         elapsed = (time.monotonic() - self._start) * self.speed
+        if self._played + elapsed - self.clock.seconds >= CLOCK_PERIOD:
+            self.clock.set(self._played + elapsed)
         while self._next < len(self.frames) and self.frames[self._next][1].t <= elapsed:
             self._publish(*self.frames[self._next])
             self._next += 1
         if self._next >= len(self.frames):
             if self.loop:
+                self._played += elapsed
                 self._next, self._start = 0, time.monotonic()
             elif not self.done.done():
                 self.timer.cancel()
-                acked = all(pub.wait_for_all_acked(Duration(seconds=5.0))
-                            for pub in (self.joint_pub, self.pose_pub, self.tf_pub) if pub is not None)
+                acked = all(pub.wait_for_all_acked(Duration(seconds=5.0)) for pub in self.topics.publishers())
                 self.get_logger().info(f"replay finished ({self.published} messages"
                                        f"{'' if acked else '; not every subscriber acknowledged them'})")
                 self.done.set_result(True)
 
     def _publish(self, trial_id: int, frame: convert.Frame):
-        stamp = self.get_clock().now().to_msg()
-        self.joint_pub.publish(convert.joint_state(frame, stamp, frame_id=f"trial_{trial_id}"))
+        self.topics.publish(frame, self.clock.stamp(self._played + frame.t), frame_id=f"trial_{trial_id}")
         self.published += 1
-        pose = convert.base_pose(frame, stamp)
-        if pose is not None:
-            self.pose_pub.publish(pose)
-        tf = convert.transforms(frame, stamp) if self.tf_pub is not None else None
-        if tf is not None:
-            self.tf_pub.publish(tf)
 
 
 def main(args=None) -> int:

@@ -6,7 +6,11 @@ stop rule, ``trial_timeout``, retries, cancel), this module only moves trials ov
 ``send`` is an async ``Evaluate`` call, ``poll`` returns what the answers and a monitor
 thread reported. A simulator that dies (its process exits, its service leaves the graph) or
 stops answering (``trial_timeout``: retried once elsewhere, ``Backend.retry_timeouts``) loses
-its trial to another simulator. Where the simulators come from (spawned
+its trial to another simulator. A running simulator is looked up in the graph by its name
+(namespace or node name, :func:`.simulators.resolve_evaluate`); one that is not there after
+:data:`NAMED_DISCOVERY` s while other Evaluate services are is set aside at once, naming
+those; while none is, and while a spawned one starts, a line every :data:`PROGRESS_EVERY` s
+says what is awaited, until ``startup_timeout``. Where the simulators come from (spawned
 processes or running nodes) is :mod:`.simulators`. The contract a node must meet is
 docs/simulator_contract.md.
 """
@@ -33,10 +37,12 @@ from ..core.evaluation.contract import PoolError, check_trial_timeout
 from ..core.evaluation.dispatcher import DispatchedPool
 from ..core.evaluation.trials import Task
 from ..core.model.system import TrialResult
-from .simulators import close_stdin, service_name
+from .simulators import close_stdin, describe_services, evaluate_services, resolve_evaluate, service_name
 
 MONITOR_PERIOD = 0.05   # s between checks of the simulators' processes and services
 STARTUP_DEATHS = 3      # spawned simulators dying before they answer, in a row, that break the pool
+NAMED_DISCOVERY = 5.0   # s a running simulator's name gets to appear in the graph when others are there
+PROGRESS_EVERY = 10.0   # s between the lines that say a simulator is still awaited
 
 
 @dataclass
@@ -44,9 +50,10 @@ class _Sim:
     """One slot's current simulator."""
 
     name: str
-    client: object
+    client: object          # None until a running simulator's service is found in the graph
     process: subprocess.Popen | None
     since: float = field(default_factory=time.monotonic)
+    reported: float = 0.0   # when the last "still awaited" line was written
     ready: bool = False     # its evaluate service was found
     gone: bool = False      # its death was reported (until the slot is restarted)
     retired: str = ""       # why it is no longer used ("" = in use)
@@ -175,7 +182,7 @@ class RosBackend(Backend):
 
     def _start(self, slot: int) -> _Sim:
         name, process = self.simulators.start(slot, next(self._generations))
-        client = self._node.create_client(Evaluate, service_name(name))
+        client = self._node.create_client(Evaluate, service_name(name)) if process is not None else None
         return _Sim(name, client, process)
 
     def _drop(self, sim: _Sim) -> None:
@@ -248,28 +255,63 @@ class RosBackend(Backend):
         """One look at every simulator (see :meth:`_watch`)."""
         with self._lock:
             for slot, sim in enumerate(self._sims):
-                if sim.gone or sim.retired or sim.client is None:
+                if sim.gone or sim.retired:
                     continue
                 exited = sim.process is not None and sim.process.poll() is not None
                 if not sim.ready:
                     if exited:
                         self._died_at_startup(slot, sim)
+                    elif sim.client is None:
+                        self._look_up(sim)
                     elif sim.client.service_is_ready():
                         sim.ready = True
                         self._startup_deaths = 0
                         self._events.put(None)  # the dispatcher may send it work now
                     elif time.monotonic() - sim.since > self.startup_timeout:
-                        sim.retired = (f"no service {service_name(sim.name)} within {self.startup_timeout:g} s")
-                        self._node.get_logger().error(f"simulator {sim.name}: {sim.retired}")
-                        if sim.process is not None:
-                            close_stdin(sim.process)
-                            sim.process.kill()
-                        self._check_some_left()
+                        self._retire(sim, f"no service {service_name(sim.name)} within {self.startup_timeout:g} s")
+                    else:
+                        self._still_awaited(sim, f"starting (process {sim.process.pid}), its service "
+                                                 f"{service_name(sim.name)} not offered yet")
                 elif exited or not sim.client.service_is_ready():
                     sim.gone = True
                     why = f"exited ({sim.process.returncode})" if exited else "left the ROS graph"
                     self._node.get_logger().warning(f"simulator {sim.name} {why}; its trials run elsewhere")
                     self._events.put(Died(slot))
+
+    def _look_up(self, sim: _Sim) -> None:
+        """Find a running simulator's Evaluate service by its name; set it aside when it is not
+        there but others are (a wrong name), or after ``startup_timeout``."""
+        service = resolve_evaluate(self._node, sim.name)
+        if service is not None:
+            sim.client = self._node.create_client(Evaluate, service)
+            if service != service_name(sim.name):
+                self._node.get_logger().info(f"simulator {sim.name}: its Evaluate service is {service}")
+            return
+        waited = time.monotonic() - sim.since
+        services = evaluate_services(self._node)
+        what = (f"not in the graph (no service {service_name(sim.name)}, no node {sim.name} offering "
+                f"Evaluate); {describe_services(services)}")
+        if (services and waited > NAMED_DISCOVERY) or waited > self.startup_timeout:
+            self._retire(sim, what)
+        else:
+            self._still_awaited(sim, what)
+
+    def _still_awaited(self, sim: _Sim, what: str) -> None:
+        """A line every :data:`PROGRESS_EVERY` s about a simulator that is not ready yet."""
+        now = time.monotonic()
+        if now - max(sim.since, sim.reported) >= PROGRESS_EVERY:
+            sim.reported = now
+            self._node.get_logger().info(f"simulator {sim.name}: {what} ({now - sim.since:.0f} s of "
+                                         f"{self.startup_timeout:g} s)")
+
+    def _retire(self, sim: _Sim, why: str) -> None:
+        """Set a simulator that never became ready aside (a spawned one is killed)."""
+        sim.retired = why
+        self._node.get_logger().error(f"simulator {sim.name}: {why}")
+        if sim.process is not None:
+            close_stdin(sim.process)
+            sim.process.kill()
+        self._check_some_left()
 
     def _died_at_startup(self, slot: int, sim: _Sim) -> None:
         sim.gone = True

@@ -17,7 +17,11 @@ outside D is refused, naming the dimension and its bounds; the response's ``warn
 is wrong with the settled state, e.g. not the expected attractor). With ``exit_with_stdin`` the
 node ends when its stdin closes (how minrad_server's ros backend makes sure no simulator it
 started outlives it; docs/simulator_contract.md). Design parameters are ROS
-parameters ``design.<name>``; a change takes effect at the next reset.
+parameters ``design.<name>``; a change takes effect at the next reset. With
+``use_sim_time:=true`` the node is the clock: it publishes the time it simulates on ``/clock``
+(the settled state counts in wall-clock time, a played trial in its own simulated time, an
+evaluated one by its simulated duration) and stamps everything with it; its publishing timer
+runs in wall-clock time either way (nodes/sim_clock.py).
 
     ros2 run robustness_ros simulator_node --ros-args -p experiment:=pendulum -p rate:=50.0
 """
@@ -48,6 +52,7 @@ from ..core.systems import build_system
 from . import convert
 from .parameters import Parameters
 from .runtime import run_node
+from .sim_clock import SimClock, steady_timer
 
 # the current state for late subscribers (``ros2 topic echo /status`` on a settled simulator)
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -100,7 +105,8 @@ class SimulatorNode(Node):
         self.create_subscription(WrenchStamped, "wrench", self._on_wrench, 10, callback_group=trials)
         self.create_service(Trigger, "reset", self._on_reset, callback_group=ReentrantCallbackGroup())
         self.create_service(Evaluate, "evaluate", self._on_evaluate, callback_group=ReentrantCallbackGroup())
-        self.timer = self.create_timer(1.0 / self.rate, self._publish_tick)
+        self.clock = SimClock(self)
+        self.timer = steady_timer(self, 1.0 / self.rate, self._publish_tick)
 
         self.system = build_system(self.experiment)
         self._settle()
@@ -150,10 +156,12 @@ class SimulatorNode(Node):
             t0 = time.monotonic()
             result = self.system.run_trial(disturbance, record=play)  # a trajectory only to play back
             wall = time.monotonic() - t0
+            start = self.clock.seconds
             if play and result.trajectory is not None:
                 self._play(convert.trajectory_frames(result.trajectory))
+            self.clock.set(start + result.sim_duration)
             outcome = convert.trial_outcome(self._trial_id, self.experiment.space, disturbance, result, wall)
-            outcome.header.stamp = self.get_clock().now().to_msg()
+            outcome.header.stamp = self.clock.stamp()
             self._set_state(SimulatorStatus.RECOVERED if result.recovered else SimulatorStatus.FAILED, result.reason)
             self._publish(self.outcome_pub, outcome)
             return outcome
@@ -162,7 +170,7 @@ class SimulatorNode(Node):
         """Publish a trial's frames: in simulated time scaled by ``real_time_factor``
         (decimated to the publishing rate), or with 0 one recorded frame per tick."""
         rtf, period = self.real_time_factor, 1.0 / self.rate
-        start = time.monotonic()
+        start, clock_start = time.monotonic(), self.clock.seconds
         next_t = 0.0
         for k, frame in enumerate(frames):
             if self._stopping.is_set() or not self.context.ok():
@@ -176,6 +184,7 @@ class SimulatorNode(Node):
             else:
                 time.sleep(period)
             self._sim_time = t
+            self.clock.set(clock_start + t)
             self._publish_frame(frame, f"trial_{self._trial_id}")
 
     def _warn_outside(self, vector: np.ndarray, what: str) -> None:
@@ -249,15 +258,17 @@ class SimulatorNode(Node):
     def _set_state(self, state, reason=""):
         self._state, self._reason = state, reason
         msg = SimulatorStatus(experiment=self.experiment.name, state=state, reason=reason, sim_time=self._sim_time)
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = self.clock.stamp()
         self._publish(self.status_pub, msg)
 
     def _publish_tick(self):
+        """The settled state between trials, at ``rate``; its time passes in wall-clock time."""
         if not self._lock.locked() and self._settled_frame is not None:
+            self.clock.set(self.clock.seconds + 1.0 / self.rate)
             self._publish_frame(self._settled_frame)
 
     def _publish_frame(self, frame: convert.Frame, frame_id: str = ""):
-        stamp = self.get_clock().now().to_msg()
+        stamp = self.clock.stamp()
         self._publish(self.joint_pub, convert.joint_state(frame, stamp, frame_id))
         pose = convert.base_pose(frame, stamp)
         if pose is not None:

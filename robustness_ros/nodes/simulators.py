@@ -1,7 +1,13 @@
-"""Where a ros-backend pool's simulators come from: running nodes named by their namespace
-(:class:`ExternalSimulators`) or ``simulator_node`` processes spawned for one goal
-(:class:`SpawnedSimulators`; each exits when our end of its stdin closes, so none outlives a
-killed server), and which of them a goal gets (:func:`goal_simulators`)."""
+"""Where a ros-backend pool's simulators come from: running nodes named by their namespace or
+their node name (:class:`ExternalSimulators`, found in the graph by :func:`resolve_evaluate`)
+or ``simulator_node`` processes spawned for one goal (:class:`SpawnedSimulators`; each exits
+when our end of its stdin closes, so none outlives a killed server), and which of them a goal
+gets (:func:`goal_simulators`).
+
+A running simulator is named either way: by the namespace its ``evaluate`` service is in
+(``/sim_a`` for ``/sim_a/evaluate``: simulator_node started with ``__ns:=/sim_a``) or by its
+node's full name (``/simulator_node``, ``/pendulum_sim``, ``/sim_a/simulator_node``: the node's
+one service of type Evaluate, wherever it is)."""
 
 from __future__ import annotations
 
@@ -14,6 +20,7 @@ import time
 from collections.abc import Mapping, Sequence
 
 STOP_TIMEOUT = 10.0     # s a stopped simulator gets to exit cleanly before SIGKILL
+EVALUATE_TYPE = "robustness_interfaces/srv/Evaluate"
 
 
 def service_name(simulator: str) -> str:
@@ -22,6 +29,49 @@ def service_name(simulator: str) -> str:
     if not name.startswith("/"):
         name = "/" + name
     return name.rstrip("/") + "/evaluate"
+
+
+def _full_name(namespace: str, name: str) -> str:
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def evaluate_services(node) -> dict[str, list[str]]:
+    """Every service of type Evaluate in ``node``'s graph -> the full names of the nodes offering it."""
+    services: dict[str, list[str]] = {}
+    for name, namespace in node.get_node_names_and_namespaces():
+        try:
+            offered = node.get_service_names_and_types_by_node(name, namespace)
+        except Exception:  # the node left between the two queries
+            continue
+        for service, types in offered:
+            if EVALUATE_TYPE in types:
+                services.setdefault(service, []).append(_full_name(namespace, name))
+    for service, types in node.get_service_names_and_types():  # offered by a node not yet listed
+        if EVALUATE_TYPE in types:
+            services.setdefault(service, [])
+    return services
+
+
+def resolve_evaluate(node, simulator: str) -> str | None:
+    """The Evaluate service of the simulator named ``simulator`` (a namespace or a node's full
+    name, see the module docstring) in ``node``'s graph now; None when there is none (yet)."""
+    services = evaluate_services(node)
+    by_namespace = service_name(simulator)
+    if by_namespace in services:
+        return by_namespace
+    wanted = by_namespace[: -len("/evaluate")] or "/"
+    of_node = sorted(s for s, nodes in services.items() if wanted in nodes)
+    if len(of_node) > 1:  # several: the one called evaluate, if any
+        of_node = [s for s in of_node if s.endswith("/evaluate")] or of_node
+    return of_node[0] if of_node else None
+
+
+def describe_services(services: dict[str, list[str]]) -> str:
+    """The Evaluate services found, for a message: ``/evaluate (node /simulator_node), ...``."""
+    if not services:
+        return "no Evaluate service is in the graph"
+    return "Evaluate services in the graph: " + ", ".join(
+        f"{s} (node {', '.join(n)})" if n else s for s, n in sorted(services.items()))
 
 
 def check_simulator_names(names: Sequence[str], field_name: str) -> list[str]:

@@ -1,6 +1,7 @@
-"""run_node's shutdown on Ctrl-C: one SIGINT shuts the node down without a KeyboardInterrupt
-landing in whatever Python code the main thread runs (a callback, a destructor, the shutdown
-sequence), so nothing but the node's own log reaches stderr and the process exits 0."""
+"""run_node's shutdown on Ctrl-C: one SIGINT asks the node to stop (its request_stop, called
+even while a callback holds the main thread) without a KeyboardInterrupt landing in whatever
+Python code the main thread runs (a callback, a destructor, the shutdown sequence), so nothing
+but the node's own log reaches stderr and the process exits 0."""
 
 from __future__ import annotations
 
@@ -23,13 +24,17 @@ from robustness_ros.nodes.runtime import run_node
 class Busy(Node):
     def __init__(self):
         super().__init__("busy_callback")
+        self.stopping = False
         self.timer = self.create_timer(0.01, self.work)
+
+    def request_stop(self):
+        self.stopping = True
 
     def work(self):
         self.timer.cancel()
         print("in callback", file=sys.stderr, flush=True)
         try:
-            while self.context.ok():
+            while self.context.ok() and not self.stopping:
                 time.sleep(0.01)
         except KeyboardInterrupt:
             print("KeyboardInterrupt raised in a callback", file=sys.stderr, flush=True)
