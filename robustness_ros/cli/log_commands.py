@@ -85,6 +85,36 @@ def _inspect_directory(path: Path) -> int:
     return 0
 
 
+def _units(info) -> tuple[dict[str, str], dict[str, str]]:
+    """The units of a run's disturbance dimensions and design parameters, by name, from the
+    resolved experiment the log holds (empty when it has none)."""
+    try:
+        doc = yaml.safe_load(info.experiment_yaml or "") or {}
+    except yaml.YAMLError:
+        return {}, {}
+
+    def units(key):
+        items = doc.get(key) if isinstance(doc, dict) else None
+        return {str(d["name"]): str(d.get("unit") or "") for d in items or [] if isinstance(d, dict) and "name" in d}
+
+    return units("disturbances"), units("parameters")
+
+
+def _with_unit(name: str, value: float, units: dict[str, str], digits: str = ".4g") -> str:
+    unit = units.get(name, "")
+    return f"{name}={value:{digits}}" + (f" {unit}" if unit else "")
+
+
+def _ending(log) -> str:
+    """How the run ended: finished, cancelled (its /summary says so), or not at all (no /summary)."""
+    if log.result is None:
+        return ("did not finish: no /summary (the process was killed or the run failed); "
+                "every trial up to the end is here")
+    if log.result.get("cancelled"):
+        return "cancelled (a client's cancel or a stopping node ended it early): the bracket is partial"
+    return "finished"
+
+
 def cmd_inspect(args) -> int:
     path = Path(args.log)
     if path.is_dir() and (path / "index.yaml").is_file():
@@ -98,8 +128,10 @@ def cmd_inspect(args) -> int:
             print(f"experiment: {info.experiment or '?'}   seed: {info.seed}")
             if info.command:
                 print(f"command: {info.command}")
-            params = ", ".join(f"{k}={v:.6g}" for k, v in info.parameters.items()) or "(defaults)"
-            print(f"parameters: {params}")
+            print(f"run: {_ending(log)}")
+            dimension_units, parameter_units = _units(info)
+            params = ", ".join(_with_unit(k, v, parameter_units, ".6g") for k, v in info.parameters.items())
+            print(f"parameters: {params or '(defaults)'}")
             print(f"log mode: {log.mode or '?'}   decimation: {log.decimation}")
             steps = log.trajectory_steps()
             with_traj = sum(1 for n in steps.values() if n)
@@ -124,7 +156,8 @@ def cmd_inspect(args) -> int:
                 r = log.result
                 bound = r["failure_fraction_bound"] if r["lower_samples"] else None
                 print("upper end: " + upper_end(r["radius_upper"], r["certified"], r["dimension_names"],
-                                                r["closest_failure"], r["critical_direction"]))
+                                                r["closest_failure"], r["critical_direction"],
+                                                [dimension_units.get(n, "") for n in r["dimension_names"]]))
                 print("lower end: " + lower_end(r["radius_lower"], r["lower_samples"], bound, r["confidence"]))
             elif log.iterations:  # an interrupted run: where its ends were after the last iteration
                 last = log.iterations[-1]
@@ -135,7 +168,7 @@ def cmd_inspect(args) -> int:
                 print(f"  {'id':>5} {'it':>3} {'radius':>8} {'outcome':>14} {'counted':>7} {'sim s':>7} {'steps':>6}"
                       "  disturbance")
                 for t in log.trials:
-                    dist = ", ".join(f"{n}={v:.4g}" for n, v in zip(t.names, t.physical, strict=False))
+                    dist = ", ".join(_with_unit(n, v, dimension_units) for n, v in zip(t.names, t.physical, strict=False))
                     print(f"  {t.trial_id:>5} {t.iteration:>3} {_fmt(t.radius):>8} {t.outcome:>14} "
                           f"{'yes' if t.counted else 'no':>7} {t.sim_duration:>7.3f} {steps.get(t.trial_id, 0):>6}  {dist}")
     except LogReadError as exc:

@@ -139,6 +139,8 @@ class GoalServer(Node):
         elif cancelled:
             goal_handle.abort()
             result.message = f"node shutting down; {partial}"
+            self.get_logger().info(f"{self._action_type.__name__} goal aborted: the node is shutting down "
+                                   "(its partial result was sent)")
         else:
             goal_handle.succeed()
         return result

@@ -8,9 +8,10 @@ its header naming the trial) says which trial plays and how it ended. Trials fin
 they play, so the view keeps one waiting: a new closest failure, else the latest trial (every
 trial, decimated to what real time allows; the closest failure is shown as soon as the view
 is free). Trials come with their trajectories when the goal records them (log mode ``all`` or
-``failures`` on the process, serial and ray backends); otherwise (log mode ``trials`` or
-``off``, the ros backend) the view simulates the closest failure again, in a worker process
-of its own, when it is found. ``live/replay_critical`` (std_srvs/SetBool) loops the closest
+``failures`` on the process, serial and ray backends, for systems that record one); otherwise
+(log mode ``trials`` or ``off``, the ros backend) the view simulates the closest failure again
+when it is found: on the server's shared pool, or (a server whose pool is the ros backend's)
+in a worker process of its own. ``live/replay_critical`` (std_srvs/SetBool) loops the closest
 failure of the last finished goal (true) or stops (false); a new goal stops the loop. Topics,
 frames and a Foxglove layout: docs/live_view.md.
 """
@@ -29,6 +30,7 @@ from robustness_interfaces.msg import TrialOutcome
 from ..core.model.registry import robot_description
 from . import convert
 from .robot_topics import RobotTopics
+from .ros_backend import RosPool
 
 PREFIX = "live"  # the live view's topics and service, relative to the server's namespace
 RATE = 50.0      # frames a second at most
@@ -52,8 +54,9 @@ class Shown:
 class LiveView:
     """The live view of one server node (see the module docstring)."""
 
-    def __init__(self, node, params):
+    def __init__(self, node, params, shared_pool=lambda: None):
         self.node = node
+        self.shared_pool = shared_pool  # the server's pool (None: it has none), to simulate trials again
         self.enabled = params.declare("live_view", True, "publish the trials of the running goal on live/* "
                                       "(joint_states, tf, base_pose, robot_description, trial)", read_only=True)
         self.speed = 1.0
@@ -66,7 +69,7 @@ class LiveView:
         self._loop: GoalView | None = None  # the finished goal whose closest failure loops
         self._looped = False                # a pass of the loop just played
         self._last: GoalView | None = None  # the last finished goal
-        self._pool = None                   # a worker of its own, to simulate trials again
+        self._pool = None                   # a worker of its own, when the server has no pool
         if not self.enabled:
             return
         self.topics = RobotTopics(node, PREFIX)
@@ -78,12 +81,12 @@ class LiveView:
 
     # -- the server's side ------------------------------------------------------------
 
-    def goal(self, experiment, parameters) -> GoalView:
-        """The view of a goal that starts now: it takes over the live topics."""
-        view = GoalView(self, experiment, parameters)
+    def goal(self, run) -> GoalView:
+        """The view of a goal (a MinRadRun) that starts now: it takes over the live topics."""
+        view = GoalView(self, run.experiment, run.parameters, records=run.settings.log_mode in ("all", "failures"))
         if not self.enabled:
             return view
-        description = robot_description(experiment, parameters)
+        description = robot_description(run.experiment, run.parameters)
         if description:
             self.topics.describe(description)
         with self._cond:
@@ -171,9 +174,10 @@ class LiveView:
             from ..core.evaluation import ExperimentSystemFactory
             from ..core.evaluation.pools import open_pool
 
-            if self._pool is None:
+            pool = view.pool if not isinstance(view.pool, RosPool) else self.shared_pool()
+            if pool is None and self._pool is None:
                 self._pool = open_pool("process", 1)
-            evaluation = self._pool.evaluate(ExperimentSystemFactory.from_experiment(view.experiment),
+            evaluation = (pool or self._pool).evaluate(ExperimentSystemFactory.from_experiment(view.experiment),
                                              np.asarray([shown.disturbance]), parameters=view.parameters, record=True)
             shown.trajectory = evaluation.results[0].trajectory if evaluation.results else None
         shown.frames = convert.trajectory_frames(shown.trajectory)
@@ -207,16 +211,22 @@ class LiveView:
 class GoalView:
     """What one goal shows: its trials as they finish (:meth:`on_trial`), then its end (:meth:`finish`)."""
 
-    def __init__(self, live: LiveView, experiment, parameters):
+    def __init__(self, live: LiveView, experiment, parameters, records: bool):
         from ..core.systems.external import TYPE_NAME
 
         self.live = live
         self.experiment = experiment
         self.parameters = dict(parameters)
+        self.records = records  # the goal's log mode records trajectories
+        self.pool = None        # the goal's pool (:meth:`use`)
         self.external = experiment.system.type == TYPE_NAME  # simulated by outside nodes: not here
         self.closest: Shown | None = None
         self._closest_radius = float("inf")
         self._warned = False
+
+    def use(self, pool) -> None:
+        """The pool the goal's trials run on."""
+        self.pool = pool
 
     def on_trial(self, record) -> None:
         """A finished trial of the goal (the run's ``on_trial``)."""
@@ -229,8 +239,8 @@ class GoalView:
                       result.reason, float(result.sim_duration), result.trajectory, closest)
         if closest:
             self.closest, self._closest_radius = shown, float(record.radius)
-        if result.trajectory is None and not closest:
-            return  # no trajectory: only a closest failure is worth simulating again
+        if result.trajectory is None and (not closest or (self.records and not isinstance(self.pool, RosPool))):
+            return  # no trajectory: a closest failure is simulated again, unless the system records none
         if result.trajectory is None and self.external:
             if not self._warned:
                 self._warned = True

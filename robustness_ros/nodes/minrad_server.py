@@ -67,7 +67,7 @@ class MinRadServer(GoalServer):
         if self.backend not in (*BACKENDS, "ros"):
             raise ValueError(f"parameter backend: {self.backend!r} is not one of {[*BACKENDS, 'ros']}")
         check_simulator_names(self.simulators, "parameter simulators")
-        self.live = LiveView(self, params)  # live/*: the running goal's trials (nodes/live_view.py)
+        self.live = LiveView(self, params, lambda: self.pool)  # live/*: the running goal's trials (live_view.py)
         self.ros_pools: set = set()  # the pools of running ros-backend goals (closed with the server)
         self.pool = None if self.backend == "ros" else open_pool(
             self.backend, self.workers, address=self.ray_address or None, trial_timeout=self.trial_timeout or None)
@@ -93,7 +93,7 @@ class MinRadServer(GoalServer):
                  f"{settings.iterations} iterations, strategy {settings.strategy}, seed {settings.seed}")
         feedback = convert.minrad_feedback(settings)
         send = FeedbackSender(goal_handle.publish_feedback, feedback, FEEDBACK_PERIOD)
-        view = self.live.goal(run.experiment, run.parameters)
+        view = self.live.goal(run)
 
         def on_trial(record):
             convert.add_trial(feedback, record)
@@ -107,6 +107,7 @@ class MinRadServer(GoalServer):
 
         try:
             pool = self.pool if simulators is None else self._ros_pool(simulators, run)
+            view.use(pool)
             try:
                 result = run.execute(pool, on_trial=on_trial, on_iteration=on_iteration,
                                      should_stop=lambda: self.should_stop(goal_handle))

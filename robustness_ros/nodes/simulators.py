@@ -36,7 +36,7 @@ def _full_name(namespace: str, name: str) -> str:
 
 
 def evaluate_services(node) -> dict[str, list[str]]:
-    """Every service of type Evaluate in ``node``'s graph -> the full names of the nodes offering it."""
+    """Every service of type Evaluate offered in ``node``'s graph -> the full names of the nodes offering it."""
     services: dict[str, list[str]] = {}
     for name, namespace in node.get_node_names_and_namespaces():
         try:
@@ -46,10 +46,7 @@ def evaluate_services(node) -> dict[str, list[str]]:
         for service, types in offered:
             if EVALUATE_TYPE in types:
                 services.setdefault(service, []).append(_full_name(namespace, name))
-    for service, types in node.get_service_names_and_types():  # offered by a node not yet listed
-        if EVALUATE_TYPE in types:
-            services.setdefault(service, [])
-    return services
+    return services  # (not get_service_names_and_types(): it lists the services clients wait for too)
 
 
 def resolve_evaluate(node, simulator: str) -> str | None:
@@ -71,7 +68,7 @@ def describe_services(services: dict[str, list[str]]) -> str:
     if not services:
         return "no Evaluate service is in the graph"
     return "Evaluate services in the graph: " + ", ".join(
-        f"{s} (node {', '.join(n)})" if n else s for s, n in sorted(services.items()))
+        f"{s} (node {', '.join(n)})" for s, n in sorted(services.items()))
 
 
 def check_simulator_names(names: Sequence[str], field_name: str) -> list[str]:

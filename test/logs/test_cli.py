@@ -110,3 +110,27 @@ def test_plot_robot_draws_a_real_laikago_trial_from_its_tf(tmp_path, capsys):
                                      log_directory=str(tmp_path / "ode")).execute(pool)
     assert run(["plot", ode.log_path, "--trial", "1", "--robot", "--out", str(tmp_path / "x.png")]) == 2
     assert "has no link frames (/tf)" in capsys.readouterr().err
+
+
+def test_inspect_says_how_the_run_ended_with_units(tmp_path, capsys):
+    """A finished and a cancelled real run: `run:` says which (a log without /summary: did not
+    finish, above), and the values carry the experiment's units."""
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
+
+    paths = {}
+    for ending, stop_after in (("finished", None), ("cancelled", 5)):
+        run_ = MinRadRun.from_request("pendulum", {"damping": 1.5}, samples=4, iterations=3, seed=2,
+                                      log_mode="trials", log_directory=str(tmp_path / ending))
+        trials = []
+        with SerialPool() as pool:
+            run_.execute(pool, on_trial=trials.append,
+                         should_stop=None if stop_after is None else lambda: len(trials) >= stop_after)
+        paths[ending] = run_.log_path
+    assert run(["inspect", paths["finished"], "--trials"]) == 0
+    out = capsys.readouterr().out
+    assert "run: finished" in out
+    assert "parameters: damping=1.5 N m s/rad" in out
+    assert " rad/s" in out and "upper end: R* <= " in out and " rad, velocity = " in out
+    assert run(["inspect", paths["cancelled"]]) == 0
+    assert "run: cancelled" in capsys.readouterr().out

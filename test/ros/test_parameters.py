@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 from action_msgs.msg import GoalStatus
-from builtin_interfaces.msg import Time as TimeMsg
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -80,7 +79,7 @@ def test_minrad_server(ros_context, tmp_path):
                       stderr_path=tmp_path / "server.err"):
         params = Params(ros_context, "minrad_server")
         try:
-            check_read_only(params, {"log_mode", "log_directory"})
+            check_read_only(params, {"log_mode", "log_directory", "live_speed"})  # live_speed: test_live_view
             assert refused(params.set("log_mode", "bogus"), "log_mode", "'bogus' is not one of",
                            "['off', 'trials', 'failures', 'all']")
             assert params.get("log_mode") == "all"  # unchanged
@@ -190,13 +189,16 @@ def test_simulator_node(ros_context, tmp_path):
             # design parameters: in bounds accepted (applied at reset: test_simulator_node), out refused
             assert refused(params.set("design.damping", 99.0), "design.damping")
             assert params.set("design.damping", 2.0).successful and params.get("design.damping") == 2.0
-            # use_sim_time (rclpy's own): the node's clock (stamps, the publishing timer) follows /clock
-            clock = node.create_publisher(Clock, "/clock", 10)
+            # use_sim_time (rclpy's own), set at run time: the node becomes the clock; it publishes
+            # /clock and stamps with it, and its publishing timer (wall clock) goes on
+            clocks: list[Clock] = []
+            node.create_subscription(Clock, "/clock", clocks.append, 100)
             assert params.set("use_sim_time", True).successful
-            for k in range(40):
-                clock.publish(Clock(clock=TimeMsg(sec=1000 + k // 10, nanosec=(k % 10) * 100_000_000)))
-                time.sleep(0.05)
-            assert joint_states[-1][1].header.stamp.sec in range(1000, 1005), joint_states[-1][1].header.stamp
+            assert wait_for(lambda: len(clocks) >= 10, 60.0), "no /clock after use_sim_time was set"
+            seen = len(joint_states)
+            assert wait_for(lambda: len(joint_states) >= seen + 10, 60.0), "joint_states stopped"
+            last = joint_states[-1][1].header.stamp
+            assert last.sec < 10_000, f"stamped {last} (wall clock), not with the node's simulated time"
         finally:
             params.close()
 

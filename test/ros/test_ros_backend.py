@@ -345,7 +345,58 @@ def test_a_missing_simulator_is_an_error_naming_it(tmp):
         finally:
             rclpy.shutdown(context=context)
     assert not result.success
-    assert "no simulator left to run trials (/nobody: no service /nobody/evaluate within 2 s)" in result.message
+    assert "no simulator left to run trials (/nobody: not in the graph (no service /nobody/evaluate, no node " \
+           "/nobody offering Evaluate)" in result.message, result.message
+
+
+def test_a_simulator_is_named_by_its_namespace_or_its_node_name(client, tmp):
+    """simulator_node under __ns:=/robot1 offers /robot1/evaluate: `/robot1` and
+    `/robot1/simulator_node` name it alike; both goals give the built-in pendulum's answer."""
+    expected = core_minrad("pendulum", samples=4, iterations=2, seed=6)
+    with node_process("robustness_ros.nodes.simulator_node", "experiment:=pendulum", "rate:=5.0",
+                      stderr_path=tmp / "robot1.err", remaps=("__ns:=/robot1",)):
+        for name in ("/robot1", "/robot1/simulator_node"):
+            result = run_goal(client, MinRad.Goal(experiment="pendulum", simulators=[name], samples=4, iterations=2,
+                                                  seed=6))
+            same_answer(result, expected)
+
+
+def test_a_wrong_simulator_name_fails_within_seconds_naming_the_services_there(client, example_nodes):
+    import time
+
+    example_nodes("/pendulum_sim")
+    ok = run_goal(client, MinRad.Goal(experiment=EXAMPLE_YAML, samples=2, iterations=1, seed=1))  # it is up
+    assert ok.success, ok.message
+    start = time.monotonic()
+    result = run_goal(client, MinRad.Goal(experiment=EXAMPLE_YAML, simulators=["/pendulum_simm"], samples=4,
+                                          iterations=3))
+    took = time.monotonic() - start
+    assert not result.success
+    assert "/pendulum_simm: not in the graph" in result.message, result.message
+    assert "Evaluate services in the graph: /pendulum_sim/evaluate (node /pendulum_sim)" in result.message
+    assert took < 10.0, f"{took:.1f} s"
+
+
+def test_a_slow_simulator_gets_progress_lines_then_runs_the_goal(tmp, example_nodes):
+    """Nothing offers Evaluate yet: the server waits (a line every 10 s says for what), and the
+    goal runs once the node is up."""
+    import rclpy
+    from rclpy.context import Context
+
+    err = tmp / "slow_server.err"
+    with node_process(SERVER, "log_mode:='off'", stderr_path=err, remaps=("__ns:=/slow",)):
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            with goal_client(context, MinRad, "/slow/minrad", "test_slow_client") as action:
+                _, future = send(action, MinRad.Goal(experiment=EXAMPLE_YAML, simulators=["/late_sim"], samples=4,
+                                                     iterations=2, seed=3))
+                assert wait_for(lambda: "simulator /late_sim: not in the graph" in err.read_text(), 60.0)
+                example_nodes("/late_sim")
+                result = wait_future(future, 120.0).result
+        finally:
+            rclpy.shutdown(context=context)
+    same_answer(result, core_minrad("pendulum", samples=4, iterations=2, seed=3))
 
 
 @pytest.mark.parametrize(("fields", "named"), [
