@@ -42,4 +42,4 @@ optimize:
   resolution: 5
 log:
   mode: all
-  decimation: 5
+  decimation: 20   # 25 Hz logged, as its ODE twin; measured sizes in docs/logging.md

@@ -122,10 +122,13 @@ def test_inspect_says_how_the_run_ended_with_units(tmp_path, capsys):
     for ending, stop_after in (("finished", None), ("cancelled", 5)):
         run_ = MinRadRun.from_request("pendulum", {"damping": 1.5}, samples=4, iterations=3, seed=2,
                                       log_mode="trials", log_directory=str(tmp_path / ending))
-        trials = []
+        trials: list = []
+
+        def stop(trials=trials, after=stop_after):
+            return after is not None and len(trials) >= after
+
         with SerialPool() as pool:
-            run_.execute(pool, on_trial=trials.append,
-                         should_stop=None if stop_after is None else lambda: len(trials) >= stop_after)
+            run_.execute(pool, on_trial=trials.append, should_stop=stop)
         paths[ending] = run_.log_path
     assert run(["inspect", paths["finished"], "--trials"]) == 0
     out = capsys.readouterr().out

@@ -113,5 +113,5 @@ def test_feedback_never_repeats_a_message(ros_context, tmp_path):
             result = wait_future(future, 120.0).result
     assert result.success, result.message
     assert len(feedback) >= 5, feedback
-    repeated = [a for a, b in zip(feedback, feedback[1:]) if a == b]
+    repeated = [a for a, b in zip(feedback, feedback[1:], strict=False) if a == b]
     assert not repeated, f"{len(repeated)} of {len(feedback)} feedback messages repeat the one before"

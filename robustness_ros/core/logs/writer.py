@@ -32,14 +32,17 @@ Exit and signals: an ``atexit`` hook closes the logs still open when the interpr
 in the library because it touches only files this module opened and changes nothing else
 about the process. What a signal does is the application's decision, so the library
 installs no signal handler: the ``robustness`` command makes SIGTERM unwind
-(:mod:`robustness_ros.cli.sigterm`), rclpy handles it in the nodes.
+(:mod:`robustness_ros.cli.sigterm`), the nodes wind down (nodes/runtime.py). It only holds
+SIGINT and SIGTERM back while the main thread writes, so their exception lands between writes.
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
 import logging
 import os
+import signal
 import threading
 import time
 import weakref
@@ -60,6 +63,7 @@ from .steps import logged_steps
 from .topics import TOPICS, WORLD, channel_metadata
 
 log = logging.getLogger(__name__)
+HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}  # held back while the main thread writes (RunLog._writing)
 
 MODES = ("off", "trials", "failures", "all")
 FORMAT_VERSION = "3"  # 2: /tf, /robot_description, /base_pose in frame world; 3: /trial counted
@@ -160,7 +164,7 @@ class RunLog:
             self._cursor += 1_000_000
             if robot_description:
                 self._add("/robot_description", self._cursor,
-                          encode(TOPICS["/robot_description"], {"data": robot_description}))
+                          encode(TOPICS["/robot_description"], {"data": self._portable(robot_description)}))
                 self._cursor += 1_000_000
             self._writer.flush()  # schemas, channels and run info on disk before the first trial
         except OSError as exc:
@@ -171,6 +175,33 @@ class RunLog:
             raise
         self._closed = False
         _OPEN.add(self)
+
+    @contextlib.contextmanager
+    def _writing(self):
+        """The writer's lock, with SIGINT and SIGTERM held back meanwhile in the main thread (where
+        Python raises KeyboardInterrupt, or a SIGTERM handler's SystemExit, at any bytecode: one
+        landing inside the MCAP writer leaves a message half-added, and the finished file torn)."""
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, HELD_SIGNALS) if main else None
+        try:
+            with self._lock:
+                yield
+        finally:
+            if main:
+                signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+    def _portable(self, urdf: str) -> str:
+        """The URDF with its meshes as package:// URIs, the meshes in no ament package copied
+        beside the log (:mod:`.meshes`); as it was when that fails (the log goes on)."""
+        from xml.etree.ElementTree import ParseError
+
+        from .meshes import portable_description
+
+        try:
+            return portable_description(urdf, self.path.parent)
+        except (OSError, ParseError) as exc:
+            log.warning("log %s: meshes left as they were (%s)", self.path, exc)
+            return urdf
 
     #: raise :class:`LogSetupError` unless logs can be written to a directory (call it at start)
     check_writable = staticmethod(check_writable)
@@ -231,7 +262,7 @@ class RunLog:
             traj = None
         frame = f"trial_{trial_id}"
         steps = None if traj is None else logged_steps(traj, trial_id, self.decimation, self.max_steps, self.dt)
-        with self._lock:
+        with self._writing():
             if not self.enabled:
                 return
             try:
@@ -294,7 +325,7 @@ class RunLog:
         when the log is off, closed or failed."""
         if not self.enabled:
             return False
-        with self._lock:
+        with self._writing():
             if not self.enabled:
                 return False
             try:
@@ -309,7 +340,7 @@ class RunLog:
 
     def flush(self) -> None:
         """Close the chunk in progress and write it through to the OS."""
-        with self._lock:
+        with self._writing():
             if self.enabled:
                 try:
                     self._writer.flush()
@@ -319,7 +350,7 @@ class RunLog:
     def close(self) -> None:
         """Finalise the file (summary and indexes). Idempotent; never raises on write errors
         (they end up in ``error``)."""
-        with self._lock:
+        with self._writing():
             if self._closed:
                 return
             try:
