@@ -57,23 +57,29 @@ build_interfaces() {
 }
 
 # install_share: the data files setup.py's data_files install (ament index marker, package.xml,
-# config, urdf, launch), copied into the prefix as real files at every set-up. An editable install
-# leaves them in the source tree; ros2 launch finds launch files by walking share/robustness_ros
-# with os.walk, which does not follow a linked folder, so no folder here is a link. Experiments
-# and URDFs are read from the source tree first (core/model/experiment.py), so edits to them
-# apply at once; an edited launch or parameter file reaches share/ at the next ./run.sh.
+# config, urdf, launch), copied into the prefix as real files. An editable install leaves them in
+# the source tree; ros2 launch finds launch files by walking share/robustness_ros with os.walk,
+# which does not follow a linked folder, so no folder here is a link. Experiments and URDFs are
+# read from the source tree first (core/model/experiment.py), so edits to them apply at once; an
+# edited launch or parameter file reaches share/ at the next ./run.sh. Each file is replaced
+# atomically (copy, then rename) and only when something changed: a node or test reading share/
+# meanwhile never finds a file missing.
+share_files() { (cd "$ROOT" && ls package.xml config/*.yaml config/ros/*.yaml urdf/*.urdf launch/*.launch.py); }
 install_share() {
-  local share="$VENV/share/robustness_ros" stage="$VENV/share/.robustness_ros.new" index="$VENV/share/ament_index/resource_index/packages"
-  rm -rf "$stage"; mkdir -p "$stage/config/ros" "$stage/urdf" "$stage/launch" "$index"
-  cp "$ROOT/package.xml" "$stage/"
-  cp "$ROOT"/config/*.yaml "$stage/config/"
-  cp "$ROOT"/config/ros/*.yaml "$stage/config/ros/"
-  cp "$ROOT"/urdf/*.urdf "$stage/urdf/"
-  cp "$ROOT"/launch/*.launch.py "$stage/launch/"
-  rm -rf "$share.old"
-  if [ -e "$share" ] || [ -L "$share" ]; then mv "$share" "$share.old"; fi
-  mv "$stage" "$share"; rm -rf "$share.old"
-  rm -f "$index/robustness_ros"; cp "$ROOT/resource/robustness_ros" "$index/robustness_ros"
+  local share="$VENV/share/robustness_ros" index="$VENV/share/ament_index/resource_index/packages"
+  local files; files=$(share_files)
+  # shellcheck disable=SC2086
+  stale share $(cd "$ROOT" && echo $files | xargs -n1 realpath) || [ ! -f "$index/robustness_ros" ] || return 0
+  for dir in "$share" "$share"/*; do [ -L "$dir" ] && rm -f "$dir"; done  # links left by older set-ups
+  mkdir -p "$index" "$share/config/ros" "$share/urdf" "$share/launch"
+  local f
+  for f in $files; do cp "$ROOT/$f" "$share/$f.new" && mv -f "$share/$f.new" "$share/$f"; done
+  (cd "$share" && find . -type f | sed 's|^\./||') | while read -r f; do
+    grep -qxF "$f" <<< "$files" || rm -f "$share/$f"  # removed from the source tree
+  done
+  [ -f "$index/robustness_ros" ] && [ ! -L "$index/robustness_ros" ] || { rm -f "$index/robustness_ros"; cp "$ROOT/resource/robustness_ros" "$index/robustness_ros"; }
+  # shellcheck disable=SC2086
+  stamp_write share $(cd "$ROOT" && echo $files | xargs -n1 realpath)
 }
 
 setup() {

@@ -115,3 +115,27 @@ def test_without_recorded_trajectories_the_closest_failure_is_simulated_again(ro
             failed = [t for t in probe.trials if not t.recovered]
             assert wait_for(lambda: len(probe.frames_of(failed[0].trial_id)) > 5, 30.0), probe.trials
             assert list(probe.frames_of(failed[0].trial_id)[0].name) == ["theta"]
+
+
+def test_the_foxglove_layout_shows_the_live_topics():
+    """docs/foxglove/live_layout.json: a 3D panel drawing live/robot_description from world, and
+    every topic it names one the live view (or the minrad action) publishes."""
+    import json
+    import re
+
+    from robustness_ros.nodes.live_view import PREFIX
+
+    from .nodes import ROOT
+
+    layout = json.loads((ROOT / "docs" / "foxglove" / "live_layout.json").read_text())
+    config = layout["configById"]
+    three_d = config["3D!robot"]
+    urdf = [layer for layer in three_d["layers"].values() if layer["layerId"] == "foxglove.Urdf"]
+    assert urdf[0]["topic"] == f"/{PREFIX}/robot_description" and three_d["followTf"] == "world"
+    published = {f"/{PREFIX}/{name}" for name in ("joint_states", "base_pose", "tf", "robot_description", "trial")}
+    named = set(three_d["topics"])
+    for panel in config.values():
+        named.update(m.group(0) for path in [panel.get("topicPath", "")] + [p["value"] for p in panel.get("paths", [])]
+                     for m in [re.match(r"(/\w+)+(?=[.\[]|$)", path)] if m)
+    assert named - {"/minrad/_action/feedback"} <= published, named - published
+    assert f"/{PREFIX}/joint_states" in named and f"/{PREFIX}/trial" in named
