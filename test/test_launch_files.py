@@ -59,6 +59,11 @@ NODE_KWARGS = {"executable", "package", "name", "namespace", "exec_name", "param
                "cwd", "env", "additional_env", "prefix", "condition", "on_exit"}
 
 
+class IfCondition(Recorded):
+    def __init__(self, predicate_expression):
+        super().__init__(predicate=predicate_expression)
+
+
 class Node(Recorded):
     def __init__(self, **kwargs):
         unknown = set(kwargs) - NODE_KWARGS
@@ -74,6 +79,7 @@ def stub_modules():
     for name, members in {
         "launch": {"LaunchDescription": LaunchDescription},
         "launch.actions": {"DeclareLaunchArgument": DeclareLaunchArgument},
+        "launch.conditions": {"IfCondition": IfCondition},
         "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration},
         "launch_ros": {},
         "launch_ros.actions": {"Node": Node},
@@ -189,6 +195,10 @@ def test_launch_file(path, monkeypatch):
         assert configurations(node.kwargs.get("namespace")) == ["namespace"], \
             f"{path.name}: {executable} does not take the namespace argument"
         used.update(configurations(node.kwargs["namespace"]))
+        if "condition" in node.kwargs:  # IfCondition(LaunchConfiguration(...)): a true/false argument
+            condition = configurations(node.kwargs["condition"].kwargs["predicate"])
+            assert condition and arguments[condition[0]]["default_value"] in ("true", "false"), condition
+            used.update(condition)
         declared = declared_parameters(targets[executable])
         defaults = declared_defaults(targets[executable])
         assert declared, f"no parameters found in {targets[executable]}"

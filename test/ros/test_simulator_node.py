@@ -235,3 +235,28 @@ def test_signal_during_playback_shuts_down_cleanly(ros_context, tmp_path, sig):
             probe.close()
     text = err.read_text()
     assert "Traceback" not in text and "terminate called" not in text and "never retrieved" not in text, text
+
+
+def test_a_namespaced_node_reads_the_shipped_parameter_file(ros_context, tmp_path):
+    """config/ros/simulator_node.yaml is keyed /**: under __ns:=/robot1 the node still takes it
+    (laikago_push, not its default pendulum), and its names are under /robot1."""
+    import subprocess
+    import sys
+
+    from .nodes import ROOT, stop_process
+
+    args = [sys.executable, "-m", NODE, "--ros-args", "-r", "__ns:=/robot1", "--params-file",
+            str(ROOT / "config" / "ros" / "simulator_node.yaml"), "-p", "rate:=5.0"]
+    with open(tmp_path / "sim.err", "w") as err:
+        proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
+    node = Node("test_namespaced_params", context=ros_context)
+    spinner = Spinner(MultiThreadedExecutor(context=ros_context))
+    spinner.executor.add_node(node)
+    try:
+        status = late_message(node, SimulatorStatus, "/robot1/status", timeout=120.0)
+        assert status is not None, (tmp_path / "sim.err").read_text()[-2000:]
+        assert status.experiment == "laikago_push"
+    finally:
+        spinner.stop()
+        node.destroy_node()
+        stop_process(proc)
