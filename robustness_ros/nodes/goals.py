@@ -42,6 +42,7 @@ from unique_identifier_msgs.msg import UUID
 from .goal_server import ALIVE_QOS, alive_topic
 
 ENDED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
+LAPSE_GRACE = 2.0  # s a lapsed server liveliness must stay lapsed before the server counts as gone
 
 
 def new_goal_id() -> UUID:
@@ -78,16 +79,19 @@ class GoalClient(ActionClient):
             GoalStatusArray, f"{action_name}/_action/status", self._on_status, qos_profile_action_status_default,
             callback_group=kwargs.get("callback_group"))
         self._alive_count: int | None = None  # servers alive by their liveliness topic (None: never heard)
+        self._lapsed_at: float | None = None  # when the count fell to 0
         self._alive_sub = node.create_subscription(
             Empty, alive_topic(action_name), lambda _msg: None, ALIVE_QOS, callback_group=kwargs.get("callback_group"),
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
 
     def _on_liveliness(self, info) -> None:
         self._alive_count = info.alive_count
+        self._lapsed_at = (self._lapsed_at or time.monotonic()) if info.alive_count == 0 else None
 
-    def server_lapsed(self) -> bool:
-        """True when the server's liveliness topic was alive and no server on it is any more."""
-        return self._alive_count == 0
+    def server_lapsed(self, grace: float = LAPSE_GRACE) -> bool:
+        """True when the server's liveliness topic was alive and has had no live server for
+        ``grace`` s (a liveliness assertion late on a starved machine comes back within it)."""
+        return self._lapsed_at is not None and time.monotonic() - self._lapsed_at >= grace
 
     def _on_status(self, msg: GoalStatusArray) -> None:
         statuses = {bytes(s.goal_info.goal_id.uuid): s.status for s in msg.status_list}

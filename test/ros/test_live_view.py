@@ -98,6 +98,12 @@ def test_a_goals_trials_appear_on_the_live_topics_and_the_critical_one_loops(ros
             assert wait_for(lambda: sum(t.trial_id == critical for t in probe.trials) >= before + 2, 60.0)
             looped = [t for t in probe.trials if t.trial_id == critical][-1]
             assert not looped.recovered and list(looped.physical) == pytest.approx(disturbance)
+            # live_speed 20: a pass (passes are a second apart) takes a twentieth of the trial's
+            # simulated time by its frames' stamps; a wide bound still tells it from real time
+            stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in probe.frames_of(critical)]
+            starts = [0] + [i for i in range(1, len(stamps)) if stamps[i] - stamps[i - 1] > 0.5]
+            one_pass = stamps[starts[-2]:starts[-1]]
+            assert len(one_pass) > 5 and one_pass[-1] - one_pass[0] < 0.3 * looped.sim_duration, one_pass
             assert call(probe.replay, SetBool.Request(data=False), 30.0).success
 
 
