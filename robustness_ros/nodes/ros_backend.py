@@ -209,10 +209,16 @@ class RosBackend(Backend):
             return
         with self._lock:
             slot = self._current(sim)
-            if slot is None or sim.task != task_id:
+            if slot is None or sim.task != task_id or sim.gone:  # (a gone simulator's trials run elsewhere)
                 return
             if future in sim.futures:
                 sim.futures.remove(future)
+            if _stopping(future.result()):  # the node is going (SIGINT, SIGTERM): a death, not an answer
+                if not sim.gone:
+                    sim.gone = True
+                    self._node.get_logger().warning(f"simulator {sim.name} is shutting down; its trials run elsewhere")
+                    self._events.put(Died(slot))
+                return
             try:
                 result = self._result(sim, future.result())
             except _BadAnswer as exc:
@@ -331,6 +337,11 @@ class RosBackend(Backend):
             self._broken = True
             why = "; ".join(f"{s.name}: {s.retired}" for s in self._sims)
             self._events.put(Broken(PoolError(f"no simulator left to run trials ({why})")))
+
+
+def _stopping(response) -> bool:
+    """A refusal that says the node is shutting down (docs/simulator_contract.md, section 3)."""
+    return response is not None and not response.success and "shutting down" in response.message
 
 
 class _BadAnswer(Exception):

@@ -167,9 +167,11 @@ def test_the_example_integrates_like_the_built_in_pendulum_trial_by_trial():
     assert outcomes[True] and outcomes[False]  # both outcomes were compared
 
 
-def test_a_simulator_killed_mid_goal_loses_no_trial_and_leaves_no_orphan(client, server, tmp):
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_a_simulator_killed_mid_goal_loses_no_trial_and_leaves_no_orphan(client, server, tmp, sig):
     """The victim is a simulator heard starting a trial (its status says RECOVERING): it is
-    SIGKILLed with a request in flight, which then runs on another simulator."""
+    SIGKILLed (or SIGTERMed: it refuses what comes while it stops, "shutting down") with a
+    request in flight, which then runs on another simulator."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -204,7 +206,7 @@ def test_a_simulator_killed_mid_goal_loses_no_trial_and_leaves_no_orphan(client,
         namespace = busy[0].rsplit("/", 1)[0]
         victim = next(p for p in simulators_of(server.pid)
                       if f"__ns:={namespace}".encode() in Path(f"/proc/{p}/cmdline").read_bytes())
-        os.kill(victim, signal.SIGKILL)
+        os.kill(victim, sig)
         result = wait_future(result_future, 240.0).result
     finally:
         spinner.stop()
@@ -212,7 +214,8 @@ def test_a_simulator_killed_mid_goal_loses_no_trial_and_leaves_no_orphan(client,
         rclpy.shutdown(context=context)
     same_answer(result, expected)  # no trial was lost (none became "worker_died")
     assert not alive(victim)
-    assert f"simulator {namespace} exited (-9); its trials run elsewhere" in (tmp / "server.err").read_text()
+    if sig == signal.SIGKILL:
+        assert f"simulator {namespace} exited (-9); its trials run elsewhere" in (tmp / "server.err").read_text()
     assert wait_for(lambda: not simulators_of(server.pid), 30.0), simulators_of(server.pid)
 
 
