@@ -1,6 +1,6 @@
 """The kill matrix: each process of a running goal killed with SIGINT, SIGTERM and SIGKILL.
 
-Rows (what is killed mid-goal, once its first feedback or progress line came):
+Rows (what is killed mid-goal):
 
 - ``client``: ``robustness send minrad`` (SIGINT as Ctrl-C sends it, to its process group);
 - ``server``: ``minrad_server`` (SIGINT to its process group, as Ctrl-C in its terminal);
@@ -8,11 +8,15 @@ Rows (what is killed mid-goal, once its first feedback or progress line came):
 - ``simulator``: one of the ``simulator_node`` processes the server spawned for a ros-backend goal;
 - ``log writer``: ``robustness minrad`` writing its log without ROS (SIGINT to its group).
 
+Each is killed :data:`RUNNING` s into the goal.
+
 For every cell it prints the goal's outcome (as the client, the server's goal status or the CLI
 reports it), whether the run's log reads back with rosbags (an independent reader; a SIGKILLed
 writer's log after ``robustness recover``) holding at least the trials reported before the kill,
 and whether any process of the cell is left once the survivors were stopped (a left-over
-process is a failure: workers and spawned simulators must end with their server). Exit status
+process is a failure: workers and spawned simulators must end with their server). A SIGKILLed
+log writer loses the chunk in progress (it is written through every ``flush_interval``, 2 s),
+so its log must hold the trials reported :data:`FLUSHED` s before the kill. Exit status
 0 when every cell is clean. DDS stays on this machine (LOCALHOST, a domain of its own).
 
     ./run.sh -- python bench/kill_matrix.py                 # the 15 cells, a markdown table
@@ -38,8 +42,10 @@ from test.ros.nodes import alive, children_of  # noqa: E402  (the tests' /proc h
 
 SIGNALS = ("SIGINT", "SIGTERM", "SIGKILL")
 ROWS = ("client", "server", "worker", "simulator", "log writer")
-GOAL = ["pendulum", "--samples", "200", "--iterations", "12", "--seed", "1", "--log-mode", "all"]
+GOAL = ["pendulum", "--samples", "400", "--iterations", "12", "--seed", "1", "--log-mode", "all"]  # ~15 s
 CLI = [sys.executable, "-m", "robustness_ros.cli"]
+FLUSHED = 3.0  # s before a SIGKILL whose trials a log must hold (RunLog's flush_interval is 2 s)
+RUNNING = 4.0  # s the goal runs after its first feedback (or its log's creation) before the kill
 
 
 class Proc:
@@ -50,12 +56,14 @@ class Proc:
                                      start_new_session=True)
         self.out: list[str] = []
         self.err: list[str] = []
+        self.out_times: list[float] = []  # when each stdout line came
         for stream, lines in ((self.proc.stdout, self.out), (self.proc.stderr, self.err)):
             threading.Thread(target=self._read, args=(stream, lines), daemon=True).start()
 
-    @staticmethod
-    def _read(stream, lines):
+    def _read(self, stream, lines):
         for line in stream:
+            if lines is self.out:
+                self.out_times.append(time.monotonic())
             lines.append(line.rstrip("\n"))
 
     @property
@@ -97,9 +105,10 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
-def simulations_reported(lines: list[str]) -> int:
-    """The last feedback's simulation count (0 before any)."""
-    counts = [int(m.group(1)) for m in (re.search(r"simulations (\d+)", line) for line in lines) if m]
+def simulations_reported(proc: Proc, until: float) -> int:
+    """The simulation count of the last feedback line ``proc`` printed before ``until`` (0: none)."""
+    counts = [int(m.group(1)) for t, line in zip(proc.out_times, list(proc.out), strict=False) if t <= until
+              for m in [re.search(r"simulations (\d+)", line)] if m]
     return counts[-1] if counts else 0
 
 
@@ -135,7 +144,6 @@ def run_cell(row: str, sig: str, tmp: Path) -> dict:
             client = Proc([*CLI, "minrad", *GOAL, "--workers", "2", "--log-dir", str(logs)])
             started.append(client)
             ready = wait_for(lambda: list(logs.glob("*.mcap")), 120.0)  # its progress bar has no lines to wait for
-            time.sleep(3.0)  # trials are being written
         else:
             server = Proc([sys.executable, "-m", "robustness_ros.nodes.minrad_server", "--ros-args", "-p", "workers:=2",
                            "-p", f"log_directory:={logs}"])
@@ -145,8 +153,12 @@ def run_cell(row: str, sig: str, tmp: Path) -> dict:
             ready = wait_for(lambda: any(line.startswith("[feedback]") for line in client.out), 180.0)
         if not ready:
             return {"outcome": "the goal never ran", "log": "-", "left": "-", "clean": False}
+        time.sleep(RUNNING)
+        if client.proc.poll() is not None:
+            return {"outcome": "the goal ended before the kill", "log": "-", "left": "-", "clean": False}
         family = {p for s in started for p in [s.pid, *descendants(s.pid)]}
-        before = simulations_reported(client.out)
+        writer_killed = sig == "SIGKILL" and row in ("server", "log writer")
+        before = simulations_reported(client, time.monotonic() - (FLUSHED if writer_killed else 0.0))
         victim = {"client": client, "server": server, "log writer": client}.get(row)
         if victim is not None:
             victim.kill_with(sig, group=sig == "SIGINT")

@@ -33,7 +33,7 @@ from ..core.minrad.settings import RequestError
 # more goals than that silently lost some (the soak test sends 16 at once)
 REQUEST_QUEUE = QoSProfile(depth=256)
 RESULT_TIMEOUT = 900  # s a finished goal's result stays available (rclpy's default)
-ALIVE_LEASE = 3.0  # s after which a server process that is gone (even SIGKILLed) is known to be gone
+ALIVE_LEASE = 1.0  # s after which a server process that is gone (even SIGKILLed) is known to be gone
 ALIVE_QOS = QoSProfile(depth=1, liveliness=LivelinessPolicy.AUTOMATIC,
                        liveliness_lease_duration=Duration(seconds=ALIVE_LEASE))
 
