@@ -17,6 +17,7 @@ import json
 import math
 
 from ..core.minrad.wording import brief, lower_end, upper_end
+from ..core.model.minrad_settings import LOG_MODES
 from .common import UsageError, add_command, parameter_values
 
 TOPICS = {  # topic -> (package.module, type name, latched: the publisher keeps the last message)
@@ -101,7 +102,7 @@ def _waiting(action: str):
 
 def cmd_send_minrad(args) -> int:
     from ..nodes.client import GoalInterrupted, send_minrad_goal
-    from ..nodes.convert import minrad_goal
+    from ..nodes.minrad_messages import minrad_goal
 
     goal = minrad_goal(args.experiment, parameter_values(args), samples=args.samples,
                        iterations=args.iterations, max_radius=args.max_radius, strategy=args.strategy,
@@ -278,7 +279,7 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--max-radius", type=float)
     p.add_argument("--strategy")
     p.add_argument("--seed", type=int)
-    p.add_argument("--log-mode", choices=("off", "trials", "failures", "all"))
+    p.add_argument("--log-mode", choices=LOG_MODES)
     p.add_argument("--backend", choices=("ros",), help="ros: every trial an evaluate request to a simulator node "
                    "(spawned by the server unless --simulator names running ones; docs/simulator_contract.md)")
     p.add_argument("--simulator", action="append", metavar="NAMESPACE",
@@ -299,7 +300,8 @@ def add_ros_commands(subparsers) -> None:
     p.add_argument("--generations", dest="max_generations", type=int)
     p.add_argument("--backend", choices=("ros",), help="ros: each candidate's trials run on simulator_node "
                    "processes the minrad server spawns with that candidate's design")
-    p.add_argument("--resume", metavar="DIR", help="run directory of an interrupted optimisation to continue")
+    p.add_argument("--resume", metavar="RUN_ID", help="run id (the name of its run directory under the optimizer "
+                   "node's output_directory) of an interrupted optimisation to continue")
     p.add_argument("--action", default="optimize", help="the Optimize action's name")
     p.add_argument("--timeout", type=float, default=86400.0, help="cancel the goal after this many seconds")
     p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the action server (default 30)")

@@ -27,8 +27,8 @@ from std_srvs.srv import SetBool
 
 from robustness_interfaces.msg import TrialOutcome
 
-from ..core.model.registry import robot_description
-from . import convert
+from ..core.systems.registry import robot_description
+from .frames import trajectory_frames
 from .robot_topics import RobotTopics
 from .ros_backend import RosPool
 
@@ -180,7 +180,7 @@ class LiveView:
             evaluation = (pool or self._pool).evaluate(ExperimentSystemFactory.from_experiment(view.experiment),
                                              np.asarray([shown.disturbance]), parameters=view.parameters, record=True)
             shown.trajectory = evaluation.results[0].trajectory if evaluation.results else None
-        shown.frames = convert.trajectory_frames(shown.trajectory)
+        shown.frames = trajectory_frames(shown.trajectory)
         return shown.frames
 
     def _play(self, view: GoalView, shown: Shown, frames: list) -> None:
@@ -209,7 +209,8 @@ class LiveView:
 
 
 class GoalView:
-    """What one goal shows: its trials as they finish (:meth:`on_trial`), then its end (:meth:`finish`)."""
+    """What one goal shows (a sink of its run's context): its trials as they finish
+    (:meth:`trial`), then its end (:meth:`finish`)."""
 
     def __init__(self, live: LiveView, experiment, parameters, records: bool):
         from ..core.systems.external import TYPE_NAME
@@ -228,8 +229,8 @@ class GoalView:
         """The pool the goal's trials run on."""
         self.pool = pool
 
-    def on_trial(self, record) -> None:
-        """A finished trial of the goal (the run's ``on_trial``)."""
+    def trial(self, record) -> None:
+        """A finished trial of the goal."""
         if not self.live.enabled:
             return
         result = record.result
@@ -248,6 +249,9 @@ class GoalView:
                                                  "nodes, not here: their own topics show its trials")
             return
         self.live._offer(self, shown)
+
+    def iteration(self, record) -> None:
+        """An iteration ended: nothing to show (the view shows trials)."""
 
     def finish(self) -> None:
         """The goal ended: its closest failure is what ``live/replay_critical`` loops."""

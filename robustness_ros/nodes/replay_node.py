@@ -24,7 +24,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ..core.logs.reader import LogReadError, open_log
-from . import convert
+from . import frames
 from .parameters import Parameters
 from .robot_topics import RobotTopics
 from .runtime import run_node
@@ -33,13 +33,13 @@ from .sim_clock import SimClock, steady_timer
 CLOCK_PERIOD = 0.01  # s of replay time between /clock messages (with use_sim_time)
 
 
-def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, convert.Frame]]:
+def replay_frames(path: str, trial: int = -1, gap: float = 0.5) -> list[tuple[int, frames.Frame]]:
     """``(trial_id, frame)`` pairs of a log, on one timeline starting at 0: one trial, or
     every trial with a trajectory ``gap`` s apart."""
     return read_log(path, trial, gap)[0]
 
 
-def read_log(path: str, trial: int = -1, gap: float = 0.5) -> tuple[list[tuple[int, convert.Frame]], str]:
+def read_log(path: str, trial: int = -1, gap: float = 0.5) -> tuple[list[tuple[int, frames.Frame]], str]:
     """:func:`replay_frames` and the log's robot_description ("" when it has none)."""
     with open_log(path) as log:
         steps = log.trajectory_steps()
@@ -51,11 +51,11 @@ def read_log(path: str, trial: int = -1, gap: float = 0.5) -> tuple[list[tuple[i
             if not trial_ids:
                 raise LogReadError(f"{path}: no trial has a recorded trajectory (log mode {log.mode!r}); "
                                    "record with log_mode all or failures")
-        frames, offset = [], 0.0
+        played, offset = [], 0.0
         for k in trial_ids:
-            frames += [(k, frame) for frame in convert.trajectory_frames(log.trajectory(k), offset)]
-            offset = (frames[-1][1].t if frames else offset) + gap
-        return frames, log.robot_description
+            played += [(k, frame) for frame in frames.trajectory_frames(log.trajectory(k), offset)]
+            offset = (played[-1][1].t if played else offset) + gap
+        return played, log.robot_description
 
 
 class ReplayNode(Node):
@@ -130,7 +130,7 @@ class ReplayNode(Node):
                                        f"{'' if acked else '; not every subscriber acknowledged them'})")
                 self.done.set_result(True)
 
-    def _publish(self, trial_id: int, frame: convert.Frame):
+    def _publish(self, trial_id: int, frame: frames.Frame):
         self.topics.publish(frame, self.clock.stamp(self._played + frame.t), frame_id=f"trial_{trial_id}")
         self.published += 1
 

@@ -11,35 +11,35 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from . import convert
+from . import frames
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TF_QOS = QoSProfile(depth=100)  # tf2's TransformBroadcaster: reliable, volatile, depth 100
 
 
 class RobotTopics:
-    """Publishers of one robot's frames (:class:`convert.Frame`) under ``prefix``."""
+    """Publishers of one robot's frames (:class:`frames.Frame`) under ``prefix``."""
 
     def __init__(self, node, prefix: str = "", depth: int = 10):
         ns = f"{prefix.rstrip('/')}/" if prefix else ""
         self.joint_states = node.create_publisher(JointState, f"{ns}joint_states", depth)
         self.base_pose = node.create_publisher(PoseStamped, f"{ns}base_pose", depth)
-        self.tf = node.create_publisher(convert.TFMessage, f"{ns}tf", TF_QOS) if convert.HAS_TF else None
+        self.tf = node.create_publisher(frames.TFMessage, f"{ns}tf", TF_QOS) if frames.HAS_TF else None
         self.description = node.create_publisher(String, f"{ns}robot_description", LATCHED)
 
-    def publish(self, frame: convert.Frame, stamp, frame_id: str = "") -> None:
+    def publish(self, frame: frames.Frame, stamp, frame_id: str = "") -> None:
         """One frame: its joints, its base pose (floating base) and its link frames (with links)."""
-        self.joint_states.publish(convert.joint_state(frame, stamp, frame_id))
-        pose = convert.base_pose(frame, stamp)
+        self.joint_states.publish(frames.joint_state(frame, stamp, frame_id))
+        pose = frames.base_pose(frame, stamp)
         if pose is not None:
             self.base_pose.publish(pose)
-        tf = convert.transforms(frame, stamp) if self.tf is not None else None
+        tf = frames.transforms(frame, stamp) if self.tf is not None else None
         if tf is not None:
             self.tf.publish(tf)
 
     def describe(self, urdf: str) -> None:
         """Publish the robot's URDF (latched)."""
-        self.description.publish(convert.robot_description(urdf))
+        self.description.publish(frames.robot_description(urdf))
 
     def publishers(self) -> list:
         return [p for p in (self.joint_states, self.base_pose, self.tf, self.description) if p is not None]

@@ -10,7 +10,7 @@ import pybullet
 import pytest
 
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
-from robustness_ros.core.systems import build_system
+from robustness_ros.core.systems import build_system, check_system
 
 FALLS = {"pitch", "roll", "base_height", "non_foot_contact"}
 
@@ -261,7 +261,7 @@ def test_drop_starts_higher_and_tilted_and_a_big_drop_fails():
 
 
 def system_plan(system, values):
-    from robustness_ros.core.systems.bullet.disturbances import Disturbance
+    from robustness_ros.core.systems.disturbances import Disturbance
 
     return Disturbance.from_vector(system.space, np.array(values, float), system.settings, system.dt)
 
@@ -334,13 +334,13 @@ def test_unsupported_kind_and_parameter_are_named():
             {"name": "angle", "kind": "initial_angle", "lower": -1.0, "upper": 1.0}]
     with pytest.raises(ExperimentError, match=r"disturbances\[1\]\.kind"):
         build_system(experiment_with("laikago_push", dims))
-    with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):  # refused when loaded, before any world
-        load_experiment("laikago_push", {"parameters.kp.name": "stiffness"})
+    with pytest.raises(ExperimentError, match=r"parameters\[0\]\.name"):  # refused by the check, before any world
+        check_system(load_experiment("laikago_push", {"parameters.kp.name": "stiffness"}))
 
 
 def test_same_seed_same_radius_serial_and_two_workers():
     from robustness_ros.core.evaluation import ProcessPool, SerialPool
-    from robustness_ros.core.minrad.api import run_experiment_minrad
+    from robustness_ros.core.minrad.run import run_experiment_minrad
 
     exp = load_experiment("laikago_push")
     kwargs = {"samples": 4, "iterations": 4, "seed": 7}
@@ -365,8 +365,11 @@ def test_an_unexpected_attractor_is_reported():
 
 def test_shaken_robot_slides_only_above_the_friction_limit():
     """Coulomb friction: on a ground accelerating at peak A (2 pi f)^2, a body with friction
-    coefficient mu = 0.1 (toes 0.1 x plane 1.0) sticks below mu g = 0.98 m/s^2 and slides above."""
-    exp = load_experiment("laikago_swing", {"parameters": None, "system.settings.foot_friction": 0.1})
+    coefficient mu = 0.1 (toes 0.1 x plane 1.0) sticks below mu g = 0.98 m/s^2 and slides above.
+    At pybullet's own 50 solver iterations: at 0.1 (below P's 0.4) the experiments' 20 leave the
+    feet creeping too slowly to notice but too fast for the settled state's polish."""
+    exp = load_experiment("laikago_swing", {"parameters": None, "system.settings.foot_friction": 0.1,
+                                            "system.settings.solver_iterations": 50})
     system = build_system(exp)
     try:
         system.world.restore(system._state_id)

@@ -12,8 +12,9 @@ import pytest
 import yaml
 
 from robustness_ros.core.evaluation import SerialPool
-from robustness_ros.core.minrad.settings import RequestError
+from robustness_ros.core.logs import open_log
 from robustness_ros.core.model.experiment import load_experiment
+from robustness_ros.core.model.options import RequestError
 from robustness_ros.core.optimize.run import Optimization, generation_seed, optimize_experiment
 from robustness_ros.core.optimize.settings import resolve_optimize
 from robustness_ros.core.optimize.variance import radius_spread
@@ -143,6 +144,9 @@ def test_per_candidate_logs(pool, tmp_path):
         assert entry["radius"] == cand.radius and entry["seed"] == cand.seed
         assert (log_dir / entry["file"]).stat().st_size > 0
         assert cand.log_path.endswith(entry["file"])
+        with open_log(log_dir / entry["file"]) as log:  # a complete run log: it ends with the run's summary
+            assert log.result["radius_lower"] == cand.radius and log.result["seed"] == cand.seed
+            assert log.result["radius_upper"] == cand.radius_upper
 
 
 def test_two_dimensional_path_plot(tmp_path):
@@ -204,7 +208,7 @@ def test_report_and_checkpoint_keep_their_keys(pool, tmp_path):
                            "simulations", "history", "candidates", "stop_reasons", "cancelled", "elapsed",
                            "settings", "run_dir", "report_path", "plots", "landscape", "warnings"}
     assert set(saved) == {"format", "settings", "generations", "evaluations", "simulations", "elapsed",
-                          "candidates", "history", "search_file"}
+                          "candidates", "history"}
     settings = {"method", "budget", "resolution", "sigma0", "popsize", "samples", "iterations", "seed",
                 "max_generations", "max_time", "log_mode", "tie_break", "cma_options", "experiment",
                 "experiment_source"}

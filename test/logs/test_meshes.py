@@ -36,7 +36,7 @@ def resolve(uri: str, share_dirs: list[Path]) -> Path | None:
 
 def test_laikago_meshes_travel_with_the_log(tmp_path):
     from robustness_ros.core.model.experiment import load_experiment
-    from robustness_ros.core.model.registry import robot_description
+    from robustness_ros.core.systems.registry import robot_description
 
     experiment = load_experiment("laikago_push")
     urdf = robot_description(experiment, experiment.parameters.resolve({}))

@@ -102,7 +102,7 @@ def test_a_stopped_server_aborts_the_goal_with_its_partial_result(tmp_path):
 def test_feedback_never_repeats_a_message(ros_context, tmp_path):
     """Trials slower than the feedback period: each trial's feedback goes out, and an
     iteration's feedback that says nothing new does not."""
-    from robustness_ros.nodes.feedback import content
+    from robustness_ros.nodes.minrad_messages import content
 
     slow = str(write_faulty(tmp_path, "fail", sleep=0.25))
     with node_process(SERVER, "workers:=2", "log_mode:='off'", stderr_path=tmp_path / "server.err"):

@@ -150,13 +150,14 @@ def test_design_parameter_takes_effect_at_reset(pendulum_sim):
     assert response.outcome.recovered == changed.recovered
 
 
-def test_wrench_push_runs_a_trial_on_the_quadruped_shown_in_tf(ros_context, tmp_path):
+@pytest.mark.parametrize("experiment", ["laikago_push", "laikago_push_mujoco"])
+def test_wrench_push_runs_a_trial_on_the_quadruped_shown_in_tf(ros_context, tmp_path, experiment):
     """A push far outside D runs (with a warning naming the dimension); the robot is on /tf
-    and robot_description, which a subscriber joining late still gets."""
+    and robot_description, which a subscriber joining late still gets; on both engines."""
     from tf2_msgs.msg import TFMessage
 
     err = tmp_path / "sim.err"
-    with node_process(NODE, "experiment:=laikago_push", "rate:=50.0", "real_time_factor:=0.0", stderr_path=err):
+    with node_process(NODE, f"experiment:={experiment}", "rate:=50.0", "real_time_factor:=0.0", stderr_path=err):
         probe = Probe(ros_context)
         tf: list[TFMessage] = []
         probe.node.create_subscription(TFMessage, "tf", tf.append, 100)
@@ -260,3 +261,26 @@ def test_a_namespaced_node_reads_the_shipped_parameter_file(ros_context, tmp_pat
         spinner.stop()
         node.destroy_node()
         stop_process(proc)
+
+
+def test_a_trial_that_raises_is_a_failed_trial_with_its_reason(ros_context, tmp_path):
+    """The node runs trials through the trial runner as every backend does: a system that
+    raises in a trial answers evaluate with a failed outcome naming the exception."""
+    from ..faults import write_faulty
+
+    err = tmp_path / "sim.err"
+    path = write_faulty(tmp_path, "raise")
+    with node_process(NODE, f"experiment:={path}", "real_time_factor:=0.0", stderr_path=err) as proc:
+        probe = Probe(ros_context)
+        try:
+            found = probe.evaluate.wait_for_service(timeout_sec=60.0)
+            assert found, f"simulator services not discovered (exit code {proc.poll()}): {err.read_text()[-2000:]}"
+            request = Evaluate.Request(disturbance=Disturbance(names=["push_x", "push_y"], values=[150.0, 0.0]))
+            response = call(probe.evaluate, request, 60.0)  # |u| = 0.75: beyond fault_from, the trial raises
+            assert response.success, response.message
+            assert not response.outcome.recovered and response.outcome.reason.startswith("exception: RuntimeError")
+            fine = call(probe.evaluate, Evaluate.Request(disturbance=Disturbance(names=["push_x"], values=[10.0])),
+                        60.0)
+            assert fine.success and fine.outcome.recovered  # and the node lives on
+        finally:
+            probe.close()

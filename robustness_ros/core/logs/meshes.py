@@ -1,7 +1,7 @@
 """Mesh references a log can take to another machine (the log's ``/robot_description``).
 
 A system's URDF names its meshes by absolute ``file://`` URIs of the machine that simulated
-it (:mod:`...systems.bullet.description`). In a log each becomes a ``package://`` URI:
+it (:mod:`...systems.urdf`). In a log each becomes a ``package://`` URI:
 
 - a mesh inside a package's share directory in the ament index (``AMENT_PREFIX_PATH``) is
   ``package://<that package>/<path in its share directory>``: found wherever the package is
