@@ -14,6 +14,7 @@ linked folders). What is not checked: that `ros2 launch` runs them (no launch he
 """
 
 import ast
+import importlib
 import importlib.util
 import sys
 import types
@@ -144,13 +145,40 @@ def declarations(module):
         if not isinstance(call, ast.Call):
             continue
         func = call.func.id if isinstance(call.func, ast.Name) else getattr(call.func, "attr", "")
+        if func == "declare" and getattr(getattr(call.func, "value", None), "id", "") == "GoalLimits":  # limits.<field>, ints
+            declared.update({f"limits.{field}": ast.Constant(default)
+                             for field, (default, _) in constant(module, call.args[1]).items()})
+            continue
         if func == "declare":  # params.declare(NAME, DEFAULT, ...), or declare(node, NAME, DEFAULT, ...)
             args = call.args if isinstance(call.func, ast.Attribute) else call.args[1:]
+        elif func == "declare_strings":  # params.declare_strings(NAME, DESCRIPTION, default=...): a list
+            args = call.args[:1] + [ast.List([])]
         else:
             args = call.args if func == "declare_parameter" else None
-        if args and isinstance(args[0], ast.Constant) and isinstance(args[0].value, str):
-            declared[args[0].value] = args[1] if len(args) > 1 else ast.Name("unknown")
+        name = constant(module, args[0]) if args else None
+        if isinstance(name, str):
+            declared[name] = args[1] if len(args) > 1 else ast.Name("unknown")
     return declared
+
+
+def constant(module, node):
+    """The value of a literal, or of a module-level name the module has (imported or its own)."""
+    if isinstance(node, ast.Constant):
+        return node.value
+    if isinstance(node, ast.Name):
+        return getattr(importlib.import_module(module), node.id, None)
+    return None
+
+
+def flattened(parameters: dict, prefix: str = "") -> dict:
+    """A parameter file's nested keys as the dotted names a node receives (limits: samples: -> limits.samples)."""
+    out = {}
+    for key, value in parameters.items():
+        if isinstance(value, dict):
+            out.update(flattened(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def literal_type(node):
@@ -242,7 +270,7 @@ def test_parameter_files_apply_under_any_namespace():
         assert list(doc) == ["/**"], f"{path.name}: keyed {list(doc)}, not /** (a namespaced node would ignore it)"
         assert path.stem in targets, f"{path.name}: no node {path.stem}"
         declared = declared_parameters(targets[path.stem])
-        for name, value in doc["/**"]["ros__parameters"].items():
+        for name, value in flattened(doc["/**"]["ros__parameters"]).items():
             assert name in declared or name.startswith("design."), f"{path.name}: {path.stem} declares no {name}"
             if declared.get(name) is not None:
                 assert type(value) is declared[name], f"{path.name}: {name} is {type(value)}, not {declared[name]}"
