@@ -16,7 +16,7 @@ import pytest
 from robustness_interfaces.action import MinRad
 
 from ..faults import write_faulty
-from .nodes import ROOT, goal_client, node_process, send, wait_for, wait_future
+from .nodes import ROOT, allow_files, goal_client, node_process, send, wait_for, wait_future
 from .test_client_signals import LONG_GOAL, Client
 
 pytestmark = pytest.mark.ros
@@ -105,7 +105,8 @@ def test_feedback_never_repeats_a_message(ros_context, tmp_path):
     from robustness_ros.nodes.minrad_messages import content
 
     slow = str(write_faulty(tmp_path, "fail", sleep=0.25))
-    with node_process(SERVER, "workers:=2", "log_mode:='off'", stderr_path=tmp_path / "server.err"):
+    with node_process(SERVER, "workers:=2", "log_mode:='off'", *allow_files(tmp_path, custom_systems=True),
+                      stderr_path=tmp_path / "server.err"):
         with goal_client(ros_context, MinRad, "minrad", "test_feedback_client") as action:
             feedback = []
             _, future = send(action, MinRad.Goal(experiment=slow, samples=2, iterations=4, seed=1),
