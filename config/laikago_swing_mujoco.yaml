@@ -58,4 +58,4 @@ optimize:
   resolution: 3
 log:
   mode: all
-  decimation: 4
+  decimation: 10   # 50 Hz logged: what a viewer needs; measured sizes in docs/logging.md
