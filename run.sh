@@ -56,6 +56,32 @@ build_interfaces() {
   fi
 }
 
+# install_share: the data files setup.py's data_files install (ament index marker, package.xml,
+# config, urdf, launch), copied into the prefix as real files. An editable install leaves them in
+# the source tree; ros2 launch finds launch files by walking share/robustness_ros with os.walk,
+# which does not follow a linked folder, so no folder here is a link. Experiments and URDFs are
+# read from the source tree first (core/model/experiment.py), so edits to them apply at once; an
+# edited launch or parameter file reaches share/ at the next ./run.sh. Each file is replaced
+# atomically (copy, then rename) and only when something changed: a node or test reading share/
+# meanwhile never finds a file missing.
+share_files() { (cd "$ROOT" && ls package.xml config/*.yaml config/ros/*.yaml urdf/*.urdf launch/*.launch.py); }
+install_share() {
+  local share="$VENV/share/robustness_ros" index="$VENV/share/ament_index/resource_index/packages"
+  local files; files=$(share_files)
+  # shellcheck disable=SC2086
+  stale share $(cd "$ROOT" && echo $files | xargs -n1 realpath) || [ ! -f "$index/robustness_ros" ] || return 0
+  for dir in "$share" "$share"/*; do [ -L "$dir" ] && rm -f "$dir"; done  # links left by older set-ups
+  mkdir -p "$index" "$share/config/ros" "$share/urdf" "$share/launch"
+  local f
+  for f in $files; do cp "$ROOT/$f" "$share/$f.new" && mv -f "$share/$f.new" "$share/$f"; done
+  (cd "$share" && find . -type f | sed 's|^\./||') | while read -r f; do
+    grep -qxF "$f" <<< "$files" || rm -f "$share/$f"  # removed from the source tree
+  done
+  [ -f "$index/robustness_ros" ] && [ ! -L "$index/robustness_ros" ] || { rm -f "$index/robustness_ros"; cp "$ROOT/resource/robustness_ros" "$index/robustness_ros"; }
+  # shellcheck disable=SC2086
+  stamp_write share $(cd "$ROOT" && echo $files | xargs -n1 realpath)
+}
+
 setup() {
   local t0=$SECONDS
   # one set-up at a time (parallel test runs, several shells)
@@ -96,11 +122,7 @@ setup() {
     pip_install robustness_ros --no-deps --no-build-isolation -e "$ROOT"
     stamp_write package "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$lock"
   fi
-  # An editable install leaves data files in the source tree; link them into the prefix
-  # the ROS way, so the ament index and share/robustness_ros find this package.
-  mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/robustness_ros"
-  ln -sfn "$ROOT/resource/robustness_ros" "$VENV/share/ament_index/resource_index/packages/robustness_ros"
-  for item in package.xml config urdf launch; do ln -sfn "$ROOT/$item" "$VENV/share/robustness_ros/$item"; done
+  install_share
   flock -u 9
   log "environment ready in $((SECONDS - t0)) s ($VENV)"
 }

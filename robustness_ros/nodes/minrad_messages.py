@@ -72,22 +72,37 @@ def settings_goal(experiment: str, parameters: Mapping[str, float], settings: Mi
     return minrad_goal(experiment, parameters, **{**values, **fields})
 
 
+def content(msg) -> tuple:
+    """A message's field values, comparable (arrays as tuples)."""
+    return tuple(tuple(v) if hasattr(v, "__len__") and not isinstance(v, str) else v
+                 for v in (getattr(msg, name) for name in msg.get_fields_and_field_types()))
+
+
 class MinRadFeedback:
     """A run's records as one goal's feedback (a sink of its run context): every iteration
-    at once, trials at most every :data:`FEEDBACK_PERIOD` between them; the zero-disturbance
-    check before iteration 0 counts as a simulation only."""
+    at once, trials at most every :data:`FEEDBACK_PERIOD` between them, and never the same
+    message twice in a row (an iteration's feedback after its last trial's often says exactly
+    what that one said); the zero-disturbance check before iteration 0 counts as a simulation
+    only."""
 
     def __init__(self, settings: MinRadSettings, publish: Callable[[MinRad.Feedback], None]):
         self.msg = MinRad.Feedback(iterations=settings.iterations, samples_total=settings.samples,
                                    radius_upper=settings.max_radius, radius=settings.max_radius)
         self.publish = publish
-        self._sent = 0.0
+        self.sent = 0  # messages published
+        self._sent_at = -float("inf")
+        self._last: tuple | None = None
 
     def _send(self, force: bool = False) -> None:
         now = time.monotonic()
-        if force or now - self._sent >= FEEDBACK_PERIOD:
-            self._sent = now
-            self.publish(self.msg)
+        if not force and now - self._sent_at < FEEDBACK_PERIOD:
+            return
+        current = content(self.msg)
+        if current == self._last:
+            return
+        self._sent_at, self._last = now, current
+        self.sent += 1
+        self.publish(self.msg)
 
     def trial(self, record: TrialRecord) -> None:
         fb = self.msg

@@ -22,6 +22,7 @@ from ..core.model.minrad_settings import LOG_MODES, SETTINGS
 from ..core.model.options import ExperimentError, RequestError
 from .goal_limits import MINRAD_LIMITS, GoalLimits, declare_concurrent_goals, declare_load_policy
 from .goal_server import RESULT_TIMEOUT, GoalServer
+from .live_view import LiveView
 from .minrad_messages import MinRadFeedback, MinRadRequest, absolute, minrad_result
 from .parameters import Parameters, one_of, writable_directory
 from .ros_backend import RosPool
@@ -67,6 +68,7 @@ class MinRadServer(GoalServer):
         if self.backend not in (*BACKENDS, "ros"):
             raise ValueError(f"parameter backend: {self.backend!r} is not one of {[*BACKENDS, 'ros']}")
         check_simulator_names(self.simulators, "parameter simulators")
+        self.live = LiveView(self, params, lambda: self.pool)  # live/*: the running goal's trials (live_view.py)
         self.ros_pools: set = set()  # the pools of running ros-backend goals (closed with the server)
         self.pool = None if self.backend == "ros" else open_pool(
             self.backend, self.workers, address=self.ray_address or None, trial_timeout=self.trial_timeout or None)
@@ -93,6 +95,7 @@ class MinRadServer(GoalServer):
         log.info(f"MinRad goal: {run.experiment.name}, {s.samples} samples x {s.iterations} iterations, "
                  f"strategy {s.strategy}, seed {s.seed}")
         feedback = MinRadFeedback(s, goal_handle.publish_feedback)
+        view = self.live.goal(run)
         try:
             pool = self.pool
             if simulators is not None:  # this goal's trials go to simulator nodes: a pool of its own
@@ -103,9 +106,11 @@ class MinRadServer(GoalServer):
                                parameters=run.parameters, trial_timeout=self.trial_timeout or None,
                                startup_timeout=self.simulator_timeout)
                 self.ros_pools.add(pool)
+            view.use(pool)
             try:
-                result = run.execute(pool, feedback, should_stop=lambda: self.should_stop(goal_handle))
+                result = run.execute(pool, feedback, view, should_stop=lambda: self.should_stop(goal_handle))
             finally:
+                view.finish()
                 if pool is not self.pool:  # the goal's simulators: spawned ones stop now
                     self.ros_pools.discard(pool)
                     pool.close()
@@ -118,6 +123,7 @@ class MinRadServer(GoalServer):
 
     def close(self) -> None:
         """Close the pools (worker processes, spawned simulators) once no goal uses them."""
+        self.live.close()
         for pool in list(self.ros_pools):
             pool.close()
         if self.pool is not None:
