@@ -2,7 +2,9 @@
 
 A factory is called with no arguments and returns a system; its ``key`` names the system it
 builds, so a worker builds each system once and a pool sends each factory to a worker once.
-Any picklable callable with a ``key`` will do; these two cover experiments and plain functions.
+Any picklable callable with a ``key`` will do; these cover experiments and plain functions.
+A factory with a ``within(cache)`` method instead builds a system over the worker's cached
+ones (:class:`ProbeFactory`: the attractor check's probes on the run's own system).
 """
 
 from __future__ import annotations
@@ -85,3 +87,49 @@ class CallableSystemFactory:
 
     def __call__(self) -> CallableSystem:
         return CallableSystem(self.space, self.recovers, self.batch)
+
+
+class ProbeSystem:
+    """The probe trials (``system.probe(disturbances, times)``: :mod:`~..dynamics.probes`) of
+    the system ``base`` builds, taken from the worker's cache so no second world is built and
+    the cache knows which design it holds. A system without ``probe`` runs ordinary trials
+    (their results carry no ``peaks``: the check falls back to recovery)."""
+
+    def __init__(self, cache, base, times):
+        self._cache, self._base, self.times = cache, base, tuple(times)
+        self.system = cache.build(base.key, base)
+        self.space = getattr(self.system, "space", None)
+        if getattr(self.system, "run_batch", None) is None:
+            self.run_batch = None  # one by one, as the base system runs
+
+    @property
+    def warnings(self) -> list[str]:
+        return list(getattr(self.system, "warnings", None) or [])
+
+    def set_parameters(self, values: Mapping[str, float]) -> None:
+        self.system = self._cache.get(self._base.key, self._base, values)
+
+    def run_trial(self, disturbance: np.ndarray, record: bool = False) -> TrialResult:
+        return self._probe(np.asarray(disturbance, dtype=float)[None, :])[0]
+
+    def run_batch(self, disturbances: np.ndarray, record: bool = False) -> list[TrialResult]:  # noqa: F811
+        return self._probe(np.atleast_2d(np.asarray(disturbances, dtype=float)))
+
+    def _probe(self, disturbances: np.ndarray) -> list[TrialResult]:
+        probe = getattr(self.system, "probe", None)
+        if probe is None:
+            return [as_trial_result(self.system.run_trial(d)) for d in disturbances]
+        return list(probe(disturbances, self.times))
+
+
+class ProbeFactory:
+    """Picklable recipe for the :class:`ProbeSystem` over ``base``'s system, probing up to
+    the last of ``times`` (seconds)."""
+
+    def __init__(self, base, times):
+        self.base = base
+        self.times = tuple(float(t) for t in times)
+        self.key = ("probe", base.key, self.times)
+
+    def within(self, cache) -> ProbeSystem:
+        return ProbeSystem(cache, self.base, self.times)

@@ -63,9 +63,11 @@ class SystemCache:
         self._params: dict = {}
 
     def build(self, key, factory):
-        """The system of ``key``, built on first use (its parameters as they are)."""
+        """The system of ``key``, built on first use (its parameters as they are); a factory
+        with ``within`` builds it over this cache's systems (``factories.ProbeFactory``)."""
         if key not in self._systems:
-            self._systems[key] = factory()
+            within = getattr(factory, "within", None)
+            self._systems[key] = within(self) if within is not None else factory()
         return self._systems[key]
 
     def get(self, key, factory, parameters: Mapping[str, float] | None):

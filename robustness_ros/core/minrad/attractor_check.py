@@ -1,19 +1,30 @@
 """Before any radius is measured: is the settled state the attractor it should be, and an attractor at all?
 
 A zero-disturbance trial passes on an unstable equilibrium too (a pendulum balanced upright
-stays up when nobody pushes), so the check also runs trials from a tiny sphere around the
-settled state (``attractor.stability_radius``, normalised, ``attractor.stability_samples``
-directions): every one must recover. One that does not means "the settled state is not an
-attractor (unstable equilibrium or saddle)", and the run is refused unless
-``attractor.stability_check`` is false. What the system found wrong while settling (an
-attractor that is not the expected one) comes back with every trial result and is
-collected here, so it reaches the run's result, its log and the user. The check's trials
-are the run's first (:data:`~..model.records.ORIGIN_ITERATION`); the run hands them to its
-context once the log that should hold them is open.
+stays up when nobody pushes), and so does a short trial from a tiny push when the state
+drifts away slowly: "back within eps for one window" is not stability. So the check also
+runs *probes* from a tiny sphere around the settled state (``attractor.stability_radius``,
+normalised, ``attractor.stability_samples`` directions) with no recovery rule, for
+``attractor.stability_horizon`` seconds (default twice ``system.t_max``), and asks how
+their distance to the attractor evolves (:mod:`~..dynamics.probes`): the peak distance over
+``(H/4, H/2]`` and over ``(3H/4, H]``. The settled state is an attractor when every probe
+ran to ``H`` without a failure, ended within ``attractor.eps``, and did not grow: its late
+peak is at most :data:`GROWTH_TOLERANCE` times the early one (a plateau on a neighbouring
+state within eps is not growth), or below :data:`FLOOR` ``* eps`` (round-off). Otherwise the
+run is refused with the growth found, unless ``attractor.stability_check`` is false. A
+system without ``probe`` (an external simulator) gets the earlier check: each probe is an
+ordinary trial that must recover; :attr:`AttractorCheck.method` says which check ran.
+
+What the system found wrong while settling (an attractor that is not the expected one)
+comes back with every trial result and is collected here, so it reaches the run's result,
+its log and the user. The check's trials are the run's first
+(:data:`~..model.records.ORIGIN_ITERATION`); the run hands them to its context once the log
+that should hold them is open.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -25,14 +36,45 @@ from ..model.spaces import DisturbanceSpace
 from ..model.system import TrialResult
 from .sampling import random_directions
 
+GROWTH_TOLERANCE = 1.1  # late peak / early peak above this is growth
+FLOOR = 1e-3            # fraction of eps below which a distance is round-off, whatever its growth
+RECOVERY_NOTE = ("attractor check: the system has no probe(), so its probes only had to recover within "
+                 "attractor.eps for attractor.window, which a slowly unstable state can pass")
+
 
 class AttractorError(ValueError):
     """The settled state is not an attractor; the message says what failed and how to override."""
 
 
+def probe_times(horizon: float) -> tuple[float, ...]:
+    """The ends of the intervals a probe reports peaks over: quarters of the horizon."""
+    return tuple(horizon * k / 4 for k in (1, 2, 3, 4))
+
+
+def probe_verdict(result: TrialResult, eps: float) -> tuple[str, float]:
+    """Why one probe shows the settled state is not an attractor ('' when it does not) and
+    its growth factor (late peak / early peak; inf for a failure)."""
+    if not result.recovered:
+        return f"{result.reason or 'failed'} at t = {result.sim_duration:.3g} s", math.inf
+    peaks, times = result.info["peaks"], result.info["probe_times"]
+    early, late = peaks[1], peaks[3]
+    growth = late / early if early > 0 else (math.inf if late > 0 else 1.0)
+    early_at, late_at = f"t in ({times[0]:g}, {times[1]:g}] s", f"t in ({times[2]:g}, {times[3]:g}] s"
+    if not late <= eps:
+        return (f"distance {early:.3g} at {early_at} and {late:.3g} at {late_at}, beyond attractor.eps = {eps:g}",
+                math.inf)
+    if late >= FLOOR * eps and late > GROWTH_TOLERANCE * max(early, FLOOR * eps):
+        rate = math.log(growth) / (times[3] - times[1]) if math.isfinite(growth) else math.inf
+        return (f"distance grew from {early:.3g} at {early_at} to {late:.3g} at {late_at}: growth factor {growth:.3g} over "
+                f"{times[3] - times[1]:g} s ({rate:.3g} / s)"), growth
+    return "", growth
+
+
 @dataclass
 class AttractorCheck:
-    """The zero disturbance and the tiny sphere around it, simulated."""
+    """The zero disturbance and the tiny sphere around it, simulated. ``method``:
+    ``"contraction"`` (probes), ``"recovery"`` (the system cannot probe: ordinary trials) or
+    ``"origin"`` (the check is off)."""
 
     origin: TrialResult
     probes: list[TrialResult]
@@ -41,6 +83,8 @@ class AttractorCheck:
     simulations: int = 0
     executed: int = 0
     cancelled: bool = False
+    eps: float = math.inf
+    method: str = "origin"
 
     @property
     def warnings(self) -> list[str]:
@@ -48,54 +92,88 @@ class AttractorCheck:
 
     @property
     def stable(self) -> bool:
-        """The origin and every probe recovered."""
-        return self.origin.recovered and all(p.recovered for p in self.probes)
+        """The origin recovered and no probe showed the settled state is not an attractor."""
+        return self.origin.recovered and not self.verdicts()
+
+    def verdicts(self) -> list[tuple[str, float]]:
+        """(why, growth) of every probe that showed the settled state is not an attractor."""
+        out = []
+        for p in self.probes:
+            if "verdict" in p.info:
+                why, growth = p.info["verdict"], p.info["growth"]
+            else:
+                why, growth = ("" if p.recovered else (p.reason or "failed")), (1.0 if p.recovered else math.inf)
+            if why:
+                out.append((why, growth))
+        return out
 
     def problem(self) -> str:
         """Why the settled state is not an attractor ('' when it is)."""
         if not self.origin.recovered:
             return ""  # the origin's own failure is reported as R* = 0 by the run
-        bad = [p for p in self.probes if not p.recovered]
+        bad = self.verdicts()
         if not bad:
             return ""
-        reasons = sorted({p.reason or "failed" for p in bad})
+        if self.method == "recovery":
+            reasons = sorted({why for why, _ in bad})
+            found = f"did not return ({', '.join(reasons)})"
+        else:
+            worst = max(bad, key=lambda v: v[1])[0]
+            found = f"did not stay (worst: {worst})"
         return (f"the settled state is not an attractor (unstable equilibrium or saddle): {len(bad)} of "
-                f"{len(self.probes)} disturbances of |u| = {self.radius:g} did not return ({', '.join(reasons)}); "
-                "set attractor.stability_check: false to measure it anyway")
+                f"{len(self.probes)} disturbances of |u| = {self.radius:g} {found}; set "
+                "attractor.stability_check: false to measure it anyway")
 
 
 def check_attractor(evaluate: Callable, space: DisturbanceSpace, *, radius: float, samples: int, seed: int,
-                    should_stop: Callable[[], bool] | None = None) -> AttractorCheck:
+                    should_stop: Callable[[], bool] | None = None, probe: Callable | None = None,
+                    eps: float = math.inf) -> AttractorCheck:
     """Simulate the zero disturbance, then ``samples`` disturbances of norm ``radius`` (iid
     uniform directions from ``seed``; 0 samples: the origin only). ``evaluate`` is the pool's
-    ``evaluate(physical, on_result=, should_stop=, stop_on_failure=)``."""
+    ``evaluate(physical, on_result=, should_stop=, stop_on_failure=)`` for ordinary trials,
+    ``probe`` the same for probe trials (None: the probes are ordinary trials)."""
     d = space.dim
     rng = np.random.default_rng([int(seed), 0x5EED])  # its own stream: the run's draws are unchanged
     points = np.vstack([np.zeros((1, d)), radius * random_directions(int(samples), d, rng)])
     physical = space.to_physical(points)
     records: list[TrialRecord] = []
-
-    def on_result(i: int, result: TrialResult) -> None:
-        rec = TrialRecord(i, ORIGIN_ITERATION, float(np.linalg.norm(points[i])), points[i].copy(),
-                          physical[i].copy(), result, "origin" if i == 0 else "attractor")
-        records.append(rec)
-
-    ev = evaluate(physical, on_result=on_result, should_stop=should_stop, stop_on_failure=False)
-    results = list(ev.results)
-    if ev.cancelled or not results:
-        return AttractorCheck(results[0] if results else TrialResult.failure("cancelled"), results[1:], radius,
-                              records, len(results), ev.executed, cancelled=True)
-    return AttractorCheck(results[0], results[1:], radius, records, len(results), ev.executed)
+    calls = [(evaluate, 0, 1), ((probe or evaluate), 1, len(points))] if samples else [(evaluate, 0, 1)]
+    results: list[TrialResult] = []
+    executed, cancelled = 0, False
+    for call, lo, hi in calls:
+        ev = call(physical[lo:hi], should_stop=should_stop, stop_on_failure=False)
+        results += list(ev.results)
+        executed += ev.executed
+        if ev.cancelled or len(ev.results) < hi - lo:
+            cancelled = True
+            break
+    probes = results[1:]
+    method = "origin" if not samples else ("contraction" if probes and all("peaks" in p.info for p in probes)
+                                           else "recovery")
+    check = AttractorCheck(results[0] if results else TrialResult.failure("cancelled"), probes, radius, records,
+                           len(results), executed, cancelled=cancelled or not results, eps=eps, method=method)
+    if method == "recovery" and probe is not None:
+        for p in probes:  # the run's result and log say which check ran
+            p.info["system_warnings"] = [*p.info.get("system_warnings", ()), RECOVERY_NOTE]
+    for i, result in enumerate(results):
+        if i and "peaks" in result.info:  # a probe that ran to the horizon but grew did not recover
+            result.info["verdict"], result.info["growth"] = probe_verdict(result, eps)
+            if result.info["verdict"] and result.recovered:
+                result.recovered, result.reason = False, "not_contracting"
+        records.append(TrialRecord(i, ORIGIN_ITERATION, float(np.linalg.norm(points[i])), points[i].copy(),
+                                   physical[i].copy(), result, "origin" if i == 0 else "attractor"))
+    return check
 
 
 def check_experiment(experiment, evaluate: Callable, seed: int,
-                     should_stop: Callable[[], bool] | None = None) -> AttractorCheck:
+                     should_stop: Callable[[], bool] | None = None, probe: Callable | None = None) -> AttractorCheck:
     """The experiment's attractor check: the origin, and the tiny sphere unless
-    ``attractor.stability_check`` is false (then the origin only)."""
+    ``attractor.stability_check`` is false (then the origin only); ``probe`` evaluates
+    probe trials (:func:`probe_times` of ``attractor.stability_horizon``)."""
     att = experiment.attractor
     return check_attractor(evaluate, experiment.space, radius=att.stability_radius,
                            samples=att.stability_samples if att.stability_check else 0, seed=seed,
-                           should_stop=should_stop)
+                           should_stop=should_stop, probe=probe, eps=att.eps)
 
 
 def refuse_unstable(experiment, check: AttractorCheck) -> None:

@@ -5,7 +5,8 @@ system's options, the design, the :class:`MinRadSettings`, the log directory; ev
 its field) before a log exists or a worker starts. :meth:`MinRadRun.execute` then runs it
 through the caller's pool with one :class:`~.context.RunContext` (the caller's sinks and stop):
 
-1. an experiment's attractor check: the origin and a tiny sphere around it (:mod:`.attractor_check`);
+1. an experiment's attractor check: the origin, and probes from a tiny sphere around it whose
+   distance to the attractor must not grow (:mod:`.attractor_check`);
 2. the log opened (its run info carries what the check found) and handed the check's trials;
    a settled state that is no attractor is refused now, the log keeping the trials that showed it;
 3. the strategy (:data:`STRATEGY_TYPES`, chosen by the ``strategy`` setting, each with its own
@@ -25,6 +26,7 @@ import functools
 from collections.abc import Callable, Mapping
 
 from ..evaluation import CallableSystemFactory, ExperimentSystemFactory, make_pool
+from ..evaluation.factories import ProbeFactory
 from ..evaluation.contract import EvaluationPool
 from ..logs.run_info import make_run_info
 from ..logs.writer import RunLog
@@ -34,7 +36,7 @@ from ..model.options import RequestError
 from ..model.spaces import DisturbanceSpace
 from ..model.trust import LoadPolicy
 from ..systems.registry import check_system, robot_description
-from .attractor_check import check_experiment, refuse_unstable
+from .attractor_check import check_experiment, probe_times, refuse_unstable
 from .bisection import Adaptive, Bisection
 from .context import OnIteration, OnTrial, RunContext, ShouldStop
 from .critical import Critical
@@ -128,7 +130,11 @@ class MinRadRun:
         s, exp = self.settings, self.experiment
         evaluate = functools.partial(pool.evaluate, self.factory, parameters=self.parameters, record=self.record)
         strategy = STRATEGY_TYPES[s.strategy].from_settings(s)
-        check = check_experiment(exp, evaluate, s.seed, context.should_stop) if exp is not None else None
+        check = None
+        if exp is not None:  # probes run on the run's own system, in the workers that hold it
+            probe = functools.partial(pool.evaluate, ProbeFactory(self.factory, probe_times(exp.attractor.stability_horizon)),
+                                      parameters=self.parameters)
+            check = check_experiment(exp, evaluate, s.seed, context.should_stop, probe)
         log = self.log(check.warnings + ([check.problem()] if check.problem() else [])) if self.log else None
         with log if log is not None else contextlib.nullcontext():
             if log is not None:

@@ -78,7 +78,8 @@ class AttractorConfig:
     expected_tolerance: float = 0.1
     stability_check: bool = True      # refuse a run whose settled state is not an attractor
     stability_radius: float = 1e-3    # normalised radius of the check's disturbances
-    stability_samples: int = 8        # how many (directions), each must recover
+    stability_samples: int = 8        # how many (directions), none may grow
+    stability_horizon: float = 60.0   # s, how long the check's probes run (a file without it: 2 * system.t_max)
     phases: tuple[float, ...] = (0.0,)  # limit cycle: phases (fractions of the period) disturbed; a
                                         # disturbance recovers only if it does at every one of them
 
@@ -153,7 +154,7 @@ def _parse_system(doc) -> SystemConfig:
     )
 
 
-def _parse_attractor(doc, dt: float) -> AttractorConfig:
+def _parse_attractor(doc, dt: float, t_max: float) -> AttractorConfig:
     doc = read_field({"attractor": doc}, "attractor", "", dict, {})
     reject_unknown(doc, set(AttractorConfig.__dataclass_fields__), "attractor")
     kind = read_field(doc, "type", "attractor", str, "fixed_point")
@@ -188,8 +189,19 @@ def _parse_attractor(doc, dt: float) -> AttractorConfig:
         stability_check=read_field(doc, "stability_check", "attractor", bool, True),
         stability_radius=read_field(doc, "stability_radius", "attractor", float, 1e-3, positive=True),
         stability_samples=read_field(doc, "stability_samples", "attractor", int, 8, positive=True),
+        stability_horizon=_stability_horizon(doc, dt, t_max),
         phases=phases,
     )
+
+
+def _stability_horizon(doc: dict, dt: float, t_max: float) -> float:
+    """``attractor.stability_horizon``: seconds the check's probes run, default 2 * ``system.t_max``;
+    at least 8 steps (its quarters are whole steps apart)."""
+    horizon = read_field(doc, "stability_horizon", "attractor", float, None, positive=True)
+    horizon = 2.0 * t_max if horizon is None else horizon
+    if horizon < 8 * dt:
+        raise ExperimentError(f"attractor.stability_horizon: {horizon} s is shorter than 8 steps of system.dt = {dt} s")
+    return horizon
 
 
 def _parse_phases(items: list, kind: str) -> tuple[float, ...]:
@@ -261,7 +273,7 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
                       "parameters", "minrad", "optimize", "log"}, "")
     name = read_field(doc, "name", "", str)
     system = _parse_system(doc.get("system"))
-    attractor = _parse_attractor(doc.get("attractor"), system.dt)
+    attractor = _parse_attractor(doc.get("attractor"), system.dt, system.t_max)
     if attractor.window < system.dt:
         raise ExperimentError(f"attractor.window: {attractor.window} s is shorter than system.dt = {system.dt} s")
     dims = _parse_dimensions(doc.get("disturbances"), "disturbances", _make_dimension)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ...dynamics.attractors import Attractor
 from ...dynamics.loop import run_until_decided, settle_fixed_point
+from ...dynamics.probes import probe_marks, probe_result, probe_stepped
 from ...dynamics.recovery import RECOVERED, reason
 from ...model.experiment import Experiment
 from ...model.system import Trajectory, TrialResult
@@ -53,10 +54,7 @@ class BulletSystem(SettledSystem):
 
     def run_trial(self, disturbance, record: bool = False) -> TrialResult:
         wall0 = time.perf_counter()
-        vector = self.space.vector(disturbance)
-        self.world.restore(self._state_id)
-        plan = Disturbance.from_vector(self.space, vector, self.settings, self.dt)
-        self.apply_disturbance(plan)
+        plan = self._disturbed_start(disturbance)
         rows: list = []
 
         def keep(step: int) -> None:
@@ -75,6 +73,27 @@ class BulletSystem(SettledSystem):
                            sim_duration=decision.steps * self.dt, wall_duration=time.perf_counter() - wall0,
                            trajectory=self.trajectory(rows) if record else None,
                            info={"distance": distance, "converged_step": decision.steps if recovered else -1})
+
+    def probe(self, disturbances: np.ndarray, times) -> list[TrialResult]:
+        """Probe trials (:mod:`~robustness_ros.core.dynamics.probes`) of ``disturbances``
+        ``(n, d)`` up to ``times[-1]`` s: the peak distance to the recovery target per interval."""
+        marks = probe_marks(times, self.dt)
+        target, _ = self.recovery()
+        out = []
+        for disturbance in np.atleast_2d(np.asarray(disturbances, dtype=float)):
+            wall0 = time.perf_counter()
+            plan = self._disturbed_start(disturbance)
+            code, steps, peaks = probe_stepped(_Trial(self, plan), target, marks, plan.forcing_steps)
+            out.append(probe_result(code, steps, peaks, marks, self.dt, self.reasons, time.perf_counter() - wall0))
+        return out
+
+    def _disturbed_start(self, disturbance) -> Disturbance:
+        """Restore the settled world and apply ``disturbance``'s initial part; its plan."""
+        vector = self.space.vector(disturbance)
+        self.world.restore(self._state_id)
+        plan = Disturbance.from_vector(self.space, vector, self.settings, self.dt)
+        self.apply_disturbance(plan)
+        return plan
 
     def trial_state(self) -> np.ndarray:
         """What the trial loop compares with :meth:`recovery`'s target (also reads what

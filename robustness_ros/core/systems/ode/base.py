@@ -30,6 +30,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from ...dynamics.attractors import Attractor, check_expected, find_limit_cycle
+from ...dynamics.probes import probe_marks, probe_result
 from ...dynamics.recovery import FAILED, RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
 from ...model.options import Option, read_options
@@ -253,6 +254,28 @@ class OdeSystem:
         if phase is not None:
             for r, ph in zip(out, phase.tolist(), strict=True):
                 r.info["phase"] = ph
+        return out
+
+    def probe(self, disturbances: np.ndarray, times) -> list[TrialResult]:
+        """Probe trials (:mod:`~robustness_ros.core.dynamics.probes`) of ``disturbances``
+        ``(n, d)`` up to ``times[-1]`` s, at every phase of ``attractor.phases``; each reports
+        its worst phase: the first that failed, else the one farthest from the cycle at the end."""
+        start = time.perf_counter()
+        ds = np.atleast_2d(np.asarray(disturbances, dtype=float))
+        marks = probe_marks(times, self.dt)
+        runs = []
+        for y, t0, ref in self.phase_starts:
+            y0 = np.repeat(y[None, :], ds.shape[0], axis=0)
+            self.apply_disturbance(y0, ds)
+            runs.append(self.kernels.probe(np.ascontiguousarray(y0), self.p, float(t0), float(self.dt), ref,
+                                           self.tracked_index, self.angular_mask, self.phase_free, marks))
+        wall = (time.perf_counter() - start) / max(1, ds.shape[0])
+        out = []
+        for i in range(ds.shape[0]):
+            worst = max(range(len(runs)), key=lambda k: (runs[k][0][i] != RECOVERED, runs[k][2][i, -1]))
+            codes, steps, peaks = runs[worst]
+            out.append(probe_result(codes[i], steps[i], peaks[i], marks, self.dt, self.reasons, wall,
+                                    phase=self.phase_fractions[worst]))
         return out
 
     def _run_phase(self, start: np.ndarray, t0: float, ref: np.ndarray, ds: np.ndarray, every: int):

@@ -16,7 +16,8 @@ import numpy as np
 from numba import njit
 
 from ...dynamics.fixed_point import polished, quiet_steps
-from ...dynamics.recovery import UNDECIDED, decide
+from ...dynamics.distance import distance
+from ...dynamics.recovery import FAILED, NAN, RECOVERED, UNDECIDED, decide
 from .views import keep_alive, row, view
 
 
@@ -114,6 +115,57 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
         rows[i] = r
     keep_alive(w)
     return codes, steps, last, rows
+
+
+@njit(inline="always")
+def probe_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, marks):
+    """Each trial of ``y0`` ``(n, s)`` from ``t0`` for ``marks[-1]`` steps with no recovery
+    rule (the attractor check's probes): the largest distance to ``ref`` in each interval
+    of steps ``[0, marks[0]], (marks[0], marks[1]], ...``. A non-finite state or a failure
+    predicate ends a trial. Returns codes (:data:`RECOVERED`: ran to the end), the last
+    step and the peaks ``(n, len(marks))``."""
+    n, s = y0.shape
+    q = marks.shape[0]
+    codes = np.empty(n, np.int64)
+    steps = np.empty(n, np.int64)
+    peaks = np.zeros((n, q))
+    w = np.empty((8, s))
+    y, yn, k1, k2, k3, k4, tmp = row(w, 0), row(w, 1), row(w, 2), row(w, 3), row(w, 4), row(w, 5), row(w, 6)
+    p, ref, tracked, angular = view(p), view(ref), view(tracked), view(angular)
+    m = ref.shape[0]
+    end = marks[q - 1]
+    for i in range(n):
+        for j in range(s):
+            y[j] = y0[i, j]
+        k = 0
+        phase = 0
+        j = 0
+        code = RECOVERED
+        while True:
+            if not all_finite(y):
+                code = NAN
+                break
+            failure = predicates(t0 + k * dt, y, p)
+            if failure > 0:
+                code = FAILED + failure - 1
+                break
+            while k > marks[j]:
+                j += 1
+            d = distance(y, tracked, ref, phase, angular, phase_free)
+            if not d <= peaks[i, j]:        # a NaN distance counts as infinitely far
+                peaks[i, j] = d if np.isfinite(d) else np.inf
+            if k >= end:
+                break
+            rk4(rhs, t0 + k * dt, y, dt, p, k1, k2, k3, k4, tmp, yn)
+            y, yn = yn, y
+            k += 1
+            phase += 1
+            if phase == m:
+                phase = 0
+        codes[i] = code
+        steps[i] = k
+    keep_alive(w)
+    return codes, steps, peaks
 
 
 @njit(inline="always")
