@@ -87,3 +87,43 @@ class DrivenRelaxation(OdeSystem):
         v, w = self.values, 2 * np.pi / self.experiment.attractor.period
         k = v["rate"]
         return v["bias"] + v["amplitude"] * k / np.hypot(k, w) * np.cos(2 * np.pi * phase - np.arctan2(w, k))
+
+
+@njit
+def spiral_rhs(t, y, p, out):
+    """x'' = 2 s x' - w^2 x: a spiral at the origin whose amplitude grows as exp(s t)."""
+    out[0] = y[1]
+    out[1] = 2.0 * p[0] * y[1] - p[1] * p[1] * y[0]
+
+
+@njit
+def spiral_predicates(t, y, p):
+    return 1 if abs(y[0]) > p[2] else 0
+
+
+class Spiral(OdeSystem):
+    """x'' = 2 s x' - w^2 x with |x| > barrier a failure. The origin is a fixed point whose
+    eigenvalues are s +- i sqrt(w^2 - s^2): for s > 0 every disturbance's amplitude grows as
+    exp(s t) (slowly for small s: a weakly unstable state a short trial calls recovered), for
+    s < 0 it decays. ``probe = None`` in :class:`SpiralWithoutProbe` hides the probe support."""
+
+    type_name = "spiral"
+    settings_spec = {"growth": Option(0.05), "omega": Option(1.0, positive=True),
+                     "barrier": Option(1.0, positive=True)}
+    offset_kinds = {"offset_x": "x", "offset_v": "v"}
+    state_names = ["x", "v"]
+    position_names = ["x"]
+    velocity_names = ["v"]
+    rhs = staticmethod(spiral_rhs)
+    predicates = staticmethod(spiral_predicates)
+    reasons = ("over_barrier",)
+
+    def pack(self):
+        v = self.values
+        return np.array([v["growth"], v["omega"], v["barrier"]])
+
+
+class SpiralWithoutProbe(Spiral):
+    """:class:`Spiral` as a system that cannot run probe trials (e.g. an external simulator)."""
+
+    probe = None

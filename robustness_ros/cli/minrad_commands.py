@@ -104,7 +104,7 @@ def cmd_experiments(args) -> int:
 def cmd_minrad(args) -> int:
     """Estimate R* of an experiment (logged to MCAP unless --log-mode off)."""
     experiment = load_experiment_arg(args)
-    params = experiment.parameters.resolve(parameter_values(args))
+    params = experiment.design(parameter_values(args))
     with stdout_to_stderr(), _pool(args, experiment) as pool:
         result = _run_minrad(args, experiment, pool, params, args.log_mode)
     if args.json:
@@ -128,7 +128,7 @@ def cmd_minrad(args) -> int:
 def cmd_grid(args) -> int:
     """Brute-force recover/fail map over a 2-D D, with the minRad bracket over it."""
     experiment = load_experiment_arg(args)
-    params = experiment.parameters.resolve(parameter_values(args))
+    params = experiment.design(parameter_values(args))
     if experiment.space.dim != 2:
         raise UsageError(f"disturbances: grid needs a 2-D disturbance space, {experiment.name} has "
                          f"{experiment.space.dim} ({', '.join(experiment.space.names)})")

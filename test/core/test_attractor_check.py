@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -13,9 +14,11 @@ import yaml
 
 from robustness_ros.core.evaluation import SerialPool
 from robustness_ros.core.logs.reader import open_log
-from robustness_ros.core.minrad.attractor_check import AttractorError
+from robustness_ros.core.minrad.attractor_check import RECOVERY_NOTE, AttractorError
 from robustness_ros.core.minrad.run import MinRadRun
-from robustness_ros.core.model.experiment import ExperimentError, load_experiment
+from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
+from robustness_ros.core.model.options import RequestError
+from robustness_ros.core.optimize.settings import resolve_optimize
 from robustness_ros.core.optimize.evaluate import CandidateResult, score
 from robustness_ros.core.optimize.run import optimize_experiment
 
@@ -109,21 +112,130 @@ def test_a_design_that_cannot_settle_leaves_no_trace_on_the_next_one():
 # ---------------------------------------------------------------- the cloth held up by vibration (Kapitza)
 
 
-def cloth_run(overrides):
+def cloth_check(drive: float):
+    """The attractor check of the cloth at ``drive`` (m), given as an explicit setting of the
+    design parameter (measured as given, outside P's bounds too)."""
+    run = MinRadRun.from_request(load_experiment("cloth", {"system.settings.drive_vertical": drive}), log_mode="off")
+    assert run.parameters["drive_vertical"] == drive
     with SerialPool() as pool:
-        return MinRadRun.from_request(load_experiment("cloth", overrides), samples=4, iterations=3,
-                                      log_mode="off").execute(pool)
+        return run.attractor_check(pool)
 
 
-@pytest.mark.parametrize("drive", [0.0, 0.012])
-def test_the_upright_cloth_without_its_stabilising_drive_is_refused(drive):
-    """Undriven, the upright cloth is an equilibrium that any push topples; over-driven (12 mm)
-    the upright cycle is unstable too (parametric flutter). Both are refused."""
-    with pytest.raises(AttractorError, match=r"not an attractor"):
-        cloth_run({"system.settings.drive_vertical": drive, "parameters": None})
+def cloth_truth(drive: float, seconds: float = 30.0) -> tuple[float, float]:
+    """Independently of the check: a 1e-3 out-of-plane push simulated for ``seconds`` with no
+    recovery rule; (when the top row fell below the bar, or inf; the largest distance to the
+    settled cycle over the last 5 s)."""
+    import numpy as np
+
+    from robustness_ros.core.systems import build_system
+
+    system = build_system(load_experiment("cloth", {"system.settings.drive_vertical": drive, "parameters": None,
+                                                    "attractor.expected": None}))
+    y0 = system.start_state[None, :].copy()
+    system.apply_disturbance(y0, np.array([[1e-3, 0.0]]))
+    states = system.kernels.integrate(y0[0], system.p, system.start_time, system.dt, int(seconds / system.dt))
+    top = [system.state_names.index(f"z_3_{c}") for c in range(4)]
+    fell = np.flatnonzero(states[:, top].min(axis=1) < 0.0)
+    ref = system.attractor.states
+    late = states[-int(5.0 / system.dt):, system.tracked_index]
+    phase = (np.arange(len(states)) % len(ref))[-len(late):]
+    return (fell[0] * system.dt if fell.size else np.inf), float(np.sqrt(((late - ref[phase]) ** 2).mean(axis=1)).max())
+
+
+@pytest.mark.parametrize("drive", [0.0, 0.006, 0.011])
+def test_the_upright_cloth_is_refused_where_it_falls_or_flutters(drive):
+    """Undriven or under-driven (<= 6 mm) the upright cloth falls, slowly near 6 mm (a push of
+    1e-3 still looks recovered after one window there); over-driven (11 mm) it flutters. The
+    check refuses all three, naming what it found."""
+    fell, late = cloth_truth(drive)
+    assert fell < 30.0 or late > 10 * 0.002, (fell, late)        # the truth: it falls, or flutters beyond eps
+    check = cloth_check(drive)
+    assert check.method == "contraction" and not check.stable
+    assert "not an attractor" in check.problem() and ("flipped" in check.problem() or "beyond attractor.eps" in check.problem())
+
+
+@pytest.mark.parametrize("drive", [0.007, 0.010])
+def test_the_upright_cloth_is_accepted_where_the_drive_holds_it(drive):
+    """7-10 mm: a push settles onto a neighbouring cycle within eps and stays there."""
+    fell, late = cloth_truth(drive)
+    assert fell == float("inf") and late < 0.002, (fell, late)
+    check = cloth_check(drive)
+    assert check.stable and check.method == "contraction", check.problem()
 
 
 def test_the_shipped_cloth_is_an_attractor_and_minrad_runs_on_it():
     result = cloth_run({})
     assert result.phase_simulations["attractor"] == 9 and not result.attractor_warnings
     assert 0 < result.radius <= result.radius_upper < 1.0 and result.certified
+
+
+def cloth_run(overrides):
+    with SerialPool() as pool:
+        return MinRadRun.from_request(load_experiment("cloth", overrides), samples=4, iterations=3,
+                                      log_mode="off").execute(pool)
+
+
+def test_an_explicit_setting_of_a_design_parameter_is_measured_and_a_conflict_is_refused():
+    """``--set system.settings.drive_vertical=0.002`` is the run's design value (measured as
+    given, with a warning: outside P's bounds) and refused by the check; a design value that
+    contradicts it, or an optimisation that would vary it, is one error naming both."""
+    with pytest.raises(AttractorError, match="cloth: the settled state is not an attractor"):
+        cloth_run({"system.settings.drive_vertical": 0.002})
+    experiment = load_experiment("cloth", {"system.settings.drive_vertical": 0.002})
+    (warning,) = experiment.design_warnings
+    assert "system.settings.drive_vertical = 0.002" in warning and "[0.008, 0.01]: measured as given" in warning
+    with pytest.raises(RequestError, match=r"^parameters: drive_vertical = 0.009 conflicts with "
+                                           r"system.settings.drive_vertical = 0.002 .*parameters.drive_vertical"):
+        MinRadRun.from_request(experiment, {"drive_vertical": 0.009})
+    with pytest.raises(RequestError, match=r"^experiment: system.settings.drive_vertical = 0.002 .*"
+                                           r"parameters.drive_vertical\) would be varied by an optimisation"):
+        resolve_optimize(experiment)
+    # a setting that mirrors the default is no explicit value, and follows a changed default
+    moved = load_experiment("cloth", {"parameters.drive_vertical.default": 0.0085})
+    assert moved.explicit == {} and moved.design()["drive_vertical"] == 0.0085
+    assert resolve_optimize(moved).experiment.name == "cloth"
+    given = load_experiment("cloth", {"system.settings.drive_vertical": 0.009, "parameters.drive_vertical.default": 0.0085})
+    assert given.explicit == {"drive_vertical": 0.009}
+    with pytest.raises(ExperimentError, match=r"system.settings.drag: expected a number \(it is design parameter"):
+        load_experiment("cloth", {"system.settings.drag": "much"})
+
+
+# ---------------------------------------------------------------- a slow instability (test/ode_toys.py: Spiral)
+
+
+def spiral(growth: float, system: str = "Spiral"):
+    return parse_experiment({
+        "name": "spiral",
+        "system": {"type": f"test.ode_toys:{system}", "dt": 0.01, "t_max": 20.0, "settings": {"growth": growth}},
+        "attractor": {"eps": 0.01, "window": 1.0, "settle_time": 5.0},
+        "disturbances": [{"name": "x", "kind": "offset_x", "lower": -1.0, "upper": 1.0},
+                         {"name": "v", "kind": "offset_v", "lower": -1.0, "upper": 1.0}],
+        "minrad": {"samples": 4, "iterations": 2},
+    })
+
+
+def spiral_check(growth: float, system: str = "Spiral"):
+    with SerialPool() as pool:
+        return MinRadRun.from_request(spiral(growth, system), log_mode="off").attractor_check(pool)
+
+
+def test_a_slowly_unstable_fixed_point_is_refused_with_its_growth_rate():
+    """x'' = 2 s x' - x grows as exp(s t) (the linearisation's eigenvalues s +- i sqrt(1 - s^2)):
+    at s = 0.05 a 1e-3 push stays within eps = 0.01 for the whole 40 s horizon, so only its
+    growth shows it; the check reports the rate found, within 10 % of s."""
+    check = spiral_check(0.05)
+    assert check.method == "contraction" and not check.stable
+    late = max(p.info["peaks"][-1] for p in check.probes)
+    assert late < 0.01   # the probes never left eps: "recovered within eps" could not see it
+    match = re.search(r"growth factor ([0-9.]+) over 20 s \(([0-9.]+) / s\)", check.problem())
+    assert match and abs(float(match.group(2)) - 0.05) < 0.005, check.problem()
+    with pytest.raises(AttractorError, match="growth factor"):
+        with SerialPool() as pool:
+            MinRadRun.from_request(spiral(0.05), log_mode="off").execute(pool)
+
+
+def test_a_stable_spiral_is_accepted_and_a_system_without_probes_gets_the_recovery_check():
+    assert spiral_check(-0.05).stable and spiral_check(0.0).stable   # decaying; neutral (bounded)
+    fallback = spiral_check(0.05, "SpiralWithoutProbe")
+    assert fallback.method == "recovery" and fallback.stable   # what the earlier check said
+    assert fallback.notes == [RECOVERY_NOTE] and spiral_check(0.05).notes == []

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..model.system import TrialResult
 from .attractors import Attractor
+from .distance import distance
 from .loop import Stepped
 from .recovery import FAILED, NAN, RECOVERED, reason
 
@@ -43,6 +44,9 @@ def probe_stepped(sim: Stepped, attractor: Attractor, marks: np.ndarray, converg
     """Run one probe of a Python-stepped simulator from its disturbed start (distances count
     from step ``converge_from``, the first state after the forcing ended). Returns the code,
     the last step and the peak distance per interval."""
+    ref, angular, phase_free = attractor.target()
+    tracked = np.arange(attractor.dim)
+    m = ref.shape[0]
     peaks = np.zeros(len(marks))
     interval = 0
     for k in range(int(marks[-1]) + 1):
@@ -54,7 +58,7 @@ def probe_stepped(sim: Stepped, attractor: Attractor, marks: np.ndarray, converg
         while k > marks[interval]:
             interval += 1
         if k >= converge_from:
-            d = float(attractor.distance(k, x))
+            d = distance(x, tracked, ref, k % m, angular, phase_free)
             peaks[interval] = max(peaks[interval], d if np.isfinite(d) else np.inf)
         if k < marks[-1]:
             sim.advance(k)

@@ -13,7 +13,8 @@ peak is at most :data:`GROWTH_TOLERANCE` times the early one (a plateau on a nei
 state within eps is not growth), or below :data:`FLOOR` ``* eps`` (round-off). Otherwise the
 run is refused with the growth found, unless ``attractor.stability_check`` is false. A
 system without ``probe`` (an external simulator) gets the earlier check: each probe is an
-ordinary trial that must recover; :attr:`AttractorCheck.method` says which check ran.
+ordinary trial that must recover; :attr:`AttractorCheck.method` says which check ran (and
+the run's log says so when it was the earlier one).
 
 What the system found wrong while settling (an attractor that is not the expected one)
 comes back with every trial result and is collected here, so it reaches the run's result,
@@ -91,6 +92,11 @@ class AttractorCheck:
         return system_warnings([self.origin, *self.probes])
 
     @property
+    def notes(self) -> list[str]:
+        """What the run's log should say about the check itself (the earlier check ran)."""
+        return [RECOVERY_NOTE] if self.method == "recovery" else []
+
+    @property
     def stable(self) -> bool:
         """The origin recovered and no probe showed the settled state is not an attractor."""
         return self.origin.recovered and not self.verdicts()
@@ -152,9 +158,6 @@ def check_attractor(evaluate: Callable, space: DisturbanceSpace, *, radius: floa
                                            else "recovery")
     check = AttractorCheck(results[0] if results else TrialResult.failure("cancelled"), probes, radius, records,
                            len(results), executed, cancelled=cancelled or not results, eps=eps, method=method)
-    if method == "recovery" and probe is not None:
-        for p in probes:  # the run's result and log say which check ran
-            p.info["system_warnings"] = [*p.info.get("system_warnings", ()), RECOVERY_NOTE]
     for i, result in enumerate(results):
         if i and "peaks" in result.info:  # a probe that ran to the horizon but grew did not recover
             result.info["verdict"], result.info["growth"] = probe_verdict(result, eps)

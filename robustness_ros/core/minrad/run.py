@@ -36,7 +36,7 @@ from ..model.options import RequestError
 from ..model.spaces import DisturbanceSpace
 from ..model.trust import LoadPolicy
 from ..systems.registry import check_system, robot_description
-from .attractor_check import check_experiment, probe_times, refuse_unstable
+from .attractor_check import AttractorCheck, check_experiment, probe_times, refuse_unstable
 from .bisection import Adaptive, Bisection
 from .context import OnIteration, OnTrial, RunContext, ShouldStop
 from .critical import Critical
@@ -120,6 +120,15 @@ class MinRadRun:
         return cls(exp.space, settings, factory, experiment=exp, parameters=values,
                    record=settings.log_mode in ("failures", "all"), log=open_log)
 
+    def attractor_check(self, pool: EvaluationPool, should_stop: ShouldStop | None = None) -> AttractorCheck:
+        """The experiment's attractor check through ``pool`` (:mod:`.attractor_check`): the
+        origin on the run's system, the probes on the same system in the workers that hold it."""
+        exp = self.experiment
+        evaluate = functools.partial(pool.evaluate, self.factory, parameters=self.parameters, record=self.record)
+        probe = functools.partial(pool.evaluate, ProbeFactory(self.factory, probe_times(exp.attractor.stability_horizon)),
+                                  parameters=self.parameters)
+        return check_experiment(exp, evaluate, self.settings.seed, should_stop, probe)
+
     def execute(self, pool: EvaluationPool, *sinks, on_trial: OnTrial | None = None,
                 on_iteration: OnIteration | None = None, on_extra: OnTrial | None = None,
                 should_stop: ShouldStop | None = None) -> MinRadResult:
@@ -130,12 +139,8 @@ class MinRadRun:
         s, exp = self.settings, self.experiment
         evaluate = functools.partial(pool.evaluate, self.factory, parameters=self.parameters, record=self.record)
         strategy = STRATEGY_TYPES[s.strategy].from_settings(s)
-        check = None
-        if exp is not None:  # probes run on the run's own system, in the workers that hold it
-            probe = functools.partial(pool.evaluate, ProbeFactory(self.factory, probe_times(exp.attractor.stability_horizon)),
-                                      parameters=self.parameters)
-            check = check_experiment(exp, evaluate, s.seed, context.should_stop, probe)
-        log = self.log(check.warnings + ([check.problem()] if check.problem() else [])) if self.log else None
+        check = self.attractor_check(pool, context.should_stop) if exp is not None else None
+        log = self.log(check.warnings + check.notes + ([check.problem()] if check.problem() else [])) if self.log else None
         with log if log is not None else contextlib.nullcontext():
             if log is not None:
                 self.log_path = str(log.path) if log.path else None

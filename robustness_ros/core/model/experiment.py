@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from .design import design_warnings, explicit_settings, follow_default, resolve_design
 from .minrad_settings import LOG_MODES, SETTINGS, MinRadSettings, settings_from_file
 from .options import ExperimentError, RequestError, read_field, reject_unknown
 from .share import config_dirs
@@ -122,19 +123,26 @@ class Experiment:
     log: LogConfig
     raw: dict
     source: str = ""
+    explicit: dict = field(default_factory=dict)  # design parameter -> the differing setting that fixes it (.design)
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.raw, sort_keys=False)
 
     def design(self, parameters: Mapping[str, float] | None = None) -> dict[str, float]:
-        """Every design parameter: the defaults with ``parameters`` (physical units) applied;
-        unknown names and values out of bounds are a :class:`RequestError` naming ``parameters``."""
+        """Every design parameter: the defaults, a ``system.settings`` value that differs from
+        its default (:mod:`.design`), then ``parameters`` (physical units); unknown names, values
+        out of bounds and values that contradict such a setting are a :class:`RequestError`
+        naming ``parameters``."""
         try:
-            return self.parameters.resolve(dict(parameters or {}))
-        except SpaceError as exc:
-            raise RequestError("parameters", str(exc)) from None
+            given = dict(parameters or {})
         except (TypeError, ValueError) as exc:
             raise RequestError("parameters", f"expected a name -> number mapping, got {parameters!r} ({exc})") from None
+        return resolve_design(self.parameters, self.explicit, given)
+
+    @property
+    def design_warnings(self) -> list[str]:
+        """Explicit settings of design parameters outside their bounds (measured as given)."""
+        return design_warnings(self.parameters, self.explicit)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Experiment:
         """A new experiment with dotted-path overrides applied and validated."""
@@ -312,15 +320,18 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
         log=log,
         raw=copy.deepcopy(doc),
         source=source,
+        explicit=explicit_settings(system.settings, pspace),
     )
 
 
 def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
     """Apply dotted-path overrides (``minrad.samples``, ``system.settings.length``) to a copy
     of ``doc``. Disturbance and parameter entries are addressed by name:
-    ``parameters.damping.default=0.4``. Values given as strings are parsed as YAML scalars
+    ``parameters.damping.default=0.4`` (a setting that mirrored the old default follows it:
+    :mod:`.design`). Values given as strings are parsed as YAML scalars
     (``on``/``off``/``yes``/``no`` stay strings)."""
     doc = copy.deepcopy(dict(doc))
+    settings_given = {k.split(".")[2] for k in overrides if k.startswith("system.settings.") and k.count(".") == 2}
     for key, value in overrides.items():
         if isinstance(value, str):
             try:
@@ -350,7 +361,10 @@ def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
                 raise ExperimentError(f"override {key!r}: {where} is a value, not a section")
         if not isinstance(node, dict):
             raise ExperimentError(f"override {key!r}: cannot set a field of a list")
+        old = node.get(parts[-1])
         node[parts[-1]] = value
+        if len(parts) == 3 and parts[0] == "parameters" and parts[2] == "default":
+            follow_default(doc, parts[1], old, value, settings_given)
     return doc
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..minrad.run import request_experiment
+from ..model.design import refuse_optimisation
 from ..model.experiment import Experiment, parse_experiment
 from ..model.minrad_settings import MinRadSettings
 from ..model.options import RequestError
@@ -123,6 +124,7 @@ def resolve_optimize(
     dim = exp.parameters.dim
     if dim == 0:
         raise RequestError("experiment", f"{exp.name} has no design parameters (its parameters section is empty)")
+    refuse_optimisation(exp.explicit)
     cfg = exp.optimize
     method = method or cfg.method
     if method not in METHODS:

@@ -113,6 +113,7 @@ class SettledSystem:
         try:
             self.apply_parameters({**{k: self.settings[k] for k in self.tunable}, **values})
             self.settle()
+            self.warnings += self.experiment.design_warnings
         except Exception:
             self.parameters = {}  # a design that cannot settle must not look applied: the next call applies again
             raise

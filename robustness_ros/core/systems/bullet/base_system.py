@@ -44,7 +44,7 @@ class BulletSystem(SettledSystem):
         except Exception:
             self.world.close()
             raise
-        self.set_parameters(experiment.parameters.defaults())
+        self.set_parameters(experiment.design())
 
     # ---- System protocol ------------------------------------------------------------
 

@@ -34,7 +34,7 @@ from ...dynamics.probes import probe_marks, probe_result
 from ...dynamics.recovery import FAILED, RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
 from ...model.options import Option, read_options
-from ...model.spaces import SpaceError
+from ...model.options import RequestError
 from ...model.system import Trajectory, TrialResult
 from .compiled import Kernels, kernels_for
 
@@ -110,7 +110,7 @@ class OdeSystem:
         self._settled_for: dict | None = None
         self._kernels: Kernels | None = None
         if settle:
-            self.set_parameters(experiment.parameters.defaults())
+            self.set_parameters(experiment.design())
 
     # ------------------------------------------------------------------ declarations
 
@@ -201,9 +201,9 @@ class OdeSystem:
     def set_parameters(self, values: Mapping[str, float]) -> None:
         """Apply design parameters (physical units) and re-settle onto the attractor."""
         try:
-            resolved = self.experiment.parameters.resolve(values)
-        except SpaceError as exc:
-            raise ExperimentError(f"parameters: {exc}") from None
+            resolved = self.experiment.design(values)
+        except RequestError as exc:
+            raise ExperimentError(str(exc)) from None
         if self._settled_for == resolved and self.attractor is not None:
             return
         self._settled_for = None  # until it settles: a design that cannot settle must not look applied
@@ -211,6 +211,7 @@ class OdeSystem:
         self.apply_values()
         self.p = np.ascontiguousarray(self.pack(), dtype=np.float64)
         self.settle()
+        self.warnings += self.experiment.design_warnings
         self._settled_for = resolved
 
     def run_trial(self, disturbance: np.ndarray, record: bool = False) -> TrialResult:
