@@ -18,9 +18,9 @@ from robustness_ros.core.minrad.attractor_check import RECOVERY_NOTE, AttractorE
 from robustness_ros.core.minrad.run import MinRadRun
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment, parse_experiment
 from robustness_ros.core.model.options import RequestError
-from robustness_ros.core.optimize.settings import resolve_optimize
 from robustness_ros.core.optimize.evaluate import CandidateResult, score
 from robustness_ros.core.optimize.run import optimize_experiment
+from robustness_ros.core.optimize.settings import resolve_optimize
 
 # the pendulum balanced upright: an equilibrium (zero disturbance stays), not an attractor
 UPRIGHT = {"system.settings.initial_angle": math.pi, "attractor.expected": None, "failure.max_angle": 20.0}
@@ -161,6 +161,7 @@ def test_the_upright_cloth_is_accepted_where_the_drive_holds_it(drive):
     assert fell == float("inf") and late < 0.002, (fell, late)
     check = cloth_check(drive)
     assert check.stable and check.method == "contraction", check.problem()
+    assert any("drive_vertical = 0.007" in w and "measured as given" in w for w in check.warnings) == (drive < 0.008)
 
 
 def test_the_shipped_cloth_is_an_attractor_and_minrad_runs_on_it():

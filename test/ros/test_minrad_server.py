@@ -134,6 +134,25 @@ def test_a_wrong_attractor_reaches_the_action_result(client, tmp_path):
     assert "not the expected one" in warning and warning in list(result.warnings)
 
 
+def test_a_goal_design_value_against_an_explicit_setting_is_rejected_naming_both(client, tmp_path):
+    """A file whose system.settings.damping differs from parameters.damping.default fixes
+    damping (core/model/design.py); a goal asking for another damping gets one error."""
+    import yaml
+
+    from robustness_ros.core.model.experiment import load_experiment
+
+    doc = load_experiment(EXPERIMENT).raw
+    doc["system"]["settings"]["damping"] = 2.0
+    path = tmp_path / "explicit_damping.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    goal = MinRad.Goal(experiment=str(path), parameter_names=["damping"], parameter_values=[1.0], log_mode="off")
+    _, result_future = send(client, goal)
+    response = wait_future(result_future, 30.0)
+    assert not response.result.success and response.result.simulations == 0
+    assert "parameters: damping = 1.0 conflicts with system.settings.damping = 2" in response.result.message
+    assert "parameters.damping" in response.result.message
+
+
 @pytest.mark.parametrize("goal, field", [
     (MinRad.Goal(experiment="no_such_experiment"), "goal.experiment"),
     (MinRad.Goal(experiment=EXPERIMENT, samples=0), "goal.samples"),

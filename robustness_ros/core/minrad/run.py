@@ -26,8 +26,8 @@ import functools
 from collections.abc import Callable, Mapping
 
 from ..evaluation import CallableSystemFactory, ExperimentSystemFactory, make_pool
-from ..evaluation.factories import ProbeFactory
 from ..evaluation.contract import EvaluationPool
+from ..evaluation.factories import ProbeFactory
 from ..logs.run_info import make_run_info
 from ..logs.writer import RunLog
 from ..model.experiment import Experiment, ExperimentError, load_experiment

@@ -33,8 +33,7 @@ from ...dynamics.attractors import Attractor, check_expected, find_limit_cycle
 from ...dynamics.probes import probe_marks, probe_result
 from ...dynamics.recovery import FAILED, RECOVERED, RecoveryRule, reason
 from ...model.experiment import Experiment, ExperimentError
-from ...model.options import Option, read_options
-from ...model.options import RequestError
+from ...model.options import Option, RequestError, read_options
 from ...model.system import Trajectory, TrialResult
 from .compiled import Kernels, kernels_for
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ...dynamics.fixed_point import polished, quiet_steps
 from ...dynamics.distance import distance
+from ...dynamics.fixed_point import polished, quiet_steps
 from ...dynamics.recovery import FAILED, NAN, RECOVERED, UNDECIDED, decide
 from .views import keep_alive, row, view
 
