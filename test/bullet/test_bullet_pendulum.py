@@ -133,3 +133,25 @@ def test_the_twin_experiments_differ_only_in_the_simulator():
         doc["minrad"].pop("workers")
         doc["log"].pop("decimation")         # counts steps of each twin's own dt
     assert bullet == ode
+
+
+def bullet_check(overrides):
+    from robustness_ros.core.minrad.run import MinRadRun
+
+    experiment = load_experiment("bullet_pendulum", {"attractor.stability_horizon": 20.0, **overrides})
+    with SerialPool() as pool:
+        return MinRadRun.from_request(experiment, log_mode="off").attractor_check(pool)
+
+
+def test_the_attractor_check_probes_a_pybullet_system_by_contraction():
+    """Hanging, a push decays with the envelope exp(-c t / (2 m l^2)) (c = 1: 0.5 / s), so the
+    peak over (15, 20] s is about exp(-5) of the peak over (5, 10] s; balanced upright, it
+    grows at sqrt(g / l) and the pendulum falls over: refused."""
+    hanging = bullet_check({})
+    assert hanging.method == "contraction" and hanging.stable, hanging.problem()
+    ratios = [p.info["peaks"][3] / p.info["peaks"][1] for p in hanging.probes]
+    assert all(np.exp(-5.0) / 2 < r < np.exp(-5.0) * 2 for r in ratios), ratios
+    upright = bullet_check({"system.settings.initial_angle": float(np.pi), "attractor.expected": None,
+                            "failure.max_angle": 20.0})
+    assert upright.method == "contraction" and not upright.stable
+    assert "not an attractor" in upright.problem()

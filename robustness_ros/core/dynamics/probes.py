@@ -41,9 +41,10 @@ def probe_result(code: int, steps: int, peaks, marks: np.ndarray, dt: float, rea
 
 def probe_stepped(sim: Stepped, attractor: Attractor, marks: np.ndarray, converge_from: int = 0
                   ) -> tuple[int, int, np.ndarray]:
-    """Run one probe of a Python-stepped simulator from its disturbed start (distances count
-    from step ``converge_from``, the first state after the forcing ended). Returns the code,
-    the last step and the peak distance per interval."""
+    """Run one probe of a Python-stepped simulator from its disturbed start to step
+    ``marks[-1]`` (distances count from step ``converge_from``, the first state after the
+    forcing ended: a caller shifts ``marks`` by it). Returns the code, the last step and the
+    peak distance per interval."""
     ref, angular, phase_free = attractor.target()
     tracked = np.arange(attractor.dim)
     m = ref.shape[0]

@@ -76,15 +76,17 @@ class BulletSystem(SettledSystem):
 
     def probe(self, disturbances: np.ndarray, times) -> list[TrialResult]:
         """Probe trials (:mod:`~robustness_ros.core.dynamics.probes`) of ``disturbances``
-        ``(n, d)`` up to ``times[-1]`` s: the peak distance to the recovery target per interval."""
+        ``(n, d)``: the peak distance to the recovery target per interval, ``times`` counted
+        from the end of the disturbance's forcing (from its start when it has none)."""
         marks = probe_marks(times, self.dt)
         target, _ = self.recovery()
         out = []
         for disturbance in np.atleast_2d(np.asarray(disturbances, dtype=float)):
             wall0 = time.perf_counter()
             plan = self._disturbed_start(disturbance)
-            code, steps, peaks = probe_stepped(_Trial(self, plan), target, marks, plan.forcing_steps)
-            out.append(probe_result(code, steps, peaks, marks, self.dt, self.reasons, time.perf_counter() - wall0))
+            after = marks + plan.forcing_steps
+            code, steps, peaks = probe_stepped(_Trial(self, plan), target, after, plan.forcing_steps)
+            out.append(probe_result(code, steps, peaks, after, self.dt, self.reasons, time.perf_counter() - wall0))
         return out
 
     def _disturbed_start(self, disturbance) -> Disturbance:
