@@ -108,5 +108,5 @@ def test_plot_robot_draws_a_real_laikago_trial_from_its_tf(tmp_path, capsys):
     with SerialPool() as pool:  # an ODE system draws no robot: its log has no link frames
         ode = MinRadRun.from_request("pendulum", samples=2, iterations=1, seed=0,
                                      log_directory=str(tmp_path / "ode")).execute(pool)
-    assert run(["plot", ode.log_path, "--trial", "1", "--robot", "--out", str(tmp_path / "x.png")]) == 2
+    assert run(["plot", ode.log_path, "--trial", "0", "--robot", "--out", str(tmp_path / "x.png")]) == 2
     assert "has no link frames (/tf)" in capsys.readouterr().err
