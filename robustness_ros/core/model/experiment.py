@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from .design import design_warnings, explicit_settings, follow_default, resolve_design
 from .minrad_settings import LOG_MODES, SETTINGS, MinRadSettings, settings_from_file
 from .options import ExperimentError, RequestError, read_field, reject_unknown
 from .share import config_dirs
@@ -78,7 +79,8 @@ class AttractorConfig:
     expected_tolerance: float = 0.1
     stability_check: bool = True      # refuse a run whose settled state is not an attractor
     stability_radius: float = 1e-3    # normalised radius of the check's disturbances
-    stability_samples: int = 8        # how many (directions), each must recover
+    stability_samples: int = 8        # how many (directions), none may grow
+    stability_horizon: float = 60.0   # s, how long the check's probes run (a file without it: 2 * system.t_max)
     phases: tuple[float, ...] = (0.0,)  # limit cycle: phases (fractions of the period) disturbed; a
                                         # disturbance recovers only if it does at every one of them
 
@@ -121,19 +123,26 @@ class Experiment:
     log: LogConfig
     raw: dict
     source: str = ""
+    explicit: dict = field(default_factory=dict)  # design parameter -> the differing setting that fixes it (.design)
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.raw, sort_keys=False)
 
     def design(self, parameters: Mapping[str, float] | None = None) -> dict[str, float]:
-        """Every design parameter: the defaults with ``parameters`` (physical units) applied;
-        unknown names and values out of bounds are a :class:`RequestError` naming ``parameters``."""
+        """Every design parameter: the defaults, a ``system.settings`` value that differs from
+        its default (:mod:`.design`), then ``parameters`` (physical units); unknown names, values
+        out of bounds and values that contradict such a setting are a :class:`RequestError`
+        naming ``parameters``."""
         try:
-            return self.parameters.resolve(dict(parameters or {}))
-        except SpaceError as exc:
-            raise RequestError("parameters", str(exc)) from None
+            given = dict(parameters or {})
         except (TypeError, ValueError) as exc:
             raise RequestError("parameters", f"expected a name -> number mapping, got {parameters!r} ({exc})") from None
+        return resolve_design(self.parameters, self.explicit, given)
+
+    @property
+    def design_warnings(self) -> list[str]:
+        """Explicit settings of design parameters outside their bounds (measured as given)."""
+        return design_warnings(self.parameters, self.explicit)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Experiment:
         """A new experiment with dotted-path overrides applied and validated."""
@@ -153,7 +162,7 @@ def _parse_system(doc) -> SystemConfig:
     )
 
 
-def _parse_attractor(doc, dt: float) -> AttractorConfig:
+def _parse_attractor(doc, dt: float, t_max: float) -> AttractorConfig:
     doc = read_field({"attractor": doc}, "attractor", "", dict, {})
     reject_unknown(doc, set(AttractorConfig.__dataclass_fields__), "attractor")
     kind = read_field(doc, "type", "attractor", str, "fixed_point")
@@ -188,8 +197,19 @@ def _parse_attractor(doc, dt: float) -> AttractorConfig:
         stability_check=read_field(doc, "stability_check", "attractor", bool, True),
         stability_radius=read_field(doc, "stability_radius", "attractor", float, 1e-3, positive=True),
         stability_samples=read_field(doc, "stability_samples", "attractor", int, 8, positive=True),
+        stability_horizon=_stability_horizon(doc, dt, t_max),
         phases=phases,
     )
+
+
+def _stability_horizon(doc: dict, dt: float, t_max: float) -> float:
+    """``attractor.stability_horizon``: seconds the check's probes run, default 2 * ``system.t_max``;
+    at least 8 steps (its quarters are whole steps apart)."""
+    horizon = read_field(doc, "stability_horizon", "attractor", float, None, positive=True)
+    horizon = 2.0 * t_max if horizon is None else horizon
+    if horizon < 8 * dt:
+        raise ExperimentError(f"attractor.stability_horizon: {horizon} s is shorter than 8 steps of system.dt = {dt} s")
+    return horizon
 
 
 def _parse_phases(items: list, kind: str) -> tuple[float, ...]:
@@ -261,7 +281,7 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
                       "parameters", "minrad", "optimize", "log"}, "")
     name = read_field(doc, "name", "", str)
     system = _parse_system(doc.get("system"))
-    attractor = _parse_attractor(doc.get("attractor"), system.dt)
+    attractor = _parse_attractor(doc.get("attractor"), system.dt, system.t_max)
     if attractor.window < system.dt:
         raise ExperimentError(f"attractor.window: {attractor.window} s is shorter than system.dt = {system.dt} s")
     dims = _parse_dimensions(doc.get("disturbances"), "disturbances", _make_dimension)
@@ -300,15 +320,18 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
         log=log,
         raw=copy.deepcopy(doc),
         source=source,
+        explicit=explicit_settings(system.settings, pspace),
     )
 
 
 def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
     """Apply dotted-path overrides (``minrad.samples``, ``system.settings.length``) to a copy
     of ``doc``. Disturbance and parameter entries are addressed by name:
-    ``parameters.damping.default=0.4``. Values given as strings are parsed as YAML scalars
+    ``parameters.damping.default=0.4`` (a setting that mirrored the old default follows it:
+    :mod:`.design`). Values given as strings are parsed as YAML scalars
     (``on``/``off``/``yes``/``no`` stay strings)."""
     doc = copy.deepcopy(dict(doc))
+    settings_given = {k.split(".")[2] for k in overrides if k.startswith("system.settings.") and k.count(".") == 2}
     for key, value in overrides.items():
         if isinstance(value, str):
             try:
@@ -338,7 +361,10 @@ def apply_overrides(doc: Mapping, overrides: Mapping[str, Any]) -> dict:
                 raise ExperimentError(f"override {key!r}: {where} is a value, not a section")
         if not isinstance(node, dict):
             raise ExperimentError(f"override {key!r}: cannot set a field of a list")
+        old = node.get(parts[-1])
         node[parts[-1]] = value
+        if len(parts) == 3 and parts[0] == "parameters" and parts[2] == "default":
+            follow_default(doc, parts[1], old, value, settings_given)
     return doc
 
 
