@@ -4,7 +4,6 @@ attractor check, a small push recovers and a large one tips, the frictionless mo
 truth, the same file on both engines, and the MuJoCo twins. On MuJoCo where the engine does not
 matter (the speed); the A1 on pybullet too."""
 
-import functools
 import math
 
 import numpy as np
@@ -26,15 +25,14 @@ def robot(request):
 
 
 def passes_attractor_check(system) -> bool:
+    """The run's own attractor check (the origin, then contraction probes) at the defaults."""
     from robustness_ros.core.evaluation import SerialPool
-    from robustness_ros.core.evaluation.factories import ExperimentSystemFactory
-    from robustness_ros.core.minrad.attractor_check import check_experiment
+    from robustness_ros.core.minrad.run import MinRadRun
 
     exp = system.experiment
     with SerialPool() as pool:
-        check = check_experiment(exp, functools.partial(pool.evaluate, ExperimentSystemFactory.from_experiment(exp),
-                                                        parameters=exp.parameters.defaults()), seed=0)
-    return check.stable and len(check.probes) == exp.attractor.stability_samples
+        check = MinRadRun.from_request(exp, log_mode="off").attractor_check(pool)
+    return check.stable and not check.problem() and len(check.probes) == exp.attractor.stability_samples
 
 
 def test_settles_standing_and_passes_the_attractor_check(robot):
