@@ -212,7 +212,8 @@ def replay_log(tmp_path_factory):
     with SerialPool() as pool:
         run.execute(pool)
     with open_log(run.log_path) as log:
-        trial = max(log.trajectory_steps(), key=lambda k: log.trial(k).sim_duration)
+        recorded = [k for k in log.trajectory_steps() if log.trial(k).phase != "attractor"]  # probes record none
+        trial = max(recorded, key=lambda k: log.trial(k).sim_duration)
         duration = log.trial(trial).sim_duration
     return run.log_path, trial, duration
 
