@@ -7,10 +7,12 @@ runs *probes* from a tiny sphere around the settled state (``attractor.stability
 normalised, ``attractor.stability_samples`` directions) with no recovery rule, for
 ``attractor.stability_horizon`` seconds (default twice ``system.t_max``), and asks how
 their distance to the attractor evolves (:mod:`~..dynamics.probes`): the peak distance over
-``(H/4, H/2]`` and over ``(3H/4, H]``. The settled state is an attractor when every probe
-ran to ``H`` without a failure, ended within ``attractor.eps``, and did not grow: its late
-peak is at most :data:`GROWTH_TOLERANCE` times the early one (a plateau on a neighbouring
-state within eps is not growth), or below :data:`FLOOR` ``* eps`` (round-off). Otherwise the
+``(0, H/2]`` (the early peak) and over ``(3H/4, H]`` (the late one). The settled state is an
+attractor when every probe ran to ``H`` without a failure, ended within ``attractor.eps``,
+and did not grow past its response to the kick: its late peak is at most
+:data:`GROWTH_TOLERANCE` times the early one (a plateau on a neighbouring state within eps,
+such as a legged robot resting a fraction of a millimetre from where it settled, is not
+growth), or below :data:`FLOOR` ``* eps`` (round-off). Otherwise the
 run is refused with the growth found, unless ``attractor.stability_check`` is false. A
 system without ``probe`` (an external simulator) gets the earlier check: each probe is an
 ordinary trial that must recover; :attr:`AttractorCheck.method` says which check ran (and
@@ -58,9 +60,13 @@ def probe_verdict(result: TrialResult, eps: float) -> tuple[str, float]:
     if not result.recovered:
         return f"{result.reason or 'failed'} at t = {result.sim_duration:.3g} s", math.inf
     peaks, times = result.info["peaks"], result.info["probe_times"]
-    early, late = peaks[1], peaks[3]
+    # the early peak is the larger of the first two quarters: a stable system's largest excursion
+    # is its response to the kick, a weakly unstable one grows past it
+    first = peaks[0] >= peaks[1]
+    early, late = max(peaks[0], peaks[1]), peaks[3]
     growth = late / early if early > 0 else (math.inf if late > 0 else 1.0)
-    early_at, late_at = f"t in ({times[0]:g}, {times[1]:g}] s", f"t in ({times[2]:g}, {times[3]:g}] s"
+    early_at = f"t in (0, {times[0]:g}] s" if first else f"t in ({times[0]:g}, {times[1]:g}] s"
+    late_at = f"t in ({times[2]:g}, {times[3]:g}] s"
     if not late <= eps:
         return (f"distance {early:.3g} at {early_at} and {late:.3g} at {late_at}, beyond attractor.eps = {eps:g}",
                 math.inf)
