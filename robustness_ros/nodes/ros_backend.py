@@ -7,7 +7,7 @@ stop rule, ``trial_timeout``, retries, cancel), this module only moves trials ov
 thread reported. A simulator that dies (its process exits, its service leaves the graph) or
 stops answering (``trial_timeout``: retried once elsewhere, ``Backend.retry_timeouts``) loses
 its trial to another simulator. A running simulator is looked up in the graph by its name
-(namespace or node name, :func:`.simulators.resolve_evaluate`); one that is not there after
+(namespace or node name, :func:`.simulators.find_evaluate`); one that is not there after
 :data:`NAMED_DISCOVERY` s while other Evaluate services are is set aside at once, naming
 those; while none is, and while a spawned one starts, a line every :data:`PROGRESS_EVERY` s
 says what is awaited, until ``startup_timeout``. Where the simulators come from (spawned
@@ -37,7 +37,7 @@ from ..core.evaluation.contract import PoolError, check_trial_timeout
 from ..core.evaluation.dispatcher import DispatchedPool
 from ..core.evaluation.trials import Task
 from ..core.model.system import TrialResult
-from .simulators import close_stdin, describe_services, evaluate_services, resolve_evaluate, service_name
+from .simulators import close_stdin, describe_services, evaluate_services, find_evaluate, service_name
 
 MONITOR_PERIOD = 0.05   # s between checks of the simulators' processes and services
 STARTUP_DEATHS = 3      # spawned simulators dying before they answer, in a row, that break the pool
@@ -287,14 +287,14 @@ class RosBackend(Backend):
     def _look_up(self, sim: _Sim) -> None:
         """Find a running simulator's Evaluate service by its name; set it aside when it is not
         there but others are (a wrong name), or after ``startup_timeout``."""
-        service = resolve_evaluate(self._node, sim.name)
+        services = evaluate_services(self._node)  # one look: the decision below and its message agree
+        service = find_evaluate(services, sim.name)
         if service is not None:
             sim.client = self._node.create_client(Evaluate, service)
             if service != service_name(sim.name):
                 self._node.get_logger().info(f"simulator {sim.name}: its Evaluate service is {service}")
             return
         waited = time.monotonic() - sim.since
-        services = evaluate_services(self._node)
         what = (f"not in the graph (no service {service_name(sim.name)}, no node {sim.name} offering "
                 f"Evaluate); {describe_services(services)}")
         if (services and waited > NAMED_DISCOVERY) or waited > self.startup_timeout:

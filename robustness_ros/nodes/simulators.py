@@ -1,5 +1,5 @@
 """Where a ros-backend pool's simulators come from: running nodes named by their namespace or
-their node name (:class:`ExternalSimulators`, found in the graph by :func:`resolve_evaluate`)
+their node name (:class:`ExternalSimulators`, found in the graph by :func:`find_evaluate`)
 or ``simulator_node`` processes spawned for one goal (:class:`SpawnedSimulators`; each exits
 when our end of its stdin closes, so none outlives a killed server), and which of them a goal
 gets (:func:`goal_simulators`).
@@ -49,10 +49,9 @@ def evaluate_services(node) -> dict[str, list[str]]:
     return services  # (not get_service_names_and_types(): it lists the services clients wait for too)
 
 
-def resolve_evaluate(node, simulator: str) -> str | None:
-    """The Evaluate service of the simulator named ``simulator`` (a namespace or a node's full
-    name, see the module docstring) in ``node``'s graph now; None when there is none (yet)."""
-    services = evaluate_services(node)
+def find_evaluate(services: dict[str, list[str]], simulator: str) -> str | None:
+    """The Evaluate service of ``simulator`` among ``services`` (one look at the graph, from
+    :func:`evaluate_services`); None when it is not among them."""
     by_namespace = service_name(simulator)
     if by_namespace in services:
         return by_namespace

@@ -51,6 +51,16 @@ class LiveProbe:
     def frames_of(self, trial_id: int) -> list[JointState]:
         return [m for m in self.joint_states if m.header.frame_id == f"trial_{trial_id}"]
 
+    def passes_of(self, trial_id: int) -> list[list[float]]:
+        """The stamps of the trial's frames, split into passes (a pause of more than 0.5 s between two)."""
+        stamps = sorted(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in self.frames_of(trial_id))
+        passes = [stamps[:1]] if stamps else []
+        for previous, stamp in zip(stamps, stamps[1:]):
+            if stamp - previous > 0.5:
+                passes.append([])
+            passes[-1].append(stamp)
+        return passes
+
     def close(self):
         self.spinner.stop()
         self.node.destroy_node()
@@ -100,9 +110,10 @@ def test_a_goals_trials_appear_on_the_live_topics_and_the_critical_one_loops(ros
             assert not looped.recovered and list(looped.physical) == pytest.approx(disturbance)
             # live_speed 20: a pass (passes are a second apart) takes a twentieth of the trial's
             # simulated time by its frames' stamps; a wide bound still tells it from real time
-            stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in probe.frames_of(critical)]
-            starts = [0] + [i for i in range(1, len(stamps)) if stamps[i] - stamps[i - 1] > 0.5]
-            one_pass = stamps[starts[-2]:starts[-1]]
+            # (the trial messages may arrive before the frames of their pass: wait for the frames of
+            # two passes, so the one before the last is whole)
+            assert wait_for(lambda: len(probe.passes_of(critical)) >= 3, 60.0), probe.passes_of(critical)
+            one_pass = probe.passes_of(critical)[-2]
             assert len(one_pass) > 5 and one_pass[-1] - one_pass[0] < 0.3 * looped.sim_duration, one_pass
             assert call(probe.replay, SetBool.Request(data=False), 30.0).success
 
