@@ -39,7 +39,8 @@ def measure(spec: str, directory: str, workers: int) -> dict:
         trials = len(log.trials)
     return {"experiment": name, "dt": experiment.system.dt, "decimation": experiment.log.decimation,
             "hz": 1.0 / (experiment.system.dt * experiment.log.decimation), "trials": trials, "simulated": simulated,
-            "steps": steps, "mb": size / 1e6, "kb_per_s": size / 1e3 / simulated, "wall": wall}
+            "steps": steps, "mb": size / 1e6, "kb_per_s": size / 1e3 / simulated if simulated else float("nan"),  # (analytic: none simulated)
+            "wall": wall}
 
 
 def main() -> None:

@@ -55,7 +55,7 @@ class LiveProbe:
         """The stamps of the trial's frames, split into passes (a pause of more than 0.5 s between two)."""
         stamps = sorted(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in self.frames_of(trial_id))
         passes = [stamps[:1]] if stamps else []
-        for previous, stamp in zip(stamps, stamps[1:]):
+        for previous, stamp in zip(stamps, stamps[1:], strict=False):
             if stamp - previous > 0.5:
                 passes.append([])
             passes[-1].append(stamp)
