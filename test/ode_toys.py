@@ -127,3 +127,28 @@ class SpiralWithoutProbe(Spiral):
     """:class:`Spiral` as a system that cannot run probe trials (e.g. an external simulator)."""
 
     probe = None
+
+
+@njit
+def creeping_spiral_rhs(t, y, p, out):
+    """The spiral, and z' = c + l z: a coordinate that creeps at rate c (l = 0) whatever is done."""
+    spiral_rhs(t, y, p, out)
+    out[2] = p[3] + p[4] * y[2]
+
+
+class CreepingSpiral(Spiral):
+    """:class:`Spiral` with a third state z' = c + l z (``creep`` c, ``drift_rate`` l): with
+    l = 0 the settled state creeps at c (slow enough to settle on: |c| < eps), undisturbed or
+    not, and a disturbance of x or v leaves z alone, so the spiral's growth decides stability;
+    the creep is the same for every trajectory (a legged robot on pybullet creeps like this:
+    docs/core.md). With l > 0 the settled state itself drifts away as exp(l t): unstable."""
+
+    type_name = "creeping_spiral"
+    settings_spec = {**Spiral.settings_spec, "creep": Option(1e-4), "drift_rate": Option(0.0)}
+    state_names = ["x", "v", "z"]
+    position_names = ["x", "z"]
+    velocity_names = None
+    rhs = staticmethod(creeping_spiral_rhs)
+
+    def pack(self):
+        return np.append(super().pack(), [self.values["creep"], self.values["drift_rate"]])

@@ -204,10 +204,10 @@ def test_an_explicit_setting_of_a_design_parameter_is_measured_and_a_conflict_is
 # ---------------------------------------------------------------- a slow instability (test/ode_toys.py: Spiral)
 
 
-def spiral(growth: float, system: str = "Spiral"):
+def spiral(growth: float, system: str = "Spiral", **settings):
     return parse_experiment({
         "name": "spiral",
-        "system": {"type": f"test.ode_toys:{system}", "dt": 0.01, "t_max": 20.0, "settings": {"growth": growth}},
+        "system": {"type": f"test.ode_toys:{system}", "dt": 0.01, "t_max": 20.0, "settings": {"growth": growth, **settings}},
         "attractor": {"eps": 0.01, "window": 1.0, "settle_time": 5.0},
         "disturbances": [{"name": "x", "kind": "offset_x", "lower": -1.0, "upper": 1.0},
                          {"name": "v", "kind": "offset_v", "lower": -1.0, "upper": 1.0}],
@@ -215,9 +215,9 @@ def spiral(growth: float, system: str = "Spiral"):
     })
 
 
-def spiral_check(growth: float, system: str = "Spiral"):
+def spiral_check(growth: float, system: str = "Spiral", **settings):
     with SerialPool() as pool:
-        return MinRadRun.from_request(spiral(growth, system), log_mode="off").attractor_check(pool)
+        return MinRadRun.from_request(spiral(growth, system, **settings), log_mode="off").attractor_check(pool)
 
 
 def test_a_slowly_unstable_fixed_point_is_refused_with_its_growth_rate():
@@ -240,3 +240,24 @@ def test_a_stable_spiral_is_accepted_and_a_system_without_probes_gets_the_recove
     fallback = spiral_check(0.05, "SpiralWithoutProbe")
     assert fallback.method == "recovery" and fallback.stable   # what the earlier check said
     assert fallback.notes == [RECOVERY_NOTE] and spiral_check(0.05).notes == []
+
+
+def test_a_creep_every_trajectory_shares_is_not_growth_and_an_instability_under_it_still_is():
+    """CreepingSpiral: z creeps at 1e-4 / s whatever is done (as a settled A1 on pybullet pitches
+    at 4e-6 rad / s: docs/core.md). The stable spiral's probes then rise 1.2e-3 -> 2.3e-3 over
+    20 s, which read alone is growth (x 2 > 1.1: the rule before refused it); the undisturbed run
+    rises just as much, and the probes' excess over it does not grow: accepted. The unstable
+    spiral under the same creep still grows past it, and a settled state that itself drifts away
+    exponentially (z' = 1e-4 + 0.03 z) is no creep to discount: both refused."""
+    from robustness_ros.core.minrad.attractor_check import probe_verdict
+
+    stable = spiral_check(-0.05, "CreepingSpiral")
+    assert stable.stable and stable.method == "contraction", stable.problem()
+    assert stable.drift is not None and stable.simulations == 10 and stable.records[-1].radius == 0.0
+    alone = [probe_verdict(p, 0.01)[0] for p in stable.probes]    # the probes judged without the drift
+    assert all("grew from" in why for why in alone), alone
+    unstable = spiral_check(0.05, "CreepingSpiral")
+    assert not unstable.stable and "beyond the undisturbed run's own grew" in unstable.problem()
+    assert max(p.info["peaks"][-1] for p in unstable.probes) < 0.01   # within eps: only its growth shows it
+    drifting = spiral_check(-0.05, "CreepingSpiral", drift_rate=0.03)
+    assert not drifting.stable and "distance grew from" in drifting.problem()

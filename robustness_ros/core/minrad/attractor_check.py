@@ -54,27 +54,54 @@ def probe_times(horizon: float) -> tuple[float, ...]:
     return tuple(horizon * k / 4 for k in (1, 2, 3, 4))
 
 
-def probe_verdict(result: TrialResult, eps: float) -> tuple[str, float]:
+def probe_verdict(result: TrialResult, eps: float, drift: TrialResult | None = None) -> tuple[str, float]:
     """Why one probe shows the settled state is not an attractor ('' when it does not) and
-    its growth factor (late peak / early peak; inf for a failure)."""
+    its growth factor (late peak / early peak; inf for a failure). ``drift``: the undisturbed
+    system probed over the same horizon; its peaks are the settled state's own creep, and only
+    the probe's excess over them counts as growth (the probe must still end within ``eps``)."""
     if not result.recovered:
         return f"{result.reason or 'failed'} at t = {result.sim_duration:.3g} s", math.inf
     peaks, times = result.info["peaks"], result.info["probe_times"]
+    if not peaks[3] <= eps:
+        early = max(peaks[0], peaks[1])
+        return (f"distance {early:.3g} at {interval(times, peaks[0] >= peaks[1])} and {peaks[3]:.3g} at "
+                f"t in ({times[2]:g}, {times[3]:g}] s, beyond attractor.eps = {eps:g}"), math.inf
+    if drift is not None:   # peak minus peak is at most the peak distance between the two runs
+        peaks = [max(p - o, 0.0) for p, o in zip(peaks, drift.info["peaks"], strict=True)]
     # the early peak is the larger of the first two quarters: a stable system's largest excursion
     # is its response to the kick, a weakly unstable one grows past it
     first = peaks[0] >= peaks[1]
     early, late = max(peaks[0], peaks[1]), peaks[3]
     growth = late / early if early > 0 else (math.inf if late > 0 else 1.0)
-    early_at = f"t in (0, {times[0]:g}] s" if first else f"t in ({times[0]:g}, {times[1]:g}] s"
-    late_at = f"t in ({times[2]:g}, {times[3]:g}] s"
-    if not late <= eps:
-        return (f"distance {early:.3g} at {early_at} and {late:.3g} at {late_at}, beyond attractor.eps = {eps:g}",
-                math.inf)
     if late >= FLOOR * eps and late > GROWTH_TOLERANCE * max(early, FLOOR * eps):
         rate = math.log(growth) / (times[3] - times[1]) if math.isfinite(growth) else math.inf
-        return (f"distance grew from {early:.3g} at {early_at} to {late:.3g} at {late_at}: growth factor {growth:.3g} over "
-                f"{times[3] - times[1]:g} s ({rate:.3g} / s)"), growth
+        what = "distance beyond the undisturbed run's own" if drift is not None else "distance"
+        return (f"{what} grew from {early:.3g} at {interval(times, first)} to {late:.3g} at t in ({times[2]:g}, "
+                f"{times[3]:g}] s: growth factor {growth:.3g} over {times[3] - times[1]:g} s ({rate:.3g} / s)"), growth
     return "", growth
+
+
+def interval(times, first: bool) -> str:
+    """The early peak's interval: the first quarter or the second."""
+    return f"t in (0, {times[0]:g}] s" if first else f"t in ({times[0]:g}, {times[1]:g}] s"
+
+
+def only_grew(result: TrialResult, eps: float) -> bool:
+    """The probe ran to the horizon and ended within ``eps`` but was judged to grow: growth the
+    undisturbed system's own drift may explain."""
+    return bool(result.recovered and result.info.get("verdict") and result.info["peaks"][3] <= eps)
+
+
+def creeps(drift: TrialResult, eps: float) -> bool:
+    """The undisturbed system, probed, ran to the horizon within ``eps`` and does not
+    accelerate away (its last quarter's rise at most :data:`GROWTH_TOLERANCE` times the one
+    before, or all of it round-off): a creep (a settled robot sliding or sinking at a constant
+    rate) that every trajectory shares, not a slow instability of its own."""
+    if not (drift.recovered and "peaks" in drift.info):
+        return False
+    peaks = drift.info["peaks"]
+    rise, before = peaks[3] - peaks[2], peaks[2] - peaks[1]
+    return peaks[3] <= eps and (peaks[3] < FLOOR * eps or rise <= GROWTH_TOLERANCE * max(before, 0.0))
 
 
 @dataclass
@@ -92,6 +119,7 @@ class AttractorCheck:
     cancelled: bool = False
     eps: float = math.inf
     method: str = "origin"
+    drift: TrialResult | None = None
 
     @property
     def warnings(self) -> list[str]:
@@ -162,16 +190,32 @@ def check_attractor(evaluate: Callable, space: DisturbanceSpace, *, radius: floa
     probes = results[1:]
     method = "origin" if not samples else ("contraction" if probes and all("peaks" in p.info for p in probes)
                                            else "recovery")
-    check = AttractorCheck(results[0] if results else TrialResult.failure("cancelled"), probes, radius, records,
-                           len(results), executed, cancelled=cancelled or not results, eps=eps, method=method)
-    for i, result in enumerate(results):
-        if i and "peaks" in result.info:  # a probe that ran to the horizon but grew did not recover
+    for result in probes:
+        if "peaks" in result.info:
             result.info["verdict"], result.info["growth"] = probe_verdict(result, eps)
-            if result.info["verdict"] and result.recovered:
-                result.recovered, result.reason = False, "not_contracting"
+    drift = None
+    if method == "contraction" and not cancelled and any(only_grew(p, eps) for p in probes):
+        # a probe grew but stayed within eps: is it the kick's growth or the settled state's own creep?
+        ev = probe(physical[:1], should_stop=should_stop, stop_on_failure=False)
+        executed += ev.executed
+        cancelled = bool(ev.cancelled or not ev.results)
+        if ev.results:
+            drift = ev.results[0]
+            results.append(drift)
+            points, physical = np.vstack([points, points[:1]]), np.vstack([physical, physical[:1]])
+            if creeps(drift, eps):
+                for result in probes:
+                    if only_grew(result, eps):
+                        result.info["verdict"], result.info["growth"] = probe_verdict(result, eps, drift)
+    for result in probes:  # a probe that ran to the horizon but grew did not recover
+        if result.info.get("verdict") and result.recovered:
+            result.recovered, result.reason = False, "not_contracting"
+    for i, result in enumerate(results):
         records.append(TrialRecord(i, ORIGIN_ITERATION, float(np.linalg.norm(points[i])), points[i].copy(),
                                    physical[i].copy(), result, "origin" if i == 0 else "attractor"))
-    return check
+    return AttractorCheck(results[0] if results else TrialResult.failure("cancelled"), probes, radius, records,
+                          len(results), executed, cancelled=cancelled or not results, eps=eps, method=method,
+                          drift=drift)
 
 
 def check_experiment(experiment, evaluate: Callable, seed: int,
