@@ -12,8 +12,11 @@ attractor when every probe ran to ``H`` without a failure, ended within ``attrac
 and did not grow past its response to the kick: its late peak is at most
 :data:`GROWTH_TOLERANCE` times the early one (a plateau on a neighbouring state within eps,
 such as a legged robot resting a fraction of a millimetre from where it settled, is not
-growth), or below :data:`FLOOR` ``* eps`` (round-off). Otherwise the
-run is refused with the growth found, unless ``attractor.stability_check`` is false. A
+growth), or below :data:`FLOOR` ``* eps`` (round-off). When a probe grew within eps, the
+undisturbed system is probed too (:attr:`AttractorCheck.drift`): a settled state that creeps
+(a robot's feet sliding at a constant rate) raises every probe's distance as much as its own,
+so growth is judged on each probe's excess over it, provided the drift does not accelerate
+(:func:`creeps`). Otherwise the run is refused with the growth found, unless ``attractor.stability_check`` is false. A
 system without ``probe`` (an external simulator) gets the earlier check: each probe is an
 ordinary trial that must recover; :attr:`AttractorCheck.method` says which check ran (and
 the run's log says so when it was the earlier one).
