@@ -89,6 +89,25 @@ def test_the_same_file_runs_on_pybullet():
         twin.close()
 
 
+def test_a1_swing_on_pybullet_creeps_and_passes_the_attractor_check():
+    """Settled on pybullet the A1 creeps (its pitch at about -4e-6 rad/s, undisturbed or not):
+    its probes rise with it, so the check probes the undisturbed run too, finds a creep (the
+    same rise in each quarter) and a flat excess over it, and accepts (docs/core.md)."""
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.minrad.run import MinRadRun
+
+    with SerialPool() as pool:
+        check = MinRadRun.from_request(load_experiment("a1_swing"), log_mode="off").attractor_check(pool)
+    assert check.stable and check.method == "contraction", check.problem()
+    drift = check.drift.info["peaks"]
+    rises = np.diff(drift)
+    assert np.all(rises > 0) and rises.max() < 1.1 * rises.min(), drift       # linear: a creep
+    for probe in check.probes:
+        peaks = probe.info["peaks"]
+        assert peaks[3] > 1.1 * peaks[1]                                       # alone it reads as growth
+        assert probe.info["growth"] < 1.1 and probe.recovered                  # beyond the creep it does not grow
+
+
 def test_a1_drops_and_shakes():
     drop = build_system(load_experiment("a1_drop_mujoco"))
     swing = build_system(load_experiment("a1_swing_mujoco"))
