@@ -261,20 +261,17 @@ def test_a_simulator_that_stops_answering_has_its_trial_run_on_another(tmp, exam
         rclpy.init(context=context)
         try:
             with goal_client(context, MinRad, "/stop/minrad", "test_stop_client") as action:
-                stopped = []
-
-                def on_feedback(msg):
-                    if not stopped:
-                        stopped.append(procs[0].pid)
-                        os.kill(procs[0].pid, signal.SIGSTOP)
-
-                # a goal of ~1000 trials (~1 s): the first feedback reaches this client, and the
-                # SIGSTOP lands, long before it ends, however late DDS delivers it on a busy machine
-                result = run_goal(action, MinRad.Goal(experiment=EXAMPLE_YAML, samples=64, iterations=8, seed=2),
-                                  feedback=on_feedback)
+                # a goal on /sim_a alone first: the server has discovered it when it answers, so
+                # once stopped it stays in the server's graph, offering a service that never answers
+                warm_up = run_goal(action, MinRad.Goal(experiment=EXAMPLE_YAML, samples=2, iterations=1, seed=2,
+                                                       simulators=["/sim_a"]))
+                assert warm_up.success, warm_up.message
+                os.kill(procs[0].pid, signal.SIGSTOP)
+                # (stopped before the goal, not on its first feedback: a feedback delivered late on a
+                # busy machine could land after the last trial, and nothing would be tested)
+                result = run_goal(action, MinRad.Goal(experiment=EXAMPLE_YAML, samples=64, iterations=8, seed=2))
         finally:
             rclpy.shutdown(context=context)
-        assert stopped
         same_answer(result, core_minrad("pendulum", samples=64, iterations=8, seed=2))
         assert server.poll() is None
     # the run's log (mode all) holds every decided trial, with no trajectory (evaluate returns outcomes only)
