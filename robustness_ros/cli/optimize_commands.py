@@ -1,8 +1,9 @@
 """``robustness optimize`` and ``robustness variance``: design optimisation from the command line.
 
-    robustness optimize EXPERIMENT [--method cmaes|grid] [--budget N] [--resolution N|N,M,..]
+    robustness optimize EXPERIMENT [MORE_EXPERIMENTS ...] [--method cmaes|grid] [--budget N] [--resolution N|N,M,..]
         [--sigma0 S] [--popsize N] [--samples N] [--iterations N] [--seed S] [--generations N]
         [--max-time S] [--log-mode M] [--workers N] [--out DIR | --resume DIR] [--landscape RESULT.json]
+        [--validate-top K] [--validate-seeds N] [--validate-samples N] [--validate-iterations N]
         [--param name=start] [--set key=value] [--json] [--quiet]
     robustness variance EXPERIMENT --samples 4,8,16,32 --repeats N [--iterations N] [--seed S]
         [--param name=value] [--workers N] [--plot out.png] [--json]
@@ -21,12 +22,15 @@ from pathlib import Path
 
 from ..core.evaluation import make_pool
 from ..core.minrad.wording import brief
+from ..core.model.validation_settings import VALIDATION_SETTINGS
 from ..core.optimize.result import OptimizationResult
 from ..core.optimize.run import Optimization
 from ..core.optimize.search import default_popsize
 from ..core.optimize.settings import resolve_optimize
+from ..core.optimize.validation import Validation
 from ..core.optimize.variance import radius_spread
-from .common import UsageError, add_command, experiment_args, load_experiment_arg, parameter_values, progress
+from ..core.model.experiment import load_experiment
+from .common import UsageError, add_command, experiment_args, key_values, load_experiment_arg, parameter_values, progress
 from .sigterm import exit_if_terminating, terminating
 
 
@@ -65,23 +69,26 @@ def _fmt_params(values: dict) -> str:
 def cmd_optimize(args) -> int:
     """Maximise R* over the experiment's design parameters (grid or CMA-ES)."""
     limits = {"budget": args.budget, "max_generations": args.generations, "max_time": args.max_time}
+    limits.update({name: getattr(args, name) for name in VALIDATION_SETTINGS})
     limits = {k: v for k, v in limits.items() if v is not None}
     if args.resume:
         given = [flag for flag, value in (("--method", args.method), ("--resolution", args.resolution),
                                           ("--sigma0", args.sigma0), ("--popsize", args.popsize),
                                           ("--samples", args.samples), ("--iterations", args.iterations),
                                           ("--seed", args.seed), ("--out", args.out), ("--log-mode", args.log_mode),
-                                          ("--set", args.set), ("--param", args.param)) if value is not None]
+                                          ("--set", args.set), ("--param", args.param),
+                                          ("MORE_EXPERIMENTS", args.also or None)) if value is not None]
         if given:
             raise UsageError(f"{given[0]}: cannot be changed when resuming (the run keeps its settings); "
-                             "only --budget, --generations and --max-time may be given")
+                             "only --budget, --generations, --max-time and --validate-* may be given")
         opt = Optimization.resume(args.resume, command=" ".join(sys.argv), **limits)
     else:
         experiment, _ = _experiment(args, starts_as_defaults=True)
+        also = [load_experiment(name, key_values(args.set, "--set")) for name in args.also]
         settings = resolve_optimize(
             experiment, method=args.method, resolution=_resolution(args.resolution), sigma0=args.sigma0, popsize=args.popsize, samples=args.samples,
             iterations=args.iterations, seed=args.seed, log_mode=args.log_mode, tie_break=args.tie_break,
-            **limits)
+            also=also, **limits)
         opt = Optimization.create(settings, args.out, command=" ".join(sys.argv))
     landscape = None
     if args.landscape:
@@ -137,16 +144,21 @@ def _postfix(rec, sims: int) -> str:
 def optimize_summary(result: OptimizationResult) -> str:
     """A human-readable account of an optimisation result."""
     lines = [f"experiment      {result.experiment} ({result.method}, seed {result.settings.seed})"]
+    if result.settings.also:
+        lines[0] += f", score = min R* over {', '.join(e.name for e in result.settings.experiments)}"
     if result.best is not None:
         b = result.best
         lines.append(f"best            {_fmt_params(b.parameters)}: {brief(b.radius, b.radius_upper)} "
                      f"(candidate {b.index}, generation {b.generation})")
+        lines += [f"  {name:<14}{brief(lo, hi)}" for name, (lo, hi) in b.parts.items()]
     if result.mean is not None:
         lines.append(f"CMA-ES mean     {_fmt_params(result.mean.parameters)} (sigma {result.mean.sigma:.3g})")
     lines.append(f"evaluations     {result.evaluations} in {result.generations} generations, "
                  f"{result.simulations} simulations, {result.elapsed:.1f} s")
     lines.append("history         " + " ".join(f"{h.best_radius:.4g}" for h in result.history))
     lines.append(f"stopped         {', '.join(result.stop_reasons) or '-'}")
+    if result.validation is not None:
+        lines += validation_summary(result.validation)
     invalid = [c for c in result.candidates if c.invalid]
     if invalid:
         lines.append(f"invalid         {len(invalid)} candidate(s) settled on another attractor and scored 0: "
@@ -156,6 +168,35 @@ def optimize_summary(result: OptimizationResult) -> str:
     lines.append(f"report          {result.report_path}")
     lines += [f"plot            {p}" for p in result.plots.values()]
     return "\n".join(lines)
+
+
+def _spread(values, spread) -> str:
+    return f"{spread.mean:.4g}" if len(values) == 1 or spread.min == spread.max else \
+        f"{spread.mean:.4g} [{spread.min:.4g}, {spread.max:.4g}]"
+
+
+def validation_summary(v: Validation) -> list[str]:
+    """The held-out validation's lines: per design the in-run bracket beside the held-out
+    R* at both ends (mean [min, max] over the seeds), the improvement, the winner's curse."""
+    lines = [f"held-out        {len(v.seeds)} fresh seeds x {v.samples} samples, {v.iterations} iterations "
+             f"(resolution {v.resolution:.3g}), {v.simulations} simulations; R* lower / upper end, "
+             "mean [min, max] over the seeds"]
+    for d in v.designs:
+        in_run = "not in the run" if d.in_run is None else f"in-run {d.in_run:.4g}-{d.in_run_upper:.4g}"
+        lines.append(f"  {d.label:<14}{_fmt_params(d.parameters)}: held-out {_spread(d.radius, d.lower)} / "
+                     f"{_spread(d.radius_upper, d.upper)} ({in_run})")
+    rec, default = v.designs[v.recommended], v.designs[v.default]
+    if v.recommended == v.default:
+        lines.append(f"improvement     none held out: the default design measures highest ({_spread(default.radius, default.lower)})")
+    else:
+        lines.append(f"improvement     {v.improvement.mean:+.4g} (min {v.improvement.min:+.4g}, max "
+                     f"{v.improvement.max:+.4g} over {len(v.seeds)} seeds) in held-out R* of {rec.label} over the "
+                     "default, lower ends")
+    for d in v.designs:
+        if d.optimistic:
+            lines.append(f"winner's curse  {d.label}: in-run R* {d.in_run:.4g} exceeds every held-out lower end "
+                         f"(max {d.lower.max:.4g}): its in-run score was optimistic")
+    return lines
 
 
 class SimulationPlan:
@@ -218,6 +259,9 @@ def add_optimize_commands(subparsers) -> None:
     """Register ``optimize`` and ``variance`` on the ``robustness`` subparsers."""
     p = add_command(subparsers, "optimize", cmd_optimize, "maximise R* over the design parameters (grid or CMA-ES)")
     experiment_args(p)
+    p.add_argument("also", nargs="*", metavar="MORE_EXPERIMENTS",
+                   help="more experiments on the same design parameters: the score is the minimum R* over all "
+                        "(each on its own disturbances; --set applies to every one)")
     p.add_argument("--method", help="cmaes or grid (default: the experiment's optimize.method)")
     p.add_argument("--budget", type=int, help="maximum robustness evaluations")
     p.add_argument("--resolution", help="grid points per parameter: N or N,M,... (1 keeps a parameter at its default)")
@@ -232,6 +276,8 @@ def add_optimize_commands(subparsers) -> None:
     p.add_argument("--out", help="run directory (default: a new one under out/optimize)")
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR")
     p.add_argument("--landscape", metavar="RESULT_JSON", help="a grid run's result.json to draw the CMA-ES path over")
+    for row in VALIDATION_SETTINGS.values():
+        p.add_argument(row.flag, dest=row.name, type=int, help=row.help())
     p.add_argument("--tie-break", action="store_true",
                    help="break ties of the quantised R* by simulations survived (see docs/optimization.md)")
     p = add_command(subparsers, "variance", cmd_variance, "spread of R* over seeds against samples per radius")

@@ -43,6 +43,9 @@ OPTIMIZE_LIMITS = {
     "budget": (4096, "evaluations of an Optimize goal"),
     "popsize": (256, "candidates per generation of an Optimize goal"),
     "max_generations": (4096, "generations of an Optimize goal that sets max_generations"),
+    "validate_top": (16, "designs an Optimize goal's held-out validation re-measures"),
+    "validate_seeds": (64, "seeds of an Optimize goal's held-out validation"),
+    "validate_samples": (8192, "MinRad samples per held-out run of an Optimize goal"),
 }
 
 
@@ -92,5 +95,7 @@ class GoalLimits:
             in_flight = min(s.popsize or GRID_BATCH, math.prod(s.resolution))
         else:
             in_flight = s.popsize or default_popsize(s.experiment.parameters.dim)
+        v = s.validation
         self.check(samples=s.minrad.samples, iterations=s.minrad.iterations, budget=s.budget, popsize=in_flight,
-                   max_generations=s.max_generations)
+                   max_generations=s.max_generations, validate_top=v.top, validate_seeds=v.seeds,
+                   validate_samples=v.samples)

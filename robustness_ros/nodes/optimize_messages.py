@@ -16,6 +16,7 @@ from ..core.model.experiment import Experiment, ExperimentError, load_experiment
 from ..core.model.minrad_settings import MinRadSettings
 from ..core.model.options import RequestError
 from ..core.model.trust import LoadPolicy
+from ..core.model.validation_settings import VALIDATION_SETTINGS
 from ..core.optimize.evaluate import Candidate, CandidateResult
 from ..core.optimize.records import GenerationRecord
 from ..core.optimize.result import OptimizationResult
@@ -23,7 +24,8 @@ from .minrad_messages import absolute, settings_goal
 
 UNSET_INT = -1       # an integer goal field left at its default
 UNSET_FLOAT = -1.0   # a float goal field left at its default
-OPTIMIZE_INTS = ("budget", "resolution", "popsize", "samples", "iterations", "seed", "max_generations")
+OPTIMIZE_INTS = ("budget", "resolution", "popsize", "samples", "iterations", "seed", "max_generations",
+                 *VALIDATION_SETTINGS)
 OPTIMIZE_FLOATS = ("sigma0", "max_time")
 
 
@@ -63,7 +65,32 @@ def optimize_result(result: OptimizationResult) -> Optimize.Result:
         mean_parameters=[float(mean.parameters[k]) for k in names] if mean else [],
         evaluations=result.evaluations, generations=result.generations,
         history_best=[float(h.best_radius) for h in result.history], report_path=absolute(result.report_path),
-        warnings=list(result.warnings), message="; ".join(result.stop_reasons))
+        warnings=list(result.warnings), message="; ".join(result.stop_reasons), **held_out_fields(result))
+
+
+def held_out_fields(result: OptimizationResult) -> dict:
+    """The result message's ``held_out_*`` fields (none when there was no validation)."""
+    v = result.validation
+    if v is None:
+        return {}
+    names = list(result.parameter_names)
+    designs = v.designs
+
+    def column(get):
+        return [float(get(d)) for d in designs]
+
+    improvement = v.improvement
+    return dict(
+        held_out_labels=[d.label for d in designs],
+        held_out_parameters=[float(d.parameters[k]) for d in designs for k in names],
+        held_out_in_run=column(lambda d: float("nan") if d.in_run is None else d.in_run),
+        held_out_lower_mean=column(lambda d: d.lower.mean), held_out_lower_min=column(lambda d: d.lower.min),
+        held_out_lower_max=column(lambda d: d.lower.max), held_out_upper_mean=column(lambda d: d.upper.mean),
+        held_out_upper_min=column(lambda d: d.upper.min), held_out_upper_max=column(lambda d: d.upper.max),
+        held_out_optimistic=[bool(d.optimistic) for d in designs], held_out_seeds=len(v.seeds),
+        held_out_samples=int(v.samples), held_out_recommended=int(v.recommended),
+        held_out_improvement=improvement.mean, held_out_improvement_min=improvement.min,
+        held_out_improvement_max=improvement.max)
 
 
 def experiment_reference(experiment: Experiment, field: str = "resume", policy: LoadPolicy | None = None) -> str:

@@ -6,7 +6,8 @@ core validates it (an invalid goal ends ABORTED at once, the message naming the 
 runs the optimiser (:class:`~robustness_ros.core.optimize.run.Optimization`) with an
 evaluator that sends a generation's candidates as MinRad goals to the minrad server all at
 once (common random numbers: the generation's seed in every goal; ``backend: ros`` has
-the server spawn simulator nodes with each candidate's design) and waits for their results. Feedback after every generation; cancel cancels the outstanding MinRad goals and
+the server spawn simulator nodes with each candidate's design) and waits for their results;
+the held-out validation at the end is MinRad goals too. Feedback after every generation; cancel cancels the outstanding MinRad goals and
 returns the best so far; the report (result.json, plots, checkpoints) goes to
 ``output_directory``. No algorithm lives here.
 
@@ -52,6 +53,12 @@ class MinRadGoalEvaluator:
         self.log_mode = log_mode
         self.cancel_timeout = cancel_timeout
         self.server_timeout = server_timeout
+
+    def held_out(self, settings: MinRadSettings, _log=None) -> MinRadGoalEvaluator:
+        """This evaluator sending goals with other minRad settings (the held-out validation's;
+        the minrad server logs them as it logs every goal)."""
+        return MinRadGoalEvaluator(self.client, self.experiment, settings, self.log_mode, self.cancel_timeout,
+                                   self.server_timeout, self.backend)
 
     def __call__(self, candidates: list[Candidate], should_stop) -> list[CandidateResult]:
         n = len(candidates)
@@ -214,6 +221,12 @@ class OptimizerNode(GoalServer):
                           "the result is the best so far")
         log.info(f"Optimize {settings.experiment.name}: best {brief(msg.best_radius_lower, msg.best_radius_upper)} "
                  f"after {result.evaluations} evaluations ({msg.message})")
+        if result.validation is not None:
+            v = result.validation
+            log.info(f"held out ({len(v.seeds)} seeds x {v.samples} samples): best R* {v.best.lower.mean:.4g} "
+                     f"[{v.best.lower.min:.4g}, {v.best.lower.max:.4g}] (in-run {v.best.in_run:.4g}); improvement of "
+                     f"{v.designs[v.recommended].label} over the default {v.improvement.mean:+.4g} "
+                     f"[{v.improvement.min:+.4g}, {v.improvement.max:+.4g}]")
         return msg
 
     def _claim(self, run_dir) -> str:

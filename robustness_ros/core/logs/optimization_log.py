@@ -1,7 +1,8 @@
 """The logs of an optimisation: one run log per candidate evaluation plus an index.
 
 A directory ``<experiment>-<UTC>-<seed>/`` holding one :class:`~.writer.RunLog` per
-candidate (``candidate-0000.mcap`` ...) and ``index.yaml``, rewritten atomically after each
+candidate (``candidate-0000.mcap`` ...; a held-out validation's runs are ``held-out-0000.mcap``
+in a log of their own, its generation -1) and ``index.yaml``, rewritten atomically after each
 candidate, listing every candidate's file, generation, parameters and estimated radius.
 Each candidate file is a complete run log, so ``robustness inspect``/``plot`` and the
 replay node work on it unchanged.
@@ -27,8 +28,9 @@ class OptimizationLog:
     Thread-safe: candidates of a generation are evaluated concurrently."""
 
     def __init__(self, directory: str | os.PathLike, run_info: Mapping[str, Any], mode: str = "trials",
-                 decimation: int = 1, max_steps: int = 100000, **kwargs) -> None:
+                 decimation: int = 1, max_steps: int = 100000, kind: str = "candidate", **kwargs) -> None:
         self.mode = mode
+        self.kind = kind
         self.run_info = dict(run_info)
         self._kwargs = dict(kwargs, decimation=decimation, max_steps=max_steps)
         self._lock = threading.Lock()
@@ -44,10 +46,10 @@ class OptimizationLog:
     def candidate(self, index: int, parameters: Mapping[str, float], generation: int = 0) -> RunLog:
         """The run log of one candidate evaluation (open it before evaluating, close after)."""
         info = dict(self.run_info, parameters=dict(parameters))
-        info["command"] = f"{info.get('command', '')} [candidate {index}, generation {generation}]".strip()
+        info["command"] = f"{info.get('command', '')} [{self.kind} {index}, generation {generation}]".strip()
         if self.mode == "off":
             return RunLog(None, info, mode="off")
-        path = self.path / f"candidate-{int(index):04d}.mcap"
+        path = self.path / f"{self.kind}-{int(index):04d}.mcap"
         run_log = RunLog(path, info, self.mode, **self._kwargs)
         with self._lock:
             self.entries.append({"candidate": int(index), "generation": int(generation), "file": path.name,

@@ -24,6 +24,7 @@ from .minrad_settings import LOG_MODES, SETTINGS, MinRadSettings, settings_from_
 from .options import ExperimentError, RequestError, read_field, reject_unknown
 from .share import config_dirs
 from .spaces import Dimension, DisturbanceSpace, Parameter, ParameterSpace, SpaceError
+from .validation_settings import VALIDATION_SETTINGS, check_file_section
 
 if TYPE_CHECKING:
     from .trust import LoadPolicy
@@ -95,6 +96,11 @@ class OptimizeConfig:
     sigma0: float = 0.3
     popsize: int | None = None
     seed: int = 0
+    # held-out validation (validation_settings.VALIDATION_SETTINGS; None: the table's default)
+    validate_top: int | None = None
+    validate_seeds: int | None = None
+    validate_samples: int | None = None
+    validate_iterations: int | None = None
 
 
 @dataclass(frozen=True)
@@ -296,7 +302,9 @@ def parse_experiment(doc: Any, source: str = "") -> Experiment:
         "method": (str, {}), "budget": (int, {"positive": True}),
         "resolution": (int, {"positive": True}), "sigma0": (float, {"positive": True}),
         "popsize": (int, {"positive": True}), "seed": (int, {"nonneg": True}),
+        **{name: (int, {}) for name in VALIDATION_SETTINGS},
     })
+    check_file_section(vars(optimize))
     if optimize.method not in ("cmaes", "grid"):
         raise ExperimentError(f"optimize.method: {optimize.method!r} is not one of ['cmaes', 'grid']")
     log = _parse_section(doc.get("log"), "log", LogConfig, {

@@ -6,6 +6,8 @@ one :class:`CandidateResult` per candidate out, in order. :class:`PoolEvaluator`
 thread per candidate, each a :class:`~..minrad.run.MinRadRun` logged to the candidate's own
 file, on one shared evaluation pool (the pool dispatches their trials fairly, never more
 processes than workers); the ROS optimizer node implements the same call with MinRad goals.
+Both also give ``held_out(minrad, log)``: the same evaluator measuring with other minRad
+settings (the held-out validation's, :mod:`.validation`) into the log ``log(experiment)`` gives.
 
 Scores: ``R*`` takes values on the grid ``h = max_radius 2^-n_i``, so candidates tie. The
 optional tie-breaker of :func:`score` (off by default) adds less than one step,
@@ -64,6 +66,7 @@ class CandidateResult:
     warnings: list[str] = field(default_factory=list)
     error: str = ""  # the design could not be evaluated (e.g. no attractor): scored R* = 0
     invalid: str = ""  # its attractor is not the expected one: measured, but scored R* = 0
+    parts: dict[str, list[float]] = field(default_factory=dict)  # several experiments: name -> [radius, upper]
 
     @classmethod
     def failed(cls, message: str, log_path: str = "") -> CandidateResult:
@@ -118,6 +121,11 @@ class PoolEvaluator:
     def __call__(self, candidates: Sequence[Candidate], should_stop: ShouldStop) -> list[CandidateResult]:
         return map_threads(lambda c: self.evaluate_one(c, should_stop), list(candidates))
 
+    def held_out(self, minrad: MinRadSettings, log: Callable[[Experiment], OptimizationLog | None]) -> PoolEvaluator:
+        """This evaluator with other minRad settings (each candidate's seed still replaces
+        theirs), logging to ``log(experiment)``."""
+        return PoolEvaluator(self.experiment, self.pool, minrad, log=log(self.experiment), on_trial=self.on_trial)
+
     def evaluate_one(self, c: Candidate, should_stop: ShouldStop) -> CandidateResult:
         run_log = self.log.candidate(c.index, c.parameters, c.generation) if self.log is not None else None
 
@@ -146,12 +154,43 @@ class PoolEvaluator:
         return CandidateResult.from_minrad(result, path)
 
 
-def optimization_log(experiment: Experiment, directory, seed: int, mode: str, command: str = "") -> OptimizationLog:
-    """The per-candidate MCAP logs of an optimisation of ``experiment`` in ``directory``."""
+class MinimumEvaluator:
+    """Several experiments on one P at once: every candidate measured by each experiment's
+    evaluator (its own D, its own log; the same seed), its R* the minimum over them:
+    ``min R_i`` lies in ``[min radius_i, min radius_upper_i]``. A design that cannot be
+    evaluated, or settles on another attractor, in any experiment scores 0 (:func:`score`)."""
+
+    def __init__(self, evaluators: dict[str, Evaluate]):
+        self.evaluators = dict(evaluators)
+
+    def __call__(self, candidates: Sequence[Candidate], should_stop: ShouldStop) -> list[CandidateResult]:
+        names = list(self.evaluators)
+        per = map_threads(lambda name: self.evaluators[name](candidates, should_stop), names)
+        return [self.combine(dict(zip(names, results, strict=True))) for results in zip(*per, strict=True)]
+
+    @staticmethod
+    def combine(results: dict[str, CandidateResult]) -> CandidateResult:
+        """One candidate's results per experiment as one (the minimum; the parts by name)."""
+        rs = list(results.values())
+        tagged = lambda attr: "; ".join(f"{n}: {getattr(r, attr)}" for n, r in results.items() if getattr(r, attr))
+        return CandidateResult(
+            min(r.radius for r in rs), min(r.radius_upper for r in rs), max(r.resolution for r in rs),
+            sum(r.simulations for r in rs), any(r.cancelled for r in rs), "; ".join(r.log_path for r in rs if r.log_path),
+            [f"{n}: {w}" for n, r in results.items() for w in r.warnings], tagged("error"), tagged("invalid"),
+            {n: [float(r.radius), float(r.radius_upper)] for n, r in results.items()})
+
+    def held_out(self, minrad: MinRadSettings, log) -> MinimumEvaluator:
+        return MinimumEvaluator({n: e.held_out(minrad, log) for n, e in self.evaluators.items()})
+
+
+def optimization_log(experiment: Experiment, directory, seed: int, mode: str, command: str = "",
+                     kind: str = "candidate") -> OptimizationLog:
+    """The per-candidate MCAP logs of an optimisation of ``experiment`` in ``directory``
+    (``kind`` names the files: ``candidate-0000.mcap``, ``held-out-0000.mcap``)."""
     info = make_run_info(experiment, seed=seed, command=command or None)
     cfg = experiment.log
     return OptimizationLog(directory, info, mode=mode, decimation=cfg.decimation, max_steps=cfg.max_steps,
-                           dt=experiment.system.dt)
+                           dt=experiment.system.dt, kind=kind)
 
 
 def parameters_of(experiment: Experiment, x) -> dict[str, float]:

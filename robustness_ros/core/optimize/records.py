@@ -1,5 +1,5 @@
-"""The records of an optimisation run: one per evaluated candidate, one per generation, and
-the run's progress that a checkpoint saves and a resume restores.
+"""The records of an optimisation run: one per evaluated candidate, one per generation, one per
+held-out validation run, and the run's progress that a checkpoint saves and a resume restores.
 
 Their ``to_dict`` forms are the ``candidates`` and ``history`` entries of ``checkpoint.json``
 and ``result.json``; ``from_dict`` reads them back.
@@ -34,6 +34,7 @@ class CandidateRecord:
     warnings: list[str] = field(default_factory=list)
     error: str = ""                # the design could not be evaluated: scored R* = 0
     invalid: str = ""              # its attractor is not the expected one: scored R* = 0
+    parts: dict[str, list[float]] = field(default_factory=dict)  # several experiments: name -> [radius, upper]
     score: float = 0.0
 
     @classmethod
@@ -76,6 +77,36 @@ class GenerationRecord:
 
 
 @dataclass
+class HeldOutRun:
+    """One held-out measurement of a design (:mod:`.validation`): R* in ``[radius,
+    radius_upper]`` at ``seed`` with ``samples`` and ``iterations`` (radius 0 when the design
+    could not be evaluated, ``error``, or settled on another attractor, ``invalid``)."""
+
+    x: list[float]
+    parameters: dict[str, float]
+    seed: int
+    samples: int
+    iterations: int
+    radius: float
+    radius_upper: float
+    simulations: int
+    log_path: str = ""
+    error: str = ""
+    invalid: str = ""
+    parts: dict[str, list[float]] = field(default_factory=dict)  # several experiments: name -> [radius, upper]
+
+    def key(self) -> tuple:
+        return tuple(self.x), self.seed, self.samples, self.iterations
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, doc: Mapping) -> HeldOutRun:
+        return cls(**doc)
+
+
+@dataclass
 class OptimizationState:
     """How far a run got: counters, every evaluated candidate and every generation."""
 
@@ -85,6 +116,7 @@ class OptimizationState:
     elapsed: float = 0.0          # s of wall time, cumulative over resumed sessions
     candidates: list[CandidateRecord] = field(default_factory=list)
     history: list[GenerationRecord] = field(default_factory=list)
+    held_out: list[HeldOutRun] = field(default_factory=list)  # validation runs so far (reused on resume)
 
     def best(self) -> CandidateRecord | None:
         """The candidate with the highest score (the earliest of equal ones)."""
@@ -113,10 +145,11 @@ class OptimizationState:
     def to_dict(self) -> dict:
         return {"generations": self.generations, "evaluations": self.evaluations, "simulations": self.simulations,
                 "elapsed": self.elapsed, "candidates": [c.to_dict() for c in self.candidates],
-                "history": [h.to_dict() for h in self.history]}
+                "history": [h.to_dict() for h in self.history], "held_out": [r.to_dict() for r in self.held_out]}
 
     @classmethod
     def from_dict(cls, doc: Mapping) -> OptimizationState:
         return cls(int(doc["generations"]), int(doc["evaluations"]), int(doc["simulations"]), float(doc["elapsed"]),
                    [CandidateRecord.from_dict(c) for c in doc["candidates"]],
-                   [GenerationRecord.from_dict(h) for h in doc["history"]])
+                   [GenerationRecord.from_dict(h) for h in doc["history"]],
+                [HeldOutRun.from_dict(r) for r in doc.get("held_out", [])])

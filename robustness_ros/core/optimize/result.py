@@ -1,7 +1,7 @@
 """What an optimisation found, and its report: ``result.json`` plus the plots.
 
 :class:`OptimizationResult` names the best evaluated candidate, the CMA-ES distribution
-mean and the per-generation history; :func:`write_report` saves it to the run directory
+mean, the per-generation history and the held-out validation (:mod:`.validation`); :func:`write_report` saves it to the run directory
 with the plots of :mod:`.plots`.
 """
 
@@ -17,6 +17,7 @@ from ..model.experiment import Experiment
 from .records import CandidateRecord, GenerationRecord
 from .search import GridSearch
 from .settings import OptimizeSettings
+from .validation import Validation
 
 
 @dataclass
@@ -52,6 +53,7 @@ class OptimizationResult:
     plots: dict[str, str] = field(default_factory=dict)
     landscape: dict[str, Any] | None = None  # grid: axes (physical) and radii in grid order
     warnings: list[str] = field(default_factory=list)
+    validation: Validation | None = None  # the held-out re-measurement (None: off, or stopped before it)
 
     @property
     def best_parameters(self) -> dict[str, float]:
@@ -74,6 +76,7 @@ class OptimizationResult:
         document, which the checkpoint keeps)."""
         settings = self.settings.to_dict()
         settings.pop("experiment_raw")
+        settings["also"] = [e.name for e in self.settings.also]
         return {"experiment": self.experiment, "method": self.method, "parameter_names": list(self.parameter_names),
                 "best": None if self.best is None else self.best.to_dict(),
                 "mean": None if self.mean is None else asdict(self.mean), "evaluations": self.evaluations,
@@ -81,7 +84,8 @@ class OptimizationResult:
                 "history": [h.to_dict() for h in self.history], "candidates": [c.to_dict() for c in self.candidates],
                 "stop_reasons": list(self.stop_reasons), "cancelled": self.cancelled, "elapsed": self.elapsed,
                 "settings": settings, "run_dir": self.run_dir, "report_path": self.report_path,
-                "plots": dict(self.plots), "landscape": self.landscape, "warnings": list(self.warnings)}
+                "plots": dict(self.plots), "landscape": self.landscape, "warnings": list(self.warnings),
+                "validation": None if self.validation is None else self.validation.to_dict()}
 
 
 def grid_landscape(search: GridSearch, candidates: list[CandidateRecord], experiment: Experiment) -> dict:

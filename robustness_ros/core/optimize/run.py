@@ -17,8 +17,10 @@ progress is discarded). A design whose evaluation raises (its system finds no at
 scores R* = 0 with a warning; if no candidate at all could be evaluated the run raises.
 After every generation the run directory gets a checkpoint (:mod:`.checkpoint`);
 :meth:`Optimization.resume` continues an interrupted run and gives the same result as an
-uninterrupted one with the same seed. The result (:mod:`.result`) names the best evaluated
-candidate and (CMA-ES) the distribution mean; :func:`~.result.write_report` saves
+uninterrupted one with the same seed. Unless cancelled, the run ends with the held-out
+validation (:mod:`.validation`): the best designs and the default measured again with fresh
+seeds and more samples. The result (:mod:`.result`) names the best evaluated candidate,
+(CMA-ES) the distribution mean and the validation; :func:`~.result.write_report` saves
 ``result.json`` and the plots.
 """
 
@@ -36,11 +38,12 @@ from ..model.experiment import Experiment
 from ..model.options import ExperimentError, RequestError
 from ..model.trust import FULL_TRUST, LoadPolicy
 from . import checkpoint as checkpoint
-from .evaluate import Candidate, Evaluate, PoolEvaluator, optimization_log, parameters_of, score
+from .evaluate import Candidate, Evaluate, MinimumEvaluator, PoolEvaluator, optimization_log, parameters_of, score
 from .records import CandidateRecord, GenerationRecord, OptimizationState
 from .result import OptimizationResult, SearchMean, grid_landscape, write_report
 from .search import CmaesSearch, GridSearch, new_search
-from .settings import RESUME_LIMITS, OptimizeSettings, resolve_optimize
+from .settings import RESUME_CHANGES, OptimizeSettings, resolve_optimize
+from .validation import measure, validation_of
 
 DEFAULT_RUNS_DIR = "out/optimize"  # parent of run directories when none is given
 
@@ -86,8 +89,8 @@ class Optimization:
                      policy: LoadPolicy = FULL_TRUST, admit: Callable[[OptimizeSettings], None] | None = None,
                      **fields) -> Optimization:
         """A new run of a request (``fields`` as for :func:`resolve_optimize`), or with
-        ``resume`` the saved run continued; then only the limits (:data:`RESUME_LIMITS`) may be
-        given, and an ``experiment`` named too must be the run's. ``policy`` says what the
+        ``resume`` the saved run continued; then only the limits and the validation settings
+        (:data:`RESUME_CHANGES`) may be given, and an ``experiment`` named too must be the run's. ``policy`` says what the
         request may load (:mod:`..model.trust`; a goal's resumes a run id under ``parent``);
         ``admit`` may refuse the settings (raising) before a run directory is made."""
         if resume is None:
@@ -95,9 +98,9 @@ class Optimization:
             if admit is not None:
                 admit(settings)
             return cls.create(settings, out, parent=parent, command=command)
-        extra = sorted(set(fields) - set(RESUME_LIMITS))
+        extra = sorted(set(fields) - set(RESUME_CHANGES))
         if extra:
-            raise RequestError(extra[0], f"cannot be changed when resuming a run (only {', '.join(RESUME_LIMITS)} can)")
+            raise RequestError(extra[0], f"cannot be changed when resuming a run (only {', '.join(RESUME_CHANGES)} can)")
         try:
             run_dir = policy.run_directory(resume, parent or DEFAULT_RUNS_DIR)
         except ExperimentError as exc:  # the policy's refusal
@@ -112,14 +115,15 @@ class Optimization:
 
     @classmethod
     def resume(cls, run_dir: str | Path, *, budget: int | None = None, max_generations: int | None = None,
-               max_time: float | None = None, command: str = "", policy: LoadPolicy = FULL_TRUST) -> Optimization:
+               max_time: float | None = None, command: str = "", policy: LoadPolicy = FULL_TRUST,
+               **validation) -> Optimization:
         """Continue the run saved in ``run_dir`` (its checkpoint read as ``policy`` allows);
-        the limits may be raised (e.g. a larger budget)."""
+        the limits may be raised (e.g. a larger budget), the ``validate_*`` settings changed."""
         try:
             saved, state, search = checkpoint.load(run_dir, policy)
         except checkpoint.CheckpointError as exc:
             raise RequestError("resume", str(exc)) from None
-        settings = saved.with_limits(budget=budget, max_generations=max_generations, max_time=max_time)
+        settings = saved.with_limits(budget=budget, max_generations=max_generations, max_time=max_time, **validation)
         if isinstance(search, CmaesSearch):
             search.es.opts["maxfevals"] = settings.budget
         return cls(settings, run_dir, state, search, command)
@@ -140,7 +144,8 @@ class Optimization:
             should_stop: Callable[[], bool] | None = None, report: bool = True,
             landscape: Mapping | None = None) -> OptimizationResult:
         """Run generations until a limit, the search's own stop or ``should_stop``;
-        checkpoint after each; return (and with ``report`` write) the result."""
+        checkpoint after each; then (unless stopped) the held-out validation through
+        ``evaluate.held_out``; return (and with ``report`` write) the result."""
         s, st = self.settings, self.state
         stop = should_stop or (lambda: False)
         t0, elapsed0 = time.monotonic(), st.elapsed
@@ -180,10 +185,31 @@ class Optimization:
         if cancelled:
             reasons = ["cancelled"]
         st.elapsed = elapsed0 + time.monotonic() - t0
+        if not cancelled and s.validation.top > 0 and st.candidates:
+            cancelled = not self.validate(evaluate, stop)
+            if cancelled:
+                reasons = reasons + ["cancelled during the held-out validation"]
         result = self.result(reasons, cancelled)
         if report:
             write_report(result, self.run_dir, landscape=landscape)
         return result
+
+    def validate(self, evaluate: Evaluate, should_stop: Callable[[], bool]) -> bool:
+        """Measure the held-out runs the validation still needs (:mod:`.validation`) through
+        ``evaluate.held_out``, logged beside the candidates' logs; checkpoint them; False if
+        stopped first."""
+        s = self.settings
+        held_out = s.validation.minrad(s.minrad, s.seed)
+
+        def log(experiment: Experiment):
+            if held_out.log_mode == "off":
+                return None
+            return optimization_log(experiment, self.run_dir / "held-out", s.seed, held_out.log_mode, self.command,
+                                    kind="held-out")
+
+        finished = measure(s, self.state, evaluate.held_out(held_out, log), should_stop)
+        checkpoint.save(self.run_dir, s, self.state)
+        return finished
 
     def result(self, stop_reasons: list[str] | None = None, cancelled: bool = False) -> OptimizationResult:
         """The result of the run so far."""
@@ -200,15 +226,23 @@ class Optimization:
             best=st.best(), mean=mean, evaluations=st.evaluations, generations=st.generations,
             simulations=st.simulations, history=list(st.history), candidates=list(st.candidates),
             stop_reasons=list(stop_reasons or []), cancelled=cancelled, elapsed=st.elapsed, settings=s,
-            run_dir=str(self.run_dir), landscape=landscape, warnings=warnings)
+            run_dir=str(self.run_dir), landscape=landscape, warnings=warnings,
+            validation=validation_of(s, st))
 
-    def pool_evaluator(self, pool: EvaluationPool, on_trial=None) -> PoolEvaluator:
-        """The evaluator through ``pool``, logging candidates under the run directory."""
+    def pool_evaluator(self, pool: EvaluationPool, on_trial=None) -> PoolEvaluator | MinimumEvaluator:
+        """The evaluator through ``pool``, logging candidates under the run directory (with
+        several experiments one log per experiment, the score their minimum)."""
         s = self.settings
-        log = None
-        if s.minrad.log_mode != "off":
-            log = optimization_log(s.experiment, self.run_dir, s.seed, s.minrad.log_mode, self.command)
-        return PoolEvaluator(s.experiment, pool, s.minrad, log=log, on_trial=on_trial)
+
+        def evaluator(experiment: Experiment) -> PoolEvaluator:
+            log = None
+            if s.minrad.log_mode != "off":
+                log = optimization_log(experiment, self.run_dir, s.seed, s.minrad.log_mode, self.command)
+            return PoolEvaluator(experiment, pool, s.minrad, log=log, on_trial=on_trial)
+
+        if not s.also:
+            return evaluator(s.experiment)
+        return MinimumEvaluator({e.name: evaluator(e) for e in s.experiments})
 
 
 def optimize_experiment(experiment: str | Experiment, pool: EvaluationPool, *, out: str | Path | None = None,
@@ -217,7 +251,7 @@ def optimize_experiment(experiment: str | Experiment, pool: EvaluationPool, *, o
                         **fields) -> OptimizationResult:
     """Validate, run through ``pool`` and report in one call (``fields`` as for
     :func:`resolve_optimize`; with ``resume`` only the limits budget, max_generations and
-    max_time may be given)."""
+    max_time and the ``validate_*`` settings may be given)."""
     opt = Optimization.from_request(experiment, resume=resume, out=out, command=command, **fields)
     return opt.run(opt.pool_evaluator(pool, on_trial=on_trial), on_generation=on_generation,
                    should_stop=should_stop, report=report, landscape=landscape)

@@ -4,7 +4,8 @@
 not give from the experiment's ``optimize``, ``minrad`` and ``log`` sections and raises a
 :class:`~..model.options.RequestError` naming the first invalid field. The candidates'
 minRad runs are one :class:`~..model.minrad_settings.MinRadSettings` (validated there, once);
-each generation only replaces its seed.
+each generation only replaces its seed. The held-out validation at the end is one
+:class:`~..model.validation_settings.ValidationSettings` (its table, its defaults).
 """
 
 from __future__ import annotations
@@ -22,10 +23,12 @@ from ..model.experiment import Experiment, parse_experiment
 from ..model.minrad_settings import MinRadSettings
 from ..model.options import RequestError
 from ..model.trust import LoadPolicy
+from ..model.validation_settings import VALIDATION_SETTINGS, ValidationSettings
 from .search import default_popsize
 
 METHODS = ("cmaes", "grid")
-RESUME_LIMITS = ("budget", "max_generations", "max_time")  # what a resumed run may change
+RESUME_LIMITS = ("budget", "max_generations", "max_time")  # the limits a resumed run may change
+RESUME_CHANGES = RESUME_LIMITS + tuple(VALIDATION_SETTINGS)  # ... and how it is validated at the end
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,17 @@ class OptimizeSettings:
     max_time: float | None = None
     tie_break: bool = False
     cma_options: dict | None = None  # extra pycma options (JSON values), e.g. {"tolflatfitness": 1}
+    validation: ValidationSettings | None = None  # None: the table's defaults for these minRad settings
+    also: tuple[Experiment, ...] = ()  # more experiments on the same P: the score is the minimum R* of all
+
+    def __post_init__(self) -> None:
+        if self.validation is None:
+            object.__setattr__(self, "validation", ValidationSettings.resolve(self.minrad, {}))
+
+    @property
+    def experiments(self) -> tuple[Experiment, ...]:
+        """Every experiment the score takes the minimum over (the first is ``experiment``)."""
+        return (self.experiment, *self.also)
 
     @property
     def x0(self) -> np.ndarray:
@@ -62,8 +76,9 @@ class OptimizeSettings:
                 "sigma0": self.sigma0, "popsize": self.popsize, "samples": self.minrad.samples,
                 "iterations": self.minrad.iterations, "seed": self.seed, "max_generations": self.max_generations,
                 "max_time": self.max_time, "log_mode": self.minrad.log_mode, "tie_break": self.tie_break,
-                "cma_options": self.cma_options, "experiment": self.experiment.name,
-                "experiment_raw": self.experiment.raw, "experiment_source": self.experiment.source}
+                "cma_options": self.cma_options, **self.validation.to_dict(), "experiment": self.experiment.name,
+                "experiment_raw": self.experiment.raw, "experiment_source": self.experiment.source,
+                "also": [{"raw": e.raw, "source": e.source} for e in self.also]}
 
     @classmethod
     def from_dict(cls, doc: Mapping) -> OptimizeSettings:
@@ -71,15 +86,21 @@ class OptimizeSettings:
         doc = dict(doc)
         experiment = parse_experiment(doc.pop("experiment_raw"), source=doc.pop("experiment_source", ""))
         doc.pop("experiment")
+        doc["also"] = tuple(parse_experiment(e["raw"], source=e.get("source", "")) for e in doc.pop("also", []))
         minrad = MinRadSettings.for_experiment(experiment, samples=doc.pop("samples"),
                                                iterations=doc.pop("iterations"), log_mode=doc.pop("log_mode"))
         doc["resolution"] = tuple(doc["resolution"])
-        return cls(experiment=experiment, minrad=minrad, **doc)
+        validation = ValidationSettings.resolve(minrad, {name: doc.pop(name, None) for name in VALIDATION_SETTINGS})
+        return cls(experiment=experiment, minrad=minrad, validation=validation, **doc)
 
     def with_limits(self, *, budget: int | None = None, max_generations: int | None = None,
-                    max_time: float | None = None) -> OptimizeSettings:
-        """These settings with the given limits (:data:`RESUME_LIMITS`) changed, validated."""
+                    max_time: float | None = None, **validation) -> OptimizeSettings:
+        """These settings with the given limits and validation settings (:data:`RESUME_CHANGES`)
+        changed, validated."""
         changes: dict[str, Any] = {}
+        if any(v is not None for v in validation.values()):
+            given = {**self.validation.to_dict(), **{k: v for k, v in validation.items() if v is not None}}
+            changes["validation"] = ValidationSettings.resolve(self.minrad, given)
         if budget is not None:
             changes["budget"] = _positive_int(budget, "budget")
         if max_generations is not None:
@@ -109,22 +130,47 @@ def _resolution(value, dim: int) -> tuple[int, ...]:
     return (_positive_int(value, "resolution"),) * dim
 
 
+def same_parameter_space(first: Experiment, other: Experiment) -> None:
+    """Refuse ``other`` (a :class:`RequestError` naming ``experiments``) unless its P has the
+    parameters of ``first``'s, in order, with the same bounds: one design must mean the same
+    in every experiment of a multi-experiment score."""
+    def box(e: Experiment):
+        return [(p.name, p.lower, p.upper) for p in e.parameters.parameters]
+
+    if box(first) != box(other):
+        raise RequestError("experiments", f"{other.name}'s parameters {box(other)} differ from {first.name}'s "
+                                          f"{box(first)} (name, lower, upper): one design must mean the same in each")
+
+
 def resolve_optimize(
     experiment: str | Experiment, *, method: str | None = None, budget: int | None = None,
     resolution: int | Sequence[int] | None = None, sigma0: float | None = None, popsize: int | None = None,
     samples: int | None = None, iterations: int | None = None, seed: int | None = None,
     max_generations: int | None = None, max_time: float | None = None, log_mode: str | None = None,
     tie_break: bool = False, cma_options: Mapping[str, Any] | None = None, policy: LoadPolicy | None = None,
+    also: Sequence[str | Experiment] = (), **validation: int | None,
 ) -> OptimizeSettings:
     """Validate a request; ``None`` fields take the experiment's ``optimize``/``minrad``/``log``
-    defaults (the experiment loaded as ``policy`` allows: :mod:`..model.trust`). Raises
-    :class:`RequestError` naming the first invalid field."""
+    defaults (the experiment loaded as ``policy`` allows: :mod:`..model.trust`); ``validation``
+    are the ``validate_*`` fields (:data:`~..model.validation_settings.VALIDATION_SETTINGS`);
+    ``also`` more experiments on the same P, the score then being the minimum R* over all
+    (each measured on its own D with these minRad settings). Raises :class:`RequestError`
+    naming the first invalid field."""
+    unknown = sorted(set(validation) - set(VALIDATION_SETTINGS))
+    if unknown:
+        raise TypeError(f"unknown optimisation setting(s) {unknown}")
     exp = request_experiment(experiment, policy)
     minrad = MinRadSettings.for_experiment(exp, samples=samples, iterations=iterations, log_mode=log_mode)
     dim = exp.parameters.dim
     if dim == 0:
         raise RequestError("experiment", f"{exp.name} has no design parameters (its parameters section is empty)")
     refuse_optimisation(exp.explicit)
+    others = tuple(request_experiment(e, policy) for e in also)
+    for other in others:
+        same_parameter_space(exp, other)
+        refuse_optimisation(other.explicit)
+    if len({e.name for e in (exp, *others)}) != 1 + len(others):
+        raise RequestError("experiments", f"names an experiment twice: {[e.name for e in (exp, *others)]}")
     cfg = exp.optimize
     method = method or cfg.method
     if method not in METHODS:
@@ -152,6 +198,7 @@ def resolve_optimize(
         if budget < lam:
             raise RequestError("budget", f"{budget} evaluations is less than one CMA-ES generation "
                                          f"(popsize {lam}); raise budget or lower popsize")
+    held_out = ValidationSettings.resolve(minrad, validation, vars(cfg))
     return OptimizeSettings(exp, method, budget, resolution, float(sigma0), popsize, minrad, int(seed),
                             max_generations, max_time, bool(tie_break),
-                            None if cma_options is None else dict(cma_options))
+                            None if cma_options is None else dict(cma_options), held_out, others)
