@@ -93,6 +93,7 @@ def test_same_seed_same_result_and_resume_after_interruption(pool, tmp_path):
     resumed = optimize_experiment(None, pool, resume=tmp_path / "cut", max_generations=100, report=False)
     assert resumed.candidates == full.candidates
     assert resumed.best == full.best and resumed.mean == full.mean
+    assert resumed.validation == full.validation and full.validation is not None
 
     # cancelled in the middle of generation 3 (the partial generation is discarded), resumed
     generations = []
@@ -107,9 +108,11 @@ def test_same_seed_same_result_and_resume_after_interruption(pool, tmp_path):
     stopped = run(pool, tmp_path, "stopped", seed=5, on_generation=generations.append, should_stop=should_stop,
                   **fields)
     assert stopped.cancelled and stopped.generations == 3 and stopped.evaluations == 12
+    assert stopped.validation is None  # a cancelled run is not validated (resuming does it)
     assert stopped.candidates == full.candidates[:12]
     resumed = optimize_experiment(None, pool, resume=tmp_path / "stopped", report=False)
     assert resumed.candidates == full.candidates and resumed.mean == full.mean
+    assert resumed.validation == full.validation
 
 
 def test_grid_resumes_too(pool, tmp_path):
@@ -136,7 +139,7 @@ def test_flat_fitness_does_not_end_the_run(pool, tmp_path):
 
 def test_per_candidate_logs(pool, tmp_path):
     result = run(pool, tmp_path, method="grid", resolution=3, samples=4, iterations=3, seed=0, log_mode="trials")
-    (log_dir,) = [p for p in (tmp_path / "run").iterdir() if p.is_dir()]
+    (log_dir,) = [p for p in (tmp_path / "run").iterdir() if p.is_dir() and p.name != "held-out"]
     index = yaml.safe_load((log_dir / "index.yaml").read_text())
     entries = sorted(index["candidates"], key=lambda e: e["candidate"])  # listed as their threads started
     assert [e["candidate"] for e in entries] == [0, 1, 2]
@@ -206,19 +209,27 @@ def test_report_and_checkpoint_keep_their_keys(pool, tmp_path):
     saved = json.loads((tmp_path / "run" / "checkpoint.json").read_text())
     assert set(report) == {"experiment", "method", "parameter_names", "best", "mean", "evaluations", "generations",
                            "simulations", "history", "candidates", "stop_reasons", "cancelled", "elapsed",
-                           "settings", "run_dir", "report_path", "plots", "landscape", "warnings"}
+                           "settings", "run_dir", "report_path", "plots", "landscape", "warnings", "validation"}
     assert set(saved) == {"format", "settings", "generations", "evaluations", "simulations", "elapsed",
-                          "candidates", "history"}
+                          "candidates", "history", "held_out"}
     settings = {"method", "budget", "resolution", "sigma0", "popsize", "samples", "iterations", "seed",
                 "max_generations", "max_time", "log_mode", "tie_break", "cma_options", "experiment",
-                "experiment_source"}
+                "experiment_source", "also", "validate_top", "validate_seeds", "validate_samples",
+                "validate_iterations"}
     assert set(report["settings"]) == settings and set(saved["settings"]) == settings | {"experiment_raw"}
     assert (report["settings"]["samples"], report["settings"]["iterations"]) == (4, 3)
     candidate = {"index", "generation", "x", "parameters", "seed", "radius", "radius_upper", "resolution",
-                 "simulations", "cancelled", "log_path", "warnings", "error", "invalid", "score"}
+                 "simulations", "cancelled", "log_path", "warnings", "error", "invalid", "parts", "score"}
     assert all(set(c) == candidate for c in report["candidates"] + saved["candidates"])
     assert report["best"] == max(report["candidates"], key=lambda c: (c["score"], -c["index"]))
     generation = {"generation", "evaluations", "seed", "sigma", "mean_x", "mean_parameters",
                   "generation_best_radius", "generation_mean_radius", "best_radius", "best_radius_upper",
                   "best_parameters", "best_index", "simulations", "elapsed"}
     assert all(set(h) == generation for h in report["history"] + saved["history"])
+    assert set(report["validation"]) == {"seeds", "samples", "iterations", "resolution", "designs", "recommended",
+                                         "default", "improvement", "improvement_upper", "simulations"}
+    assert all(set(d) == {"label", "x", "parameters", "is_default", "candidate", "in_run", "in_run_upper", "radius",
+                          "radius_upper", "simulations", "lower", "upper", "log_paths", "errors", "optimistic"}
+               for d in report["validation"]["designs"])
+    assert all(set(r) == {"x", "parameters", "seed", "samples", "iterations", "radius", "radius_upper", "simulations",
+                          "log_path", "error", "invalid", "parts"} for r in saved["held_out"])
