@@ -6,6 +6,7 @@ are rejected naming the field."""
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
@@ -66,7 +67,7 @@ def client(ros_context, nodes):
     node.destroy_node()
 
 
-REQUEST = dict(method="cmaes", budget=12, samples=32, iterations=6, seed=3)
+REQUEST = dict(method="cmaes", budget=12, samples=32, iterations=6, seed=3, validate_seeds=2)
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +105,24 @@ def test_improves_on_the_default_design_and_matches_the_core(client, core_refere
     assert result.best_parameters[0] == pytest.approx(core.best_parameters["shape"], abs=1e-12)
     assert (result.best_radius_lower, result.best_radius_upper) == (core.best_radius, core.best_radius_upper)
     assert result.mean_parameters[0] == pytest.approx(core.mean_parameters["shape"], abs=1e-12)
+    # the held-out validation (MinRad goals too): the core's numbers, the closed form's radii
+    v = core.validation
+    assert list(result.held_out_labels) == [d.label for d in v.designs] == ["best", "2nd", "3rd", "default"]
+    assert (result.held_out_seeds, result.held_out_samples) == (2, 64)
+    assert list(result.held_out_parameters) == [d.parameters["shape"] for d in v.designs]
+    assert list(result.held_out_lower_mean) == [d.lower.mean for d in v.designs]
+    assert list(result.held_out_lower_min) == [d.lower.min for d in v.designs]
+    assert list(result.held_out_upper_max) == [d.upper.max for d in v.designs]
+    assert list(result.held_out_in_run[:3]) == [d.in_run for d in v.designs[:3]] and math.isnan(result.held_out_in_run[3])
+    assert list(result.held_out_optimistic) == [d.optimistic for d in v.designs]
+    assert result.held_out_recommended == v.recommended
+    assert (result.held_out_improvement, result.held_out_improvement_min, result.held_out_improvement_max) == \
+        (v.improvement.mean, v.improvement.min, v.improvement.max)
+    for shape, lower in zip(result.held_out_parameters, result.held_out_lower_mean, strict=True):
+        assert lower == pytest.approx(min(shape, (2 - shape) / 2), abs=h)
+    recommended = result.held_out_parameters[result.held_out_recommended]
+    assert result.held_out_improvement == pytest.approx(min(recommended, (2 - recommended) / 2) - 0.5, abs=2 * h)
+    assert result.held_out_improvement > 2 * h
 
 
 def test_an_interrupted_run_resumes_to_the_uninterrupted_answer(client, core_reference):
@@ -142,7 +161,8 @@ def test_candidates_on_spawned_simulators_give_the_pool_s_answer(client, nodes):
     spawns with that candidate's design; the optimisation's answer is the same as on the
     server's process pool (same seeds, same physics)."""
     server, _ = nodes
-    request = dict(experiment=EXPERIMENT, method="grid", resolution=3, popsize=3, samples=4, iterations=3, seed=2)
+    request = dict(experiment=EXPERIMENT, method="grid", resolution=3, popsize=3, samples=4, iterations=3, seed=2,
+                   validate_top=0)  # the candidates' goals only
     on_pool = wait_future(send(client, Optimize.Goal(**request))[1], 150.0).result
     spawned_before = server.stderr_path.read_text().count("spawned simulator_node processes")
     on_ros = wait_future(send(client, Optimize.Goal(backend="ros", **request))[1], 300.0).result
@@ -207,6 +227,7 @@ def test_cancel_cancels_every_minrad_goal(client, nodes):
     (Optimize.Goal(experiment=EXPERIMENT, max_time=float("inf")), "goal.max_time"),
     (Optimize.Goal(resume="/nonexistent/run"), "goal.resume"),
     (Optimize.Goal(experiment=EXPERIMENT, backend="gazebo"), "goal.backend"),
+    (Optimize.Goal(experiment=EXPERIMENT, validate_seeds=0), "goal.validate_seeds"),
 ])
 def test_invalid_goal_is_rejected_with_its_reason(client, goal, field):
     _, future = send(client, goal)
