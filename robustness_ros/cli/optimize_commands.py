@@ -150,7 +150,7 @@ def optimize_summary(result: OptimizationResult) -> str:
         b = result.best
         lines.append(f"best            {_fmt_params(b.parameters)}: {brief(b.radius, b.radius_upper)} "
                      f"(candidate {b.index}, generation {b.generation})")
-        lines += [f"  {name:<14}{brief(lo, hi)}" for name, (lo, hi) in b.parts.items()]
+        lines += [f"  {name:<13} {brief(lo, hi)}" for name, (lo, hi) in b.parts.items()]
     if result.mean is not None:
         lines.append(f"CMA-ES mean     {_fmt_params(result.mean.parameters)} (sigma {result.mean.sigma:.3g})")
     lines.append(f"evaluations     {result.evaluations} in {result.generations} generations, "
@@ -183,7 +183,7 @@ def validation_summary(v: Validation) -> list[str]:
              "mean [min, max] over the seeds"]
     for d in v.designs:
         in_run = "not in the run" if d.in_run is None else f"in-run {d.in_run:.4g}-{d.in_run_upper:.4g}"
-        lines.append(f"  {d.label:<14}{_fmt_params(d.parameters)}: held-out {_spread(d.radius, d.lower)} / "
+        lines.append(f"  {d.label:<13} {_fmt_params(d.parameters)}: held-out {_spread(d.radius, d.lower)} / "
                      f"{_spread(d.radius_upper, d.upper)} ({in_run})")
     rec, default = v.designs[v.recommended], v.designs[v.default]
     if v.recommended == v.default:

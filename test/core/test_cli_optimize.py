@@ -9,6 +9,9 @@ import subprocess
 import sys
 
 import pytest
+import yaml
+
+from robustness_ros.core.model.experiment import load_experiment
 
 ENV = dict(os.environ, MPLBACKEND="Agg")
 
@@ -87,3 +90,25 @@ def test_bad_field_exits_2_naming_it(tmp_path, args, field):
     assert p.returncode == 2, p.stdout + p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], p.stderr
+
+
+def test_held_out_lines_and_several_experiments(tmp_path):
+    """The text output gives the held-out R* beside the in-run one and the held-out improvement;
+    two experiments on one P are scored by their minimum, each listed."""
+    p = robustness("optimize", "ellipsoid", "pendulum", "--out", tmp_path / "bad", "--log-mode", "off")
+    assert p.returncode == 2 and "experiments: pendulum's parameters" in p.stderr, p.stderr
+    doc = load_experiment("ellipsoid").raw
+    doc["name"] = "ellipsoid_wide"
+    doc["disturbances"][0].update(lower=-2.0, upper=2.0)  # R*(shape) = min(shape / 2, (2 - shape) / 2)
+    wide = tmp_path / "wide.yaml"
+    wide.write_text(yaml.safe_dump(doc))
+    p = robustness("optimize", "ellipsoid", wide, "--method", "grid", "--resolution", "5", "--samples", "8",
+                   "--iterations", "5", "--validate-top", "1", "--validate-seeds", "2", "--out", tmp_path / "two",
+                   "--log-mode", "off")
+    assert p.returncode == 0, p.stderr
+    out = p.stdout
+    assert "score = min R* over ellipsoid, ellipsoid_wide" in out
+    assert "\n  ellipsoid     R* " in out and "\n  ellipsoid_wide R* " in out
+    assert "held-out        2 fresh seeds x 16 samples, 5 iterations" in out
+    assert "\n  best (default) shape = 1: held-out " in out and "\n  default " not in out  # 1.0: best and default
+    assert "improvement     none held out" in out

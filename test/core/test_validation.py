@@ -54,6 +54,7 @@ def test_held_out_radii_match_the_closed_form(pool, tmp_path):
     assert v.improvement.mean == pytest.approx(true_radius(recommended.parameters["shape"]) - 0.5,
                                                abs=2 * v.resolution)
     assert v.improvement.mean > 0.1
+    assert (tmp_path / "run" / "validation.png").stat().st_size > 1000 and "validation" in result.plots
     text = optimize_summary(result)
     assert "held-out        3 fresh seeds x 32 samples" in text and "improvement     +" in text
 

@@ -152,3 +152,28 @@ def plot_variance(study, path) -> Path:
     ax.set_title(f"{_get(study, 'experiment')}: spread of R* over {_get(study, 'repeats')} seeds")
     ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def plot_validation(result, path) -> Path:
+    """Per re-measured design: its in-run bracket beside the held-out lower and upper ends over
+    the seeds (mean with min-max bars), so an optimistic in-run score shows."""
+    plt = _pyplot()
+    designs = result.validation.designs
+    k = np.arange(len(designs))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for offset, attr, spread, colour, label in ((-0.12, "radius", "lower", "tab:blue", "held-out lower end"),
+                                                 (0.12, "radius_upper", "upper", "tab:red", "held-out upper end")):
+        s = [getattr(d, spread) for d in designs]
+        mean = np.array([v.mean for v in s])
+        ax.errorbar(k + offset, mean, yerr=[mean - [v.min for v in s], np.array([v.max for v in s]) - mean],
+                    fmt="o", c=colour, capsize=4, label=label)
+    in_run = [(i, d) for i, d in enumerate(designs) if d.in_run is not None]
+    ax.vlines([i for i, _ in in_run], [d.in_run for _, d in in_run], [d.in_run_upper for _, d in in_run],
+              colors="k", lw=5, alpha=0.35, label="in-run bracket")
+    ax.set_xticks(k, [d.label for d in designs])
+    ax.set_ylabel("R* (normalised)")
+    v = result.validation
+    ax.set_title(f"{result.experiment}: held-out R* ({len(v.seeds)} seeds x {v.samples} samples)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)

@@ -102,8 +102,9 @@ def grid_landscape(search: GridSearch, candidates: list[CandidateRecord], experi
 
 
 def write_report(result: OptimizationResult, run_dir: str | Path, landscape: Mapping | None = None) -> Path:
-    """``result.json`` plus the plots (convergence; landscape for a 1-/2-D grid; the CMA-ES
-    path for 2-D P, over ``landscape`` (a grid result's landscape) when given)."""
+    """``result.json`` plus the plots (convergence; the held-out validation; landscape for a
+    1-/2-D grid; the CMA-ES path for 2-D P, over ``landscape`` (a grid result's landscape)
+    when given)."""
     from . import plots as plots
 
     run_dir = Path(run_dir)
@@ -112,6 +113,8 @@ def write_report(result: OptimizationResult, run_dir: str | Path, landscape: Map
         result.plots["convergence"] = str(plots.plot_convergence(result, run_dir / "convergence.png"))
     if result.landscape is not None and len(result.parameter_names) <= 2 and result.evaluations:
         result.plots["landscape"] = str(plots.plot_landscape(result.landscape, run_dir / "landscape.png", result))
+    if result.validation is not None:
+        result.plots["validation"] = str(plots.plot_validation(result, run_dir / "validation.png"))
     if result.method == "cmaes" and len(result.parameter_names) == 2 and result.history:
         result.plots["path"] = str(plots.plot_path(result, run_dir / "path.png", landscape))
     result.report_path = str(run_dir / "result.json")
