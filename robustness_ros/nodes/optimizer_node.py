@@ -183,6 +183,9 @@ class OptimizerNode(GoalServer):
             opt = Optimization.from_request(request.pop("experiment"), parent=self.output_directory,
                                             command=f"Optimize goal {bytes(goal_handle.goal_id.uuid).hex()}",
                                             policy=self.policy, admit=self.limits.check_optimize, **request)
+            if opt.settings.also:  # the candidates' MinRad goals carry one experiment
+                raise RequestError("resume", "a run scored over several experiments is resumed from the command "
+                                             "line (robustness optimize --resume), not over ROS")
             experiment = messages.experiment_reference(opt.settings.experiment,
                                                        "resume" if goal.resume else "experiment", self.policy)
             run_dir = self._claim(opt.run_dir)

@@ -256,3 +256,29 @@ def test_candidate_goals_name_an_experiment_the_server_loads_as_it_was(tmp_path)
     assert experiment_reference(load_experiment(path)) == str(path)
     with pytest.raises(RequestError, match="^resume: .*overrides"):
         experiment_reference(load_experiment(EXPERIMENT, {"minrad.samples": 7}))
+
+
+def test_a_run_over_several_experiments_is_not_resumed_over_ros(client, tmp_path):
+    """The candidates' MinRad goals carry one experiment: a run scored over two (made by the
+    core, in the node's output directory) is refused naming goal.resume."""
+    import yaml
+
+    from robustness_ros.core.evaluation import SerialPool
+    from robustness_ros.core.model.experiment import load_experiment
+    from robustness_ros.core.optimize.run import optimize_experiment
+
+    small = dict(method="grid", resolution=2, samples=2, iterations=2, validate_top=0)
+    probe = wait_future(send(client, Optimize.Goal(experiment=EXPERIMENT, **small))[1], 60.0).result
+    assert probe.success, probe.message
+    runs = Path(probe.report_path).parent.parent
+    doc = load_experiment(EXPERIMENT).raw
+    doc["name"] = "ellipsoid_wide"
+    doc["disturbances"][0].update(lower=-2.0, upper=2.0)
+    wide = tmp_path / "wide.yaml"
+    wide.write_text(yaml.safe_dump(doc))
+    with SerialPool() as pool:
+        optimize_experiment(EXPERIMENT, pool, out=runs / "two-experiments", also=[str(wide)], log_mode="off",
+                            report=False, max_generations=1, **{**small, "resolution": 3, "popsize": 2})
+    refused = wait_future(send(client, Optimize.Goal(resume="two-experiments", max_generations=5))[1], 30.0).result
+    assert not refused.success and refused.message.startswith("goal rejected: goal.resume: a run scored over "
+                                                              "several experiments"), refused.message

@@ -83,9 +83,12 @@ def load(run_dir: str | os.PathLike, policy: LoadPolicy = FULL_TRUST):
     try:
         settings_doc = doc["settings"]
         policy.check_document(settings_doc["experiment_raw"])  # before anything imports its system
+        for other in settings_doc.get("also", []):  # the other experiments of a multi-experiment score
+            policy.check_document(other["raw"])
         policy.check_options(settings_doc.get("cma_options"), "settings.cma_options")
         settings, state = OptimizeSettings.from_dict(settings_doc), OptimizationState.from_dict(doc)
-        check_system(settings.experiment)  # its system's own options, as a new run's are checked
+        for experiment in settings.experiments:  # their systems' own options, as a new run's are checked
+            check_system(experiment)
     except (KeyError, TypeError, ValueError) as exc:  # ExperimentError and RequestError are ValueErrors
         raise CheckpointError(f"{path}: not a complete checkpoint: {exc!r}") from None
     return settings, state, replay(settings, state, where=str(path))
