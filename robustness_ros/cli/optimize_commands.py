@@ -22,6 +22,7 @@ from pathlib import Path
 
 from ..core.evaluation import make_pool
 from ..core.minrad.wording import brief
+from ..core.model.experiment import load_experiment
 from ..core.model.validation_settings import VALIDATION_SETTINGS
 from ..core.optimize.result import OptimizationResult
 from ..core.optimize.run import Optimization
@@ -29,8 +30,15 @@ from ..core.optimize.search import default_popsize
 from ..core.optimize.settings import resolve_optimize
 from ..core.optimize.validation import Validation
 from ..core.optimize.variance import radius_spread
-from ..core.model.experiment import load_experiment
-from .common import UsageError, add_command, experiment_args, key_values, load_experiment_arg, parameter_values, progress
+from .common import (
+    UsageError,
+    add_command,
+    experiment_args,
+    key_values,
+    load_experiment_arg,
+    parameter_values,
+    progress,
+)
 from .sigterm import exit_if_terminating, terminating
 
 

@@ -18,14 +18,12 @@ peer widens them.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ..core.model.minrad_settings import MAX_ITERATIONS, MinRadSettings
 from ..core.model.options import RequestError
 from ..core.model.trust import CUSTOM_SYSTEMS_PARAMETER, EXPERIMENTS_PARAMETER, LoadPolicy, default_goal_experiment_dirs
-from ..core.optimize.search import GRID_BATCH, default_popsize
 from ..core.optimize.settings import OptimizeSettings
 from .parameters import Parameters
 
@@ -91,11 +89,7 @@ class GoalLimits:
 
     def check_optimize(self, s: OptimizeSettings) -> None:
         """The settings' candidates in flight at once count as ``popsize`` whether set or not."""
-        if s.method == "grid":
-            in_flight = min(s.popsize or GRID_BATCH, math.prod(s.resolution))
-        else:
-            in_flight = s.popsize or default_popsize(s.experiment.parameters.dim)
         v = s.validation
-        self.check(samples=s.minrad.samples, iterations=s.minrad.iterations, budget=s.budget, popsize=in_flight,
+        self.check(samples=s.minrad.samples, iterations=s.minrad.iterations, budget=s.budget, popsize=s.in_flight,
                    max_generations=s.max_generations, validate_top=v.top, validate_seeds=v.seeds,
                    validate_samples=v.samples)

@@ -172,7 +172,10 @@ class MinimumEvaluator:
     def combine(results: dict[str, CandidateResult]) -> CandidateResult:
         """One candidate's results per experiment as one (the minimum; the parts by name)."""
         rs = list(results.values())
-        tagged = lambda attr: "; ".join(f"{n}: {getattr(r, attr)}" for n, r in results.items() if getattr(r, attr))
+
+        def tagged(attr: str) -> str:
+            return "; ".join(f"{n}: {getattr(r, attr)}" for n, r in results.items() if getattr(r, attr))
+
         return CandidateResult(
             min(r.radius for r in rs), min(r.radius_upper for r in rs), max(r.resolution for r in rs),
             sum(r.simulations for r in rs), any(r.cancelled for r in rs), "; ".join(r.log_path for r in rs if r.log_path),

@@ -161,8 +161,8 @@ def plot_validation(result, path) -> Path:
     designs = result.validation.designs
     k = np.arange(len(designs))
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for offset, attr, spread, colour, label in ((-0.12, "radius", "lower", "tab:blue", "held-out lower end"),
-                                                 (0.12, "radius_upper", "upper", "tab:red", "held-out upper end")):
+    for offset, spread, colour, label in ((-0.12, "lower", "tab:blue", "held-out lower end"),
+                                          (0.12, "upper", "tab:red", "held-out upper end")):
         s = [getattr(d, spread) for d in designs]
         mean = np.array([v.mean for v in s])
         ax.errorbar(k + offset, mean, yerr=[mean - [v.min for v in s], np.array([v.max for v in s]) - mean],

@@ -24,7 +24,7 @@ from ..model.minrad_settings import MinRadSettings
 from ..model.options import RequestError
 from ..model.trust import LoadPolicy
 from ..model.validation_settings import VALIDATION_SETTINGS, ValidationSettings
-from .search import default_popsize
+from .search import GRID_BATCH, default_popsize
 
 METHODS = ("cmaes", "grid")
 RESUME_LIMITS = ("budget", "max_generations", "max_time")  # the limits a resumed run may change
@@ -62,6 +62,14 @@ class OptimizeSettings:
     def experiments(self) -> tuple[Experiment, ...]:
         """Every experiment the score takes the minimum over (the first is ``experiment``)."""
         return (self.experiment, *self.also)
+
+    @property
+    def in_flight(self) -> int:
+        """The most candidates evaluated at once: a generation (``popsize`` set or not; a
+        grid's batch). The held-out validation sends no more at once either."""
+        if self.method == "grid":
+            return min(self.popsize or GRID_BATCH, math.prod(self.resolution))
+        return self.popsize or default_popsize(self.experiment.parameters.dim)
 
     @property
     def x0(self) -> np.ndarray:

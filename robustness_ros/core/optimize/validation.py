@@ -150,25 +150,30 @@ def held_out_runs(settings: OptimizeSettings, state: OptimizationState) -> list[
 def measure(settings: OptimizeSettings, state: OptimizationState, evaluate: Evaluate,
             should_stop: ShouldStop) -> bool:
     """Run the held-out runs not measured yet through ``evaluate`` (an evaluator with the
-    held-out minRad settings) and keep them in ``state``; False if stopped first (the runs
-    that finished are kept)."""
+    held-out minRad settings), a generation's worth at a time, and keep them in ``state``;
+    False if stopped first (the runs that finished are kept)."""
     done = {r.key() for r in state.held_out}
     todo = [r for r in held_out_runs(settings, state) if r.key() not in done]
     if not todo:
         return True
-    candidates = [Candidate(len(state.held_out) + i, -1, r.x, r.parameters, r.seed) for i, r in enumerate(todo)]
-    results = evaluate(candidates, should_stop)
-    stopped = False
-    for run, result in zip(todo, results, strict=True):
-        if result.cancelled:
-            stopped = True
-            continue
-        run.radius = score(result, run.samples, run.iterations)  # 0 for a design that cannot be evaluated
-        run.radius_upper = 0.0 if result.error or result.invalid else float(result.radius_upper)
-        run.simulations, run.log_path = int(result.simulations), result.log_path
-        run.error, run.invalid, run.parts = result.error, result.invalid, dict(result.parts)
-        state.held_out.append(run)
-    return not stopped and not should_stop()
+    first = len(state.held_out)
+    candidates = [Candidate(first + i, -1, r.x, r.parameters, r.seed) for i, r in enumerate(todo)]
+    batch = settings.in_flight  # no more at once than a generation (a minrad server's goal limit admitted that)
+    for start in range(0, len(todo), batch):
+        if should_stop():
+            return False
+        results = evaluate(candidates[start:start + batch], should_stop)
+        for run, result in zip(todo[start:start + batch], results, strict=True):
+            if result.cancelled:
+                continue
+            run.radius = score(result, run.samples, run.iterations)  # 0 for a design that cannot be evaluated
+            run.radius_upper = 0.0 if result.error or result.invalid else float(result.radius_upper)
+            run.simulations, run.log_path = int(result.simulations), result.log_path
+            run.error, run.invalid, run.parts = result.error, result.invalid, dict(result.parts)
+            state.held_out.append(run)
+        if any(r.cancelled for r in results):
+            return False
+    return not should_stop()
 
 
 def validation_of(settings: OptimizeSettings, state: OptimizationState) -> Validation | None:
