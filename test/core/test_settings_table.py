@@ -114,3 +114,18 @@ def test_an_experiment_file_may_set_every_file_setting():
     minrad = {row.file.split(".", 1)[1]: row.default for row in SETTINGS.values()
               if row.file.startswith("minrad.") and row.default is not None}
     assert parse_experiment({**doc, "minrad": minrad}).minrad == MinRadSettings(log_mode=doc["log"]["mode"])
+
+
+def test_the_optimize_action_has_a_field_per_validation_setting_commented_with_its_doc():
+    from robustness_ros.core.model.validation_settings import VALIDATION_SETTINGS
+
+    goal = (ROOT / "robustness_interfaces" / "action" / "Optimize.action").read_text().split("\n---\n")[0]
+    action = {}
+    for line in goal.splitlines():
+        m = re.match(r"^(\w+)\s+(\w+)\s+(\S+)\s*#\s*(.*)$", line)
+        if m:
+            action[m.group(2)] = (m.group(1), m.group(3), m.group(4).strip())
+    for row in VALIDATION_SETTINGS.values():
+        kind, placeholder, comment = action[row.name]
+        assert (kind, placeholder) == ("int32", "-1"), row.name
+        assert comment == f"{row.doc} (default {row.default_words})", row.name
