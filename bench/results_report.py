@@ -112,7 +112,13 @@ def _space(exp) -> str:
 
 def _held(d) -> str:
     lo, hi = d.lower, d.upper
-    return f"{lo.mean:.3f} [{lo.min:.3f}, {lo.max:.3f}] / {hi.mean:.3f}"
+    failed = sum(1 for r, u in zip(d.radius, d.radius_upper, strict=True) if r == u == 0.0) if d.errors else 0
+    note = f" ({failed} of {len(d.radius)} seeds not evaluated, R* 0 there: {_why(d.errors[0])})" if failed else ""
+    return f"{lo.mean:.3f} [{lo.min:.3f}, {lo.max:.3f}] / {hi.mean:.3f}{note}"
+
+
+def _why(error: str) -> str:
+    return "the attractor check refused the settled state" if "not an attractor" in error else error[:80]
 
 
 def system_section(row: dict, docs: Path) -> list[str]:
@@ -143,7 +149,7 @@ def system_section(row: dict, docs: Path) -> list[str]:
         g.lower.max - g.lower.min, c.lower.max - c.lower.min)
     lines += ["", f"Reading: {s.reading} Grid and CMA-ES "
               + ("agree on the held-out R* of their best designs" if agree else "disagree on the held-out R* of "
-                 "their best designs (the budget is too small for one of them)")
+                 "their best designs")
               + f" ({g.lower.mean:.3f} and {c.lower.mean:.3f}); the default's is {default.lower.mean:.3f}.", ""]
     for name, path in row["figures"].items():
         lines.append(f"![{exp.name} {name}]({path.relative_to(docs).as_posix()})")

@@ -193,6 +193,8 @@ def validation_summary(v: Validation) -> list[str]:
         in_run = "not in the run" if d.in_run is None else f"in-run {d.in_run:.4g}-{d.in_run_upper:.4g}"
         lines.append(f"  {d.label:<13} {_fmt_params(d.parameters)}: held-out {_spread(d.radius, d.lower)} / "
                      f"{_spread(d.radius_upper, d.upper)} ({in_run})")
+        if d.errors:  # scored 0 at those seeds
+            lines.append(f"{'':16}not evaluated at some seeds (R* 0 there): {d.errors[0][:160]}")
     rec, default = v.designs[v.recommended], v.designs[v.default]
     if v.recommended == v.default:
         lines.append(f"improvement     none held out: the default design measures highest ({_spread(default.radius, default.lower)})")
