@@ -18,14 +18,12 @@ peer widens them.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ..core.model.minrad_settings import MAX_ITERATIONS, MinRadSettings
 from ..core.model.options import RequestError
 from ..core.model.trust import CUSTOM_SYSTEMS_PARAMETER, EXPERIMENTS_PARAMETER, LoadPolicy, default_goal_experiment_dirs
-from ..core.optimize.search import GRID_BATCH, default_popsize
 from ..core.optimize.settings import OptimizeSettings
 from .parameters import Parameters
 
@@ -43,6 +41,9 @@ OPTIMIZE_LIMITS = {
     "budget": (4096, "evaluations of an Optimize goal"),
     "popsize": (256, "candidates per generation of an Optimize goal"),
     "max_generations": (4096, "generations of an Optimize goal that sets max_generations"),
+    "validate_top": (16, "designs an Optimize goal's held-out validation re-measures"),
+    "validate_seeds": (64, "seeds of an Optimize goal's held-out validation"),
+    "validate_samples": (8192, "MinRad samples per held-out run of an Optimize goal"),
 }
 
 
@@ -88,9 +89,7 @@ class GoalLimits:
 
     def check_optimize(self, s: OptimizeSettings) -> None:
         """The settings' candidates in flight at once count as ``popsize`` whether set or not."""
-        if s.method == "grid":
-            in_flight = min(s.popsize or GRID_BATCH, math.prod(s.resolution))
-        else:
-            in_flight = s.popsize or default_popsize(s.experiment.parameters.dim)
-        self.check(samples=s.minrad.samples, iterations=s.minrad.iterations, budget=s.budget, popsize=in_flight,
-                   max_generations=s.max_generations)
+        v = s.validation
+        self.check(samples=s.minrad.samples, iterations=s.minrad.iterations, budget=s.budget, popsize=s.in_flight,
+                   max_generations=s.max_generations, validate_top=v.top, validate_seeds=v.seeds,
+                   validate_samples=v.samples)
