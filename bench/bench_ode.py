@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import time
 from pathlib import Path
@@ -32,6 +33,7 @@ import ode_reference as ref
 
 from robustness_ros.core.dynamics.recovery import BASE_REASONS
 from robustness_ros.core.model.experiment import load_experiment
+from robustness_ros.core.model.trial_batch import outcomes
 from robustness_ros.core.systems import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,34 +124,68 @@ def pybasin_venv(python: str) -> Path:
     return exe
 
 
-def bench_pybasin(n: int, python: str | None, repeat: int) -> None:
+def bench_pybasin(n: int, python: str | None, repeat: int) -> float | None:
+    """The package's ``run_batch`` and each pybasin configuration, interleaved: every round
+    runs both, in alternating order, ``repeat`` rounds; min and median of each. Returns the
+    package / fastest pybasin ratio (min times) at identical labels."""
     s = build_system(load_experiment("pendulum"))
     d = disturbances(s, n)
     y0 = np.repeat(s.start_state[None, :], n, axis=0)
     s.apply_disturbance(y0, d)
-    ours = np.array([r.recovered for r in s.run_batch(d)])
-    (t_ours,) = interleaved([lambda: s.run_batch(d)], repeat)
+    ours = outcomes(s.run_batch(d))
     task = ROOT / "build" / "pybasin_task.npz"
     v = s.values
     np.savez(task, y0=y0, dt=s.dt, t_max=s.t_max, damping=v["damping"], mass=v["mass"], length=v["length"],
-             gravity=v["gravity"], repeat=repeat)
+             gravity=v["gravity"])
     exe = pybasin_venv(python312(python))
-    proc = subprocess.run([str(exe), str(Path(__file__).with_name("pybasin_peer.py")), str(task)],
-                          capture_output=True, text=True)
-    if proc.returncode:
-        raise SystemExit(f"pybasin run failed:\n{proc.stdout}\n{proc.stderr}")
-    rows = json.loads(proc.stdout.strip().splitlines()[-1])
-    print(f"\npendulum, {n} trials: package run_batch {n / t_ours:8.0f} trials/s (dt {s.dt})")
+    peer = subprocess.Popen([str(exe), str(Path(__file__).with_name("pybasin_peer.py")), str(task)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    labels = json.loads(peer.stdout.readline())
+
+    def pybasin(index: int) -> tuple[float, np.ndarray]:
+        peer.stdin.write(f"{index}\n")
+        peer.stdin.flush()
+        row = json.loads(peer.stdout.readline())
+        return row["seconds"], np.array(row["recovered"])
+
+    def package() -> float:
+        t = time.perf_counter()
+        s.run_batch(d)
+        return time.perf_counter() - t
+
+    print(f"\npendulum, {n} trials (dt {s.dt}), the package and pybasin interleaved, order alternated, "
+          f"{repeat} rounds each; load average {os.getloadavg()[0]:.2f}")
+    print(f"  {'pybasin configuration':52s} {'min s':>8s} {'median s':>8s} {'package min':>11s} "
+          f"{'median':>8s} {'ratio min':>9s} {'median':>7s}  labels identical")
     best = None
-    for row in rows:
-        same = np.array_equal(np.array(row["recovered"]), ours)
-        print(f"  pybasin {row['config']:42s} {row['trials_per_s']:8.0f} trials/s   labels identical: {same}"
-              + ("" if same else f" ({int((np.array(row['recovered']) != ours).sum())} differ)"))
-        if same and (best is None or row["trials_per_s"] > best["trials_per_s"]):
-            best = row
-    if best:
-        print(f"  -> package / fastest pybasin at identical labels: {n / t_ours / best['trials_per_s']:.1f}x "
-              "(goal >= 5x)")
+    try:
+        for index, label in enumerate(labels):
+            mine, theirs, same = [], [], True
+            for r in range(repeat):
+                if r % 2:
+                    seconds, recovered = pybasin(index)
+                    mine.append(package())
+                else:
+                    mine.append(package())
+                    seconds, recovered = pybasin(index)
+                theirs.append(seconds)
+                same = same and np.array_equal(recovered, ours)
+            p_min, p_med, b_min, b_med = min(mine), statistics.median(mine), min(theirs), statistics.median(theirs)
+            print(f"  {label:52s} {b_min:8.3f} {b_med:8.3f} {p_min:11.4f} {p_med:8.4f} {b_min / p_min:9.1f} "
+                  f"{b_med / p_med:7.1f}  {same}" + ("" if same else f" ({int((recovered != ours).sum())} differ)"),
+                  flush=True)
+            if same and (best is None or b_min < best[0]):
+                best = (b_min, p_min, b_med, p_med)
+    finally:
+        peer.stdin.write("\n")
+        peer.stdin.flush()
+        peer.wait(timeout=60)
+    if best is None:
+        print("  -> no pybasin configuration gave identical labels")
+        return None
+    print(f"  -> fastest pybasin at identical labels / package: {best[0] / best[1]:.1f}x (min times), "
+          f"{best[2] / best[3]:.1f}x (medians) (goal >= 5x)")
+    return best[0] / best[1]
 
 
 def main() -> None:

@@ -4,8 +4,9 @@ included, as a CLI run pays it) to the answer, the two worker counts interleaved
 repeats so load hits both alike, each run started once ``--idle`` cores of the machine are free
 (other people's jobs share it; the table says how many were). The answers must be identical.
 
-Goal (docs/scaling.md): 2 workers never slower than 1 on any experiment; >= 1.7x on
-laikago_push minRad and on the 10,000-trial pendulum grid.
+Goal (docs/scaling.md): 2 workers never slower than 1 on any experiment or grid; >= 1.7x on
+laikago_push minRad and on the 160,000-trial (400 x 400) compiled pendulum grid, whose
+results come back from the workers as arrays (``TrialBatch``).
 
     ./run.sh -- python bench/bench_workers.py [--repeats N] [--only NAME ...] [--grids-only] [--no-grids]
                                                 [--idle 1.8] [--patience 120]
@@ -23,10 +24,12 @@ from robustness_ros.core.analysis.brute_force import grid_map
 from robustness_ros.core.evaluation import ExperimentSystemFactory, make_pool
 from robustness_ros.core.minrad.run import run_experiment_minrad
 from robustness_ros.core.model.experiment import available_experiments, load_experiment
+from robustness_ros.core.model.trial_batch import total_wall
 
 print = functools.partial(print, flush=True)  # noqa: A001  (progress visible through pipes)
 
-GRIDS = [("pendulum", 100), ("laikago_push", 15)]  # (experiment, resolution): 10,000 and 225 trials
+# (experiment, resolution): 22,500, 160,000 and 225 trials
+GRIDS = [("pendulum", 150), ("pendulum", 400), ("laikago_push", 15)]
 
 
 def load() -> str:
@@ -76,8 +79,12 @@ def grid_once(name: str, resolution: int, workers: int) -> tuple[float, float, t
     walls = []
     t0 = time.perf_counter()
     with make_pool(workers) as pool:
-        grid = grid_map(functools.partial(pool.evaluate, factory, parameters=params), experiment.space, resolution,
-                        on_result=lambda i, r: walls.append(r.wall_duration))
+        def evaluate(points, **options):
+            ev = pool.evaluate(factory, points, parameters=params, **options)
+            walls.append(total_wall(ev.results))
+            return ev
+
+        grid = grid_map(evaluate, experiment.space, resolution, on_progress=lambda k: None)  # as the CLI does
         wall = time.perf_counter() - t0
     return wall, sum(walls), (grid.recovered.tolist(),)
 

@@ -1,11 +1,15 @@
 """The pendulum task of bench_ode.py in pybasin 0.2 (run by bench_ode.py --pybasin inside its
-own Python 3.12 venv; prints one JSON line).
+own Python 3.12 venv), as a peer that times one configuration per request, so bench_ode.py
+can interleave it with the package's runs.
 
 The same disturbed start states (from the task file), the same equations and horizon t_max,
 integrated by pybasin's solvers on the CPU, one batch of all trials. A trial is labelled
 recovered when it ends hanging (|theta| < 1 rad at t_max; over the top it ends near +-2 pi),
-the classification the package's rule gives on this task. Each configuration is timed best of
-the task's repeat count, caching off.
+the classification the package's rule gives on this task. Caching off.
+
+Protocol (lines): it prints the configurations as one JSON list, then for each line
+``<index>`` read from stdin runs that configuration once and prints ``{"seconds": s,
+"recovered": [...]}``; an empty line or end of input ends it.
 """
 
 import json
@@ -31,7 +35,7 @@ class Pendulum(ODESystem):
 def main() -> None:
     task = np.load(sys.argv[1])
     y0 = torch.tensor(task["y0"], dtype=torch.float64)
-    t_max, dt, repeat = float(task["t_max"]), float(task["dt"]), int(task["repeat"])
+    t_max, dt = float(task["t_max"]), float(task["dt"])
     inertia = float(task["mass"]) * float(task["length"]) ** 2
     ode = Pendulum({"c_over_i": float(task["damping"]) / inertia, "g_over_l": float(task["gravity"] / task["length"])})
     steps = round(t_max / dt)
@@ -41,19 +45,18 @@ def main() -> None:
                ("dopri5 rtol 1e-3 atol 1e-3", {"method": "dopri5", "rtol": 1e-3, "atol": 1e-3}, 2),
                ("bosh3 rtol 1e-3 atol 1e-3", {"method": "bosh3", "rtol": 1e-3, "atol": 1e-3}, 2),
                (f"rk4 on a {dt:g} s grid (the package's dt)", {"method": "rk4"}, steps + 1)]
-    rows = []
-    for label, kw, t_steps in configs:
-        solver = TorchDiffEqSolver(t_span=(0.0, t_max), t_steps=t_steps, device="cpu", cache_dir=None, **kw)
-        best = float("inf")
-        final = None
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            _, ys = solver.integrate(ode, y0)
-            best = min(best, time.perf_counter() - t0)
-            final = ys[-1].numpy()
-        rows.append({"config": label + f", {torch.get_num_threads()} threads", "trials_per_s": len(y0) / best,
-                     "recovered": (np.abs(final[:, 0]) < 1.0).tolist()})
-    print(json.dumps(rows))
+    solvers = [TorchDiffEqSolver(t_span=(0.0, t_max), t_steps=t_steps, device="cpu", cache_dir=None, **kw)
+               for _, kw, t_steps in configs]
+    print(json.dumps([label + f", {torch.get_num_threads()} threads" for label, _, _ in configs]), flush=True)
+    for line in sys.stdin:
+        if not line.strip():
+            break
+        solver = solvers[int(line)]
+        t0 = time.perf_counter()
+        _, ys = solver.integrate(ode, y0)
+        seconds = time.perf_counter() - t0
+        final = ys[-1].numpy()
+        print(json.dumps({"seconds": seconds, "recovered": (np.abs(final[:, 0]) < 1.0).tolist()}), flush=True)
 
 
 if __name__ == "__main__":

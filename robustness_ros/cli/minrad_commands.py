@@ -142,7 +142,7 @@ def cmd_grid(args) -> int:
     with stdout_to_stderr(), _pool(args, experiment) as pool:
         evaluate = functools.partial(pool.evaluate, factory, parameters=params)
         with progress(args.resolution ** 2, f"grid {experiment.name}", args.quiet) as bar:
-            grid = grid_map(evaluate, experiment.space, args.resolution, on_result=lambda i, r: bar.update(1),
+            grid = grid_map(evaluate, experiment.space, args.resolution, on_progress=bar.update,
                             should_stop=terminating)
         exit_if_terminating()
         result = None if args.no_minrad else _run_minrad(args, experiment, pool, params, args.log_mode or "off")

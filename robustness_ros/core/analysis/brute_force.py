@@ -15,6 +15,7 @@ import numpy as np
 
 from ..model.spaces import DisturbanceSpace, SpaceError
 from ..model.system import TrialResult
+from ..model.trial_batch import outcomes, reasons
 
 
 @dataclass
@@ -68,14 +69,21 @@ def grid_axes(space: DisturbanceSpace, resolution: int) -> tuple[np.ndarray, np.
 
 def grid_map(evaluate: Callable, space: DisturbanceSpace, resolution: int,
              on_result: Callable[[int, TrialResult], None] | None = None,
-             should_stop: Callable[[], bool] | None = None) -> GridMap:
+             should_stop: Callable[[], bool] | None = None,
+             on_progress: Callable[[int], None] | None = None) -> GridMap:
     """Simulate every node. ``evaluate(physical (n, d), on_result=, should_stop=,
-    stop_on_failure=False) -> Evaluation`` (a partial :meth:`EvaluationPool.evaluate`)."""
+    stop_on_failure=False[, on_results=]) -> Evaluation`` (a partial
+    :meth:`EvaluationPool.evaluate`). ``on_progress(k)`` is told each time ``k`` more nodes
+    are decided: unlike ``on_result`` it needs no per-node record (a compiled grid's outcomes
+    stay arrays from the kernel to the map)."""
     u0, u1 = grid_axes(space, resolution)
-    nodes = np.array([[a, b] for a in u0 for b in u1])
-    ev = evaluate(space.to_physical(nodes), on_result=on_result, should_stop=should_stop, stop_on_failure=False)
+    nodes = np.stack(np.meshgrid(u0, u1, indexing="ij"), axis=-1).reshape(-1, 2)
+    options = {} if on_progress is None else {"on_results": lambda first, results: on_progress(len(results))}
+    ev = evaluate(space.to_physical(nodes), on_result=on_result, should_stop=should_stop, stop_on_failure=False,
+                  **options)
     if ev.cancelled or len(ev.results) < len(nodes):
         raise InterruptedError("grid evaluation was cancelled")
-    recovered = np.array([r.recovered for r in ev.results]).reshape(len(u0), len(u1))
-    reasons = [[ev.results[i * len(u1) + j].reason for j in range(len(u1))] for i in range(len(u0))]
-    return GridMap(space, (u0, u1), recovered, reasons, ev.executed)
+    recovered = outcomes(ev.results).reshape(len(u0), len(u1))
+    words = reasons(ev.results)
+    rows = [words[i * len(u1):(i + 1) * len(u1)] for i in range(len(u0))]
+    return GridMap(space, (u0, u1), recovered, rows, ev.executed)

@@ -8,7 +8,9 @@ stop_on_failure=True, should_stop=None, on_result=None, on_extra=None) -> Evalua
   the lowest-index failure: later trials are not dispatched, so the results never depend on
   the number of workers or on timing;
 - ``on_result(index, result)`` is called in the calling thread, in index order, for every
-  decided trial; ``should_stop`` (a callable or a ``threading.Event``) cancels the call;
+  decided trial; ``on_results(first, results)`` likewise for every newly decided run of them
+  (a compiled batch's as a :class:`~..model.trial_batch.TrialBatch`: no record is built for
+  a caller that only counts); ``should_stop`` (a callable or a ``threading.Event``) cancels the call;
 - trials past the deciding failure that ran anyway (dispatched before it was known, or run
   in one vectorised batch with it) are *extra*: not counted, but real simulations a log may
   keep. With ``on_extra`` the call waits for the ones still running and then calls
@@ -27,6 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..model.system import TrialResult
+from ..model.trial_batch import outcomes
+from .results import ResultList
 
 OnResult = Callable[[int, TrialResult], None]
 ShouldStop = Callable[[], bool]
@@ -40,7 +44,8 @@ class PoolError(RuntimeError):
 class Evaluation:
     """Outcome of one :meth:`EvaluationPool.evaluate` call.
 
-    ``results`` holds the decided trials in order: with ``stop_on_failure`` the prefix up to
+    ``results`` holds the decided trials in order (a :class:`~.results.ResultList`: compiled
+    batches' stay arrays until read): with ``stop_on_failure`` the prefix up to
     and including the first failure (all of them when every trial recovered), otherwise all.
     ``executed`` counts every simulation started for this call, including discarded ones and
     retries; ``cancelled`` says ``should_stop`` ended it early (``results`` is then partial).
@@ -48,14 +53,15 @@ class Evaluation:
     result (not counted; see the module docstring).
     """
 
-    results: list[TrialResult] = field(default_factory=list)
+    results: ResultList = field(default_factory=ResultList)
     executed: int = 0
     cancelled: bool = False
     extra: dict[int, TrialResult] = field(default_factory=dict)
 
     @property
     def first_failure(self) -> int | None:
-        return next((i for i, r in enumerate(self.results) if not r.recovered), None)
+        failed = np.flatnonzero(~outcomes(self.results))
+        return int(failed[0]) if failed.size else None
 
 
 class EvaluationPool:
@@ -65,11 +71,12 @@ class EvaluationPool:
 
     def evaluate(self, factory, disturbances, *, parameters: Mapping[str, float] | None = None,
                  record: bool = False, stop_on_failure: bool = True, should_stop: ShouldStop | None = None,
-                 on_result: OnResult | None = None, on_extra: OnResult | None = None) -> Evaluation:
+                 on_result: OnResult | None = None, on_extra: OnResult | None = None,
+                 on_results: Callable | None = None) -> Evaluation:
         """Run ``disturbances`` (physical, shape ``(n, d)``) on the system ``factory`` builds
         with ``parameters`` applied. ``on_result(index, result)`` is called in the calling
         thread, in index order, for every decided trial, ``on_extra`` likewise for the trials
-        run past the deciding failure."""
+        run past the deciding failure, ``on_results(first, results)`` for each newly decided run."""
         raise NotImplementedError
 
     def idle_workers(self) -> int:

@@ -35,12 +35,15 @@ from collections.abc import Hashable
 
 import numpy as np
 
+from ..model.trial_batch import TrialBatch, total_wall
+
 OVERHEAD = 0.5e-3    # s, per remote task before one is measured
 LOCAL_FACTOR = 4.0   # a split must save more than this many overheads
 SPLIT_GAIN = 0.4     # ... and this fraction of the job's cost (two workers save 0.5 at most)
 ALPHA = 0.3          # weight of a new measurement of the overhead
 PROBE = 64           # trials of a BatchSystem's prefix the caller runs to measure a second batch size
-TRANSFER = 5e-6      # s, sending one trial's result back from a worker
+TRANSFER = 5e-6      # s, sending one trial's result back from a worker, as a record
+TRANSFER_ARRAY = 5e-8  # s, the same in a TrialBatch (arrays)
 START = 0.01         # s, forking a local pool's workers, before they exist
 HISTORY = 32         # recent (size, wall time) tasks a system's cost is fitted to
 
@@ -53,6 +56,7 @@ class Costs:
         self._tasks: dict[Hashable, deque] = {}
         self._fit: dict[Hashable, tuple[float, float]] = {}
         self._unsafe: set[Hashable] = set()
+        self._arrays: set[Hashable] = set()   # keys whose batches come back as TrialBatch arrays
 
     def batch(self, key: Hashable) -> tuple[float, float] | None:
         """``(a, b)``: a task of ``n`` trials of ``key`` costs ``a + b n`` s (``None``: never measured)."""
@@ -71,7 +75,9 @@ class Costs:
         """Learn from a task's results; ``elapsed`` (s, sent to done) for a remote task."""
         if not results:
             return
-        walls = sum(r.wall_duration or 0.0 for r in results)
+        walls = total_wall(results)
+        if isinstance(results, TrialBatch):
+            self._arrays.add(key)
         tasks = self._tasks.setdefault(key, deque(maxlen=HISTORY))
         tasks.append((len(results), walls))
         self._fit[key] = _fit(tasks)
@@ -96,7 +102,8 @@ class Costs:
             return True  # measure it here (its first trial; a BatchSystem's second batch size)
         a, b = fit
         k = workers if others else max(1, min(workers, tasks))  # others keep the other workers busy
-        saving = b * trials * (1.0 - 1.0 / k) - TRANSFER * trials - (0.0 if started else START)
+        transfer = TRANSFER_ARRAY if key in self._arrays else TRANSFER
+        saving = b * trials * (1.0 - 1.0 / k) - transfer * trials - (0.0 if started else START)
         return saving < max(LOCAL_FACTOR * self.overhead, SPLIT_GAIN * (a + b * trials))
 
 

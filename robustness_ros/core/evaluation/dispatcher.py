@@ -76,7 +76,7 @@ class DispatchedPool(EvaluationPool):
     # -- public -------------------------------------------------------------
 
     def evaluate(self, factory, disturbances, *, parameters=None, record=False, stop_on_failure=True,
-                 should_stop=None, on_result=None, on_extra=None) -> Evaluation:
+                 should_stop=None, on_result=None, on_extra=None, on_results=None) -> Evaluation:
         disturbances = as_disturbances(disturbances)
         should_stop = as_should_stop(should_stop)
         out = Evaluation()
@@ -101,16 +101,19 @@ class DispatchedPool(EvaluationPool):
                 self._progress(job)
                 with self._cond:
                     k, done, error = job.decided_count, job.decided(), job.error
-                    new = [(i, job.results[i]) for i in range(reported, k)]
+                    new = job.results.pieces(reported, k)
                     if not done and error is None and job.running == 0 and not job.has_work():
                         error = PoolError(f"internal error: trials {job.missing()[:10]} were dispatched but no "
                                           "result came back")
                 if error is not None:
                     raise error
-                for i, r in new:
-                    out.results.append(r)
+                for first, piece in new:
+                    out.results.extend(piece)
+                    if on_results is not None:
+                        on_results(first, piece)
                     if on_result is not None:
-                        on_result(i, r)
+                        for i, r in enumerate(piece, first):
+                            on_result(i, r)
                 reported = k
                 if done:
                     break
@@ -211,7 +214,7 @@ class DispatchedPool(EvaluationPool):
         the failure are extra), unless the call is stopped or the pool fails meanwhile. Only
         for the log: a trial that hangs past the failure (no ``trial_timeout``) is abandoned
         after ``max(DRAIN_MIN, DRAIN_FACTOR x`` the longest trial so far), not waited for."""
-        longest = max((r.wall_duration or 0.0 for r in job.results.values()), default=0.0)
+        longest = job.results.longest_wall()
         deadline = time.monotonic() + max(DRAIN_MIN, DRAIN_FACTOR * longest)
         while time.monotonic() < deadline:
             with self._cond:
@@ -354,8 +357,8 @@ class DispatchedPool(EvaluationPool):
         job, indices = slot.job, slot.indices
         slot.task, slot.job, slot.indices, slot.started = None, None, range(0), None
         job.running -= 1
-        for index, result in zip(indices, results or [], strict=False):
-            job.record_result(index, result)
+        if results:
+            job.record_results(indices, results)
 
     def _restart(self, number: int) -> None:
         self._backend.restart(number)

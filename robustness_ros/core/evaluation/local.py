@@ -66,8 +66,7 @@ class CallerRunner:
                 job.fail(outcome)
             elif outcome is not None:
                 results, batch = outcome
-                for index, result in zip(indices, results, strict=False):
-                    job.record_result(index, result)
+                job.record_results(indices, results)
                 pool.scheduler.learn(job.factory.key, batch)
                 pool.scheduler.costs.observe(job.factory.key, results)
                 self.trials += len(results)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.system import TrialResult
+from ..model.trial_batch import TrialBatch
 from .contract import PoolError
 
 
@@ -92,14 +93,19 @@ def run_one(system, disturbance: np.ndarray, record: bool) -> TrialResult:
     return result
 
 
-def run_many(system, disturbances: np.ndarray, record: bool) -> list[TrialResult]:
+def run_many(system, disturbances: np.ndarray, record: bool) -> list[TrialResult] | TrialBatch:
     """Run a batch with ``run_batch`` when the system has one, else trial by trial; a batch
-    that raises or returns the wrong count falls back to single trials (same outcomes)."""
+    that raises or returns the wrong count falls back to single trials (same outcomes). A
+    :class:`TrialBatch` comes back as it is (its outcomes are booleans by construction)."""
     batch = getattr(system, "run_batch", None)
     if batch is not None and len(disturbances) > 1:
         start = time.perf_counter()
         try:
-            results = [as_trial_result(r) for r in batch(np.asarray(disturbances, dtype=float), record)]
+            results = batch(np.asarray(disturbances, dtype=float), record)
+            if isinstance(results, TrialBatch) and len(results) == len(disturbances):
+                results.set_wall((time.perf_counter() - start) / len(results))
+                return results
+            results = [as_trial_result(r) for r in results]
             if len(results) == len(disturbances):
                 wall = (time.perf_counter() - start) / len(results)
                 for r in results:
@@ -151,7 +157,7 @@ class TrialRunner:
     def is_prepared(self, task: Task) -> bool:
         return self._prepared is not None and self._prepared[0] == task.id
 
-    def run(self, task: Task) -> tuple[list[TrialResult], bool]:
+    def run(self, task: Task) -> tuple[list[TrialResult] | TrialBatch, bool]:
         """The results of a prepared task in order, and whether its system runs vectorised batches."""
         system = self._prepared[1] if self.is_prepared(task) else self.system(task.key, task.factory, task.parameters)
         if len(task.disturbances) == 1:
@@ -161,11 +167,13 @@ class TrialRunner:
         return with_system_warnings(results, system), is_batch(system)
 
 
-def with_system_warnings(results: list[TrialResult], system) -> list[TrialResult]:
+def with_system_warnings(results, system):
     """Attach what the system found wrong with its settled state (e.g. not the expected
     attractor) to every result, so the caller, not only the worker, knows it."""
     warnings = list(getattr(system, "warnings", None) or [])
-    if warnings:
+    if warnings and isinstance(results, TrialBatch):
+        results.share("system_warnings", warnings)
+    elif warnings:
         for r in results:
             r.info["system_warnings"] = warnings
     return results

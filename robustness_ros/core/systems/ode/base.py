@@ -21,39 +21,25 @@ the union of the phases' failing sets).
 
 from __future__ import annotations
 
-import gc
-import math
 import time
 from collections.abc import Mapping, Sequence
-from contextlib import contextmanager
 
 import numpy as np
 
-from ...dynamics.attractors import Attractor, check_expected, find_limit_cycle
+from ...dynamics.attractors import Attractor
 from ...dynamics.probes import probe_marks, probe_result
-from ...dynamics.recovery import FAILED, RECOVERED, RecoveryRule, reason
+from ...dynamics.recovery import FAILED, RECOVERED, reason
 from ...model.experiment import Experiment, ExperimentError
 from ...model.options import Option, RequestError, read_options
 from ...model.system import Trajectory, TrialResult
+from ...model.trial_batch import TrialBatch
 from .compiled import Kernels, kernels_for
+from .settling import Settling
 
 OFFSET_PREFIX = "offset:"
 
 
-@contextmanager
-def _no_gc():
-    """The cyclic collector paused while a batch's results are built: they hold no cycles, and
-    its passes over thousands of new objects were a fifth of that time."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
-class OdeSystem:
+class OdeSystem(Settling):
     """Base class of the ODE reference systems (System + BatchSystem).
 
     Subclasses set ``type_name``, ``settings_spec``, ``failure_spec``, ``kinds`` (disturbance
@@ -214,10 +200,14 @@ class OdeSystem:
         self._settled_for = resolved
 
     def run_trial(self, disturbance: np.ndarray, record: bool = False) -> TrialResult:
-        return self.run_batch(np.asarray(disturbance, dtype=float)[None, :], record=record)[0]
+        return self._run(np.asarray(disturbance, dtype=float)[None, :], record, as_batch=False)[0]
 
-    def run_batch(self, disturbances: np.ndarray, record: bool = False) -> list[TrialResult]:
-        """Simulate ``n`` disturbances ``(n, d)``, each until it is decided (compiled)."""
+    def run_batch(self, disturbances: np.ndarray, record: bool = False) -> TrialBatch | list[TrialResult]:
+        """Simulate ``n`` disturbances ``(n, d)``, each until it is decided (compiled); the
+        outcomes as arrays (a :class:`TrialBatch`), as records when ``record`` (trajectories)."""
+        return self._run(disturbances, record, as_batch=not record)
+
+    def _run(self, disturbances, record: bool, as_batch: bool):
         start = time.perf_counter()
         ds = np.atleast_2d(np.asarray(disturbances, dtype=float))
         if ds.ndim != 2 or ds.shape[1] != self.space.dim:
@@ -225,7 +215,7 @@ class OdeSystem:
                              f"got {np.shape(disturbances)}")
         n = ds.shape[0]
         if n == 0:
-            return []
+            return TrialBatch([], [], (), []) if as_batch else []
         every = self.decimation if record else 0
         runs = [self._run_phase(y, t0, ref, ds, every) for y, t0, ref in self.phase_starts]
         wall = (time.perf_counter() - start) / n
@@ -238,19 +228,21 @@ class OdeSystem:
             pick, phase = self._worst_phase([r[0] for r in runs], [r[1] for r in runs])
             codes, steps, last, nrec = (np.choose(pick, [r[j] for r in runs]) for j in range(4))
             rec = np.stack([runs[k][4][i] for i, k in enumerate(pick)]) if record else runs[0][4]
-        if not record:          # the common case, kept lean: a short trial costs about as much as this line
-            with _no_gc():
-                out = [TrialResult(c == RECOVERED, words[c], k * dt, wall, None,
-                                   {"distance": d, "converged_step": k if c == RECOVERED else -1})
-                       for c, k, d in zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)]
-        else:
-            out = []
-            for i, (code, k, distance) in enumerate(zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)):
-                ok = code == RECOVERED
+        if as_batch:            # the common case: arrays, records built only where they are read
+            ok = codes == RECOVERED
+            columns = {"distance": last, "converged_step": np.where(ok, steps, -1)}
+            if phase is not None:
+                columns["phase"] = phase
+            return TrialBatch(ok, codes, words, steps * dt, wall, columns)
+        out = []
+        for i, (code, k, distance) in enumerate(zip(codes.tolist(), steps.tolist(), last.tolist(), strict=True)):
+            ok = code == RECOVERED
+            traj = None
+            if record:
                 traj = self._trajectory(rec[i, : nrec[i]], self._recorded_steps(k, every, int(nrec[i])),
                                         self.phase_starts[0 if pick is None else pick[i]][1])
-                out.append(TrialResult(ok, words[code], k * dt, wall, traj,
-                                       {"distance": distance, "converged_step": k if ok else -1}))
+            out.append(TrialResult(ok, words[code], k * dt, wall, traj,
+                                   {"distance": distance, "converged_step": k if ok else -1}))
         if phase is not None:
             for r, ph in zip(out, phase.tolist(), strict=True):
                 r.info["phase"] = ph
@@ -302,114 +294,6 @@ class OdeSystem:
         """``y'`` of states ``y`` ``(n, s)`` at time ``t`` (the compiled ``rhs``; for checks)."""
         y = np.ascontiguousarray(np.atleast_2d(y), dtype=np.float64)
         return self.kernels.rates(self.p, np.full(y.shape[0], float(t)), y)
-
-    # ------------------------------------------------------------------ settling
-
-    @property
-    def window_steps(self) -> int:
-        return max(1, int(round(self.experiment.attractor.window / self.dt)))
-
-    def _angular_mask(self) -> np.ndarray | None:
-        mask = np.array([c in self.angular for c in self.coordinates])
-        return mask if mask.any() else None
-
-    def settle(self) -> None:
-        """Find the undisturbed attractor; sets ``attractor``, ``start_state`` (full state at
-        phase 0) and ``start_time``; ``warnings`` says (for this design only) if it is not the
-        expected one."""
-        self.warnings = []
-        if self.attractor_kind() == "fixed_point":
-            self._settle_fixed_point()
-        elif self.section is not None:
-            self._settle_on_section()
-        else:
-            self._settle_driven_cycle()
-        cfg = self.experiment.attractor
-        self.ref, self.angular_mask, self.phase_free = self.attractor.target()
-        self.rule = RecoveryRule(cfg.eps, self.window_steps, self.max_steps).params()
-        self._phase_starts()
-        warning = check_expected(self.attractor, cfg.expected, cfg.expected_tolerance)
-        if warning:
-            self.warnings.append(f"{self.experiment.name}: {warning} (parameters {self._describe_values()})")
-
-    def _phase_starts(self) -> None:
-        """``phase_starts``: per phase of ``attractor.phases`` (rounded to a whole step of the
-        period; ``phase_fractions`` the rounded values) the start state, its absolute time and
-        the reference cycle rotated to begin there. Phase 0 is ``start_state``."""
-        if self.attractor.kind != "limit_cycle":
-            self.phase_fractions, self.phase_starts = [0.0], [(self.start_state, self.start_time, self.ref)]
-            return
-        m = self.attractor.period_steps
-        offsets = [int(round(f * m)) % m for f in self.experiment.attractor.phases]
-        if len(set(offsets)) != len(offsets):
-            raise ExperimentError(f"attractor.phases: {list(self.experiment.attractor.phases)} fall on the same steps "
-                                  f"{offsets} of the {m}-step period")
-        self.phase_fractions = [k / m for k in offsets]
-        self.phase_starts = []
-        for k in offsets:
-            y = self._cycle_states[k].copy()
-            t0 = self.start_time + (0.0 if self.phase_free else k * self.dt)
-            ref = self.ref if self.phase_free else np.ascontiguousarray(np.roll(self.ref, -k, axis=0))
-            self.phase_starts.append((y, t0, ref))
-
-    def _describe_values(self) -> str:
-        return ", ".join(f"{p}={self.values[p]:.4g}" for p in self.experiment.parameters.names) or "defaults"
-
-    def _settle_steps(self) -> int:
-        return int(round(self.experiment.attractor.settle_time / self.dt))
-
-    def _initial(self) -> np.ndarray:
-        return np.ascontiguousarray(self.initial_state(), dtype=np.float64)
-
-    def _settle_fixed_point(self) -> None:
-        cfg = self.experiment.attractor
-        y, found = self.kernels.settle_fixed_point(self._initial(), self.p, float(self.dt), self._settle_steps(),
-                                                   float(cfg.eps), self.window_steps)
-        if found < 0:
-            raise ExperimentError(f"attractor.settle_time: no fixed point found within {cfg.settle_time} s "
-                                  f"(eps {cfg.eps}, window {cfg.window} s) for {self._describe_values()}")
-        self.attractor = Attractor("fixed_point", list(self.coordinates), y[self.tracked_index][None, :],
-                                   found_at=found * self.dt, angular=self._angular_mask())
-        self.start_state = y.copy()
-        self.start_time = 0.0
-
-    def _settle_driven_cycle(self) -> None:
-        cfg = self.experiment.attractor
-        m = int(round(cfg.period / self.dt))
-        states = self.kernels.integrate(self._initial(), self.p, 0.0, float(self.dt), self._settle_steps())
-        tracked = states[:, self.tracked_index]
-        n = find_limit_cycle(tracked, m, cfg.eps, self._angular_mask())
-        # the reference is the last whole period recorded, starting at the forcing's phase 0
-        # (t = 0 mod T): the most settled one, at a phase that does not move with dt or eps
-        ref = m * ((states.shape[0] - 1 - m) // m)
-        if n is None or ref < n:
-            raise ExperimentError(f"attractor.settle_time: no limit cycle of period {cfg.period} s found within "
-                                  f"{cfg.settle_time} s (eps {cfg.eps}; a whole period at the forcing's phase 0 "
-                                  f"must follow its detection) for {self._describe_values()}")
-        self.attractor = Attractor("limit_cycle", list(self.coordinates), tracked[ref:ref + m], period_steps=m,
-                                   found_at=n * self.dt, angular=self._angular_mask(),
-                                   info={"reference_at": ref * self.dt})
-        self.start_state = states[ref].copy()
-        self.start_time = ref * self.dt
-        self._cycle_states = states[ref:ref + m]
-
-    def _settle_on_section(self) -> None:
-        cfg = self.experiment.attractor
-        start, period, k, settled = self.kernels.settle_section(
-            self._initial(), self.p, float(self.dt), self._settle_steps(), float(cfg.eps),
-            self.state_names.index(self.section))
-        if not settled:
-            raise ExperimentError(f"attractor.settle_time: the cycle did not settle on the section "
-                                  f"{self.section} = 0 within {cfg.settle_time} s (eps {cfg.eps}) for "
-                                  f"{self._describe_values()}")
-        m = int(math.ceil(period / self.dt))
-        cycle = self.kernels.integrate(start, self.p, 0.0, float(self.dt), m - 1)
-        self.attractor = Attractor("limit_cycle", list(self.coordinates), cycle[:, self.tracked_index],
-                                   period_steps=m, found_at=(k + 1) * self.dt, phase_free=True,
-                                   angular=self._angular_mask(), info={"period": period, "nominal_period": cfg.period})
-        self.start_state = start
-        self.start_time = 0.0
-        self._cycle_states = cycle
 
     # ------------------------------------------------------------------ trajectories
 
