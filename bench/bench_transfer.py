@@ -27,6 +27,10 @@ from robustness_ros.core.model.experiment import load_experiment
 from robustness_ros.core.systems import build_system
 
 
+class _Key:
+    key = "pendulum"
+
+
 def child(conn, results, repeats: int) -> None:
     for _ in range(repeats):
         conn.recv_bytes()                       # go
@@ -48,7 +52,7 @@ def measure(results, repeats: int) -> tuple[float, float, int]:
         t = time.perf_counter()
         payload = parent.recv_bytes()
         loaded = ForkingPickler.loads(payload)
-        job = Job(None, np.zeros((len(loaded), 2)), None, False, False)
+        job = Job(_Key(), np.zeros((len(loaded), 2)), None, False, False)
         job.record_results(range(len(loaded)), loaded)
         got.append(time.perf_counter() - t)
         sent.append(parent.recv())

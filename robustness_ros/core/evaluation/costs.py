@@ -43,7 +43,7 @@ SPLIT_GAIN = 0.4     # ... and this fraction of the job's cost (two workers save
 ALPHA = 0.3          # weight of a new measurement of the overhead
 PROBE = 64           # trials of a BatchSystem's prefix the caller runs to measure a second batch size
 TRANSFER = 5e-6      # s, sending one trial's result back from a worker, as a record
-TRANSFER_ARRAY = 5e-8  # s, the same in a TrialBatch (arrays)
+TRANSFER_ARRAY = 1e-7  # s, the same in a TrialBatch (arrays; bench/bench_transfer.py)
 START = 0.01         # s, forking a local pool's workers, before they exist
 HISTORY = 32         # recent (size, wall time) tasks a system's cost is fitted to
 

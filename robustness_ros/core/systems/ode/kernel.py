@@ -18,7 +18,7 @@ from numba import njit
 from ...dynamics.distance import distance
 from ...dynamics.fixed_point import polished, quiet_steps
 from ...dynamics.recovery import FAILED, NAN, RECOVERED, UNDECIDED, decide
-from .views import keep_alive, row, view
+from .views import keep_alive, row, stack2, view
 
 
 @njit(inline="always")
@@ -68,17 +68,38 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
     """Each trial of ``y0`` ``(n, s)`` from ``t0`` until decided. ``ref`` ``(m, k)`` attractor
     states by phase (step 0 is phase 0), ``rule`` the :class:`RecoveryRule` params. With
     ``every > 0``, ``rec`` ``(n, K, s)`` receives steps 0, every, 2 every, ... and the deciding
-    step, up to K rows. Returns codes, deciding steps, last distances and recorded rows."""
+    step, up to K rows. Returns codes, deciding steps, last distances and recorded rows.
+
+    A 2-D state (most systems) runs on work arrays on the stack: nothing else can point
+    there, so the compiler keeps them in registers (measured: the loop 1.3x (pendulum) to
+    1.6x (mass_spring) faster than on heap rows, whose stores it must assume reach ``p``)."""
     n, s = y0.shape
     codes = np.empty(n, np.int64)
     steps = np.empty(n, np.int64)
     last = np.empty(n, np.float64)
     rows = np.zeros(n, np.int64)
-    cap = rec.shape[1]
-    w = np.empty((8, s))
-    y, yn, k1, k2, k3, k4, tmp = row(w, 0), row(w, 1), row(w, 2), row(w, 3), row(w, 4), row(w, 5), row(w, 6)
     p, ref, tracked, angular = view(p), view(ref), view(tracked), view(angular)
     rule = (rule[0], rule[1], rule[2], rule[3], rule[4])    # in registers: no reloads after stores
+    if s == 2:
+        y, yn, k1, k2, k3, k4, tmp = stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), \
+            stack2(y0)
+        trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, every, rec,
+                    y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows)
+    else:
+        w = np.empty((8, s))
+        y, yn, k1, k2, k3, k4, tmp = row(w, 0), row(w, 1), row(w, 2), row(w, 3), row(w, 4), row(w, 5), row(w, 6)
+        trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, every, rec,
+                    y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows)
+        keep_alive(w)
+    return codes, steps, last, rows
+
+
+@njit(inline="always")
+def trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, every, rec,
+                y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows):
+    """The trial loop of :func:`run_trials_impl` on the given work arrays."""
+    n, s = y0.shape
+    cap = rec.shape[1]
     m = ref.shape[0]
     for i in range(n):
         for j in range(s):
@@ -101,7 +122,8 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
             if code != UNDECIDED:
                 break
             rk4(rhs, t, y, dt, p, k1, k2, k3, k4, tmp, yn)
-            y, yn = yn, y
+            for j in range(s):      # copied, not swapped: a swap would make the stack arrays' addresses vary
+                y[j] = yn[j]
             k += 1
             phase += 1
             if phase == m:
@@ -113,8 +135,6 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
         steps[i] = k
         last[i] = dist
         rows[i] = r
-    keep_alive(w)
-    return codes, steps, last, rows
 
 
 @njit(inline="always")

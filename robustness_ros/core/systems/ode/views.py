@@ -4,12 +4,14 @@ A compiled function that calls another one it does not inline passes every array
 with an atomic incref/decref; for an ODE right-hand side called four times per RK4 step
 that made a whole step 2-3x slower (measured 109 vs 43 ns per pendulum step). The kernel
 therefore hands the system's functions views that carry no meminfo: a ``carray`` over the
-array's address. A view must not outlive the array it looks at.
+array's address. A view must not outlive the array it looks at. Small work arrays live on
+the stack (:func:`stack2`), where no store through another pointer can reach them.
 """
 
 from __future__ import annotations
 
 from numba import carray, njit, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 
@@ -22,6 +24,24 @@ def _pointer(typingctx, address, like):
         return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
 
     return sig, codegen
+
+
+@intrinsic
+def _stack_pair(typingctx, like):
+    """A pointer to two entries of ``like``'s dtype on the calling function's stack."""
+    sig = types.CPointer(like.dtype)(like)
+
+    def codegen(context, builder, signature, args):
+        return cgutils.alloca_once(builder, context.get_data_type(like.dtype), size=2)
+
+    return sig, codegen
+
+
+@njit(inline="always")
+def stack2(like):
+    """A 2-entry 1-D work array of ``like``'s dtype on the stack (valid in the function it is
+    inlined into). No other pointer can reach it, so the compiler may keep it in registers."""
+    return carray(_stack_pair(like), 2)
 
 
 @njit(inline="always")
