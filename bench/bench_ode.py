@@ -5,13 +5,18 @@
    plain numba loop), on the same disturbances (uniform in normalised D, seeded), the best of
    at least ``--repeat`` interleaved rounds (short runs get more, about 1 s each); outcomes and
    deciding steps must be identical. Goal: package time
-   within 2x of the reference. Also ``run_trial`` one at a time (what minRad's small spheres do).
+   within 1.1x of the reference. Also ``run_trial`` one at a time (what minRad's small spheres do).
 2. With ``--pybasin``: the pendulum task in pybasin 0.2 (its own venv under build/, Python
    3.12 from pyenv or ``--python312``; created on first use, skipped without the flag), every
-   CPU configuration ``pybasin_peer.py`` tries, labels checked identical. Goal: the package's
-   ``run_batch`` >= 5x pybasin's fastest.
+   CPU configuration ``pybasin_peer.py`` tries, interleaved with the package's ``run_batch``
+   (order alternated, ``--repeat`` rounds, min and median), labels checked identical. Goal:
+   the package's ``run_batch`` >= 5x pybasin's fastest at identical labels.
+3. With ``--grids``: the brute-force pendulum grids of ``bench_workers.py`` (150 x 150 and the
+   160,000-trial 400 x 400), 1 and 2 workers interleaved. Goal: >= 1.7x on the 400 x 400
+   grid, never slower on the 150 x 150 one, the same map.
 
-    ./run.sh -- python bench/bench_ode.py [--trials 10000] [--single 300] [--repeat 5] [--systems ...] [--pybasin]
+    ./run.sh -- python bench/bench_ode.py [--trials 20000] [--single 300] [--repeat 5] [--systems ...] [--pybasin]
+                                          [--grids]
 
 Run it alone on the machine and quote the load average it prints: times drift with load,
 the ratios of interleaved runs much less.
@@ -20,6 +25,7 @@ the ratios of interleaved runs much less.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import shutil
@@ -190,12 +196,13 @@ def bench_pybasin(n: int, python: str | None, repeat: int) -> float | None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--trials", type=int, default=10000, help="trials per system (cloth: a tenth)")
+    ap.add_argument("--trials", type=int, default=20000, help="trials per system (cloth: a tenth)")
     ap.add_argument("--single", type=int, default=300, help="run_trial calls per system (cloth: a tenth)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--systems", nargs="*", default=SYSTEMS)
     ap.add_argument("--pybasin", action="store_true", help="also the peer comparison with pybasin (own venv)")
     ap.add_argument("--python312", help="the Python 3.12 for pybasin's venv")
+    ap.add_argument("--grids", action="store_true", help="also the pendulum grids on 1 and 2 workers")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f}; {args.trials} trials per system (cloth {args.trials // 10}), "
           f"best of >= {args.repeat} rounds, package and reference interleaved")
@@ -210,10 +217,26 @@ def main() -> None:
               f"{r['ratio']:12.2f} {r['ns_per_step']:8.1f} {r['single']:11.0f} {str(r['same']):>5s}", flush=True)
         if not r["same"]:
             raise SystemExit(f"{name}: the package and the reference kernel decided differently")
-    print(f"worst package / reference time {worst:.2f} (goal <= 2): {'met' if worst <= 2 else 'NOT met'}; "
+    print(f"worst package / reference time {worst:.2f} (goal <= 1.1): {'met' if worst <= 1.1 else 'NOT met'}; "
           f"load average now {os.getloadavg()[0]:.2f}")
-    if args.pybasin:
-        bench_pybasin(args.trials, args.python312, args.repeat)
+    ratio = bench_pybasin(args.trials, args.python312, args.repeat) if args.pybasin else None
+    speedups = {}
+    if args.grids:
+        import bench_workers as workers
+
+        print(f"\npendulum grids, 1 and 2 workers interleaved, medians, wall s from pool creation to the map "
+              f"({workers.load()}):")
+        print("| run | 1 worker | 2 workers | ratio | trials slower | load | idle cores | every repeat (1 | 2)")
+        for resolution in (150, 400):
+            t1, t2 = workers.side_by_side(f"grid pendulum {resolution}x{resolution}",
+                                          functools.partial(workers.grid_once, "pendulum", resolution), args.repeat,
+                                          0.0, 0.0)
+            speedups[resolution] = t1 / t2
+    print(f"\nsummary: worst package/reference {worst:.2f} (goal <= 1.1)"
+          + ("" if ratio is None else f"; pybasin / package {ratio:.1f}x (goal >= 5)")
+          + "".join(f"; grid {r}x{r} 1 -> 2 workers {v:.2f}x" for r, v in speedups.items())
+          + " (goals >= 1.7 on 400x400, >= 1 on 150x150); labels identical throughout "
+          f"(checked); load {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -38,8 +38,8 @@ def rms(x):
 
 @njit(cache=True, inline="always")
 def rmse_to_row(y, tracked, ref, r, angular):
-    """RMSE between ``y[tracked]`` and ``ref[r]``."""
-    k = tracked.shape[0]
+    """RMSE between ``y[tracked]`` and ``ref[r]`` (``tracked``: an int array or tuple)."""
+    k = len(tracked)
     if k == 2 and not angular[0] and not angular[1]:     # the common case, unrolled (same sums)
         a = y[tracked[0]] - ref[r, 0]
         b = y[tracked[1]] - ref[r, 1]
@@ -53,12 +53,12 @@ def rmse_to_row(y, tracked, ref, r, angular):
     return np.sqrt(acc / k)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def set_distance(y, tracked, ref, angular):
     """Distance of ``y[tracked]`` to the nearest row of ``ref``: exactly for ``m <= 64``, else
     the nearest of every ``c``-th row (``c = int(sqrt(m))``, first minimum wins) and then the
     exact nearest of the ``2c + 1`` rows around it; exact wherever the cycle does not come back
-    within ``c`` rows' spacing of itself."""
+    within ``c`` rows' spacing of itself. Inlined: the kernel's state stays in registers."""
     m = ref.shape[0]
     best = np.inf
     if m <= 64:

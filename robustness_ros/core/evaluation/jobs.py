@@ -114,6 +114,7 @@ class Job:
         self.running = 0              # tasks of this job on workers
         self.served = 0               # trials dispatched (fair scheduling)
         self.chunk: int | None = None  # a BatchSystem's chunk size, fixed at its first dispatch
+        self.local_size = 0           # trials of the caller's last run of this job
         self.closed = False           # decided, cancelled or failed: nothing more is dispatched
         self.error: BaseException | None = None
 

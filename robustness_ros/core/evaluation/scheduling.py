@@ -12,7 +12,8 @@ and parameters a worker already holds, and vectorised for BatchSystems.
   factory's system is a BatchSystem is learnt from the first result a worker returns (or told
   by a pool that built the system itself).
 - The caller (pools that allow it): a job the measured costs say is cheaper in the calling
-  thread (:mod:`.costs`) is not given to workers; the caller takes it with :meth:`take_local`.
+  thread (:mod:`.costs`) is not given to workers; the caller takes it with :meth:`take_local`,
+  a large BatchSystem job in growing pieces, so the rule is asked again as the cost is learnt.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from .costs import PROBE, Costs
 from .jobs import Job
 
 AFFINITY = 4
+GROWTH = 2      # a BatchSystem's next run in the caller is this many times its last one
 
 
 class Scheduler:
@@ -69,16 +71,26 @@ class Scheduler:
                                 bool(self._batch.get(job.factory.key)), self.workers, self.workers_started)
 
     def take_local(self, job: Job, jobs: list[Job]) -> range | None:
-        """Indices the caller runs now: a BatchSystem's remaining trials at once, others' one by one."""
+        """Indices the caller runs now: others' one by one; a BatchSystem's remaining trials
+        at once up to ``PROBE``, else ``PROBE`` (and ``2 PROBE``: a second batch size) first,
+        then twice as many each time, deciding again after each (a grid's first rows need not
+        cost what its middle does: the 400 x 400 pendulum grid's first 192 trials fail at once
+        and promised a split too little, so it all stayed in the caller)."""
         if not self.is_local(job, jobs):
             return None
         size = 1
-        if self._batch.get(job.factory.key):  # all at once, or a prefix that measures a second batch size
+        key = job.factory.key
+        if self._batch.get(key):
             size = job.limit() - job.next_index
-            if len(self.costs.sizes(job.factory.key)) < 2 and size > PROBE:
-                size = PROBE if PROBE not in self.costs.sizes(job.factory.key) else 2 * PROBE
+            if size > PROBE:
+                sizes = self.costs.sizes(key)
+                if len(sizes) < 2:
+                    size = PROBE if PROBE not in sizes else 2 * PROBE
+                else:
+                    size = min(size, max(PROBE, GROWTH * job.local_size))
         indices = job.next_chunk(size)
         job.served += len(indices)
+        job.local_size = len(indices)
         return indices or None
 
     def next_task(self, jobs: list[Job], holds: tuple | None) -> tuple[Job, range] | None:

@@ -20,6 +20,8 @@ from ...dynamics.fixed_point import polished, quiet_steps
 from ...dynamics.recovery import FAILED, NAN, RECOVERED, UNDECIDED, decide
 from .views import keep_alive, row, stack2, view
 
+BOTH = (0, 1)   # ``tracked`` of a 2-D state compared whole: constant indices keep it in registers
+
 
 @njit(inline="always")
 def rk4(rhs, t, y, dt, p, k1, k2, k3, k4, tmp, out):
@@ -83,8 +85,12 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
     if s == 2:
         y, yn, k1, k2, k3, k4, tmp = stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), \
             stack2(y0)
-        trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, every, rec,
-                    y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows)
+        if tracked.shape[0] == 2 and tracked[0] == 0 and tracked[1] == 1:  # both states, as constants
+            trials_loop(rhs, predicates, y0, p, t0, dt, ref, BOTH, angular, phase_free, rule, every, rec,
+                        y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows)
+        else:
+            trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, every, rec,
+                        y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows)
     else:
         w = np.empty((8, s))
         y, yn, k1, k2, k3, k4, tmp = row(w, 0), row(w, 1), row(w, 2), row(w, 3), row(w, 4), row(w, 5), row(w, 6)
