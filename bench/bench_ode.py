@@ -196,21 +196,21 @@ def bench_pybasin(n: int, python: str | None, repeat: int) -> float | None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--trials", type=int, default=20000, help="trials per system (cloth: a tenth)")
-    ap.add_argument("--single", type=int, default=300, help="run_trial calls per system (cloth: a tenth)")
+    ap.add_argument("--trials", type=int, default=20000, help="trials per system (cloth: a hundredth)")
+    ap.add_argument("--single", type=int, default=300, help="run_trial calls per system (cloth: a hundredth)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--systems", nargs="*", default=SYSTEMS)
     ap.add_argument("--pybasin", action="store_true", help="also the peer comparison with pybasin (own venv)")
     ap.add_argument("--python312", help="the Python 3.12 for pybasin's venv")
     ap.add_argument("--grids", action="store_true", help="also the pendulum grids on 1 and 2 workers")
     args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f}; {args.trials} trials per system (cloth {args.trials // 10}), "
+    print(f"load average {os.getloadavg()[0]:.2f}; {args.trials} trials per system (cloth {args.trials // 100}), "
           f"best of >= {args.repeat} rounds, package and reference interleaved")
     print(f"{'system':16s} {'dt':>6s} {'steps':>6s} {'package/s':>10s} {'reference/s':>11s} {'pkg/ref time':>12s} "
           f"{'ns/step':>8s} {'run_trial/s':>11s} {'same':>5s}")
     worst = 0.0
     for name in args.systems:
-        scale = 10 if name == "cloth" else 1
+        scale = 100 if name == "cloth" else 1
         r = bench_system(name, max(1, args.trials // scale), max(1, args.single // scale), args.repeat)
         worst = max(worst, r["ratio"])
         print(f"{name:16s} {r['dt']:6g} {r['steps_per_trial']:6.0f} {r['package']:10.0f} {r['reference']:11.0f} "

@@ -20,10 +20,13 @@ tasks if fewer and no other job waits), so the caller keeps a job when
   there too, so ``a`` and ``b`` are told apart before a grid is split (one compiled trial's
   wall time is mostly the call's, not the trial's).
 
-A split is also charged what sending the results back costs (``TRANSFER`` a trial: pickling
-one result and its share of the pipe, ~4-5 us measured) and, while a local pool's workers do
-not exist yet, ``START`` for forking them: a 10,000-trial grid of compiled pendulum trials
-(0.15 s in the caller) ran 0.24 s split over two freshly forked workers.
+A split is also charged what sending the results back costs, per trial, measured by
+``bench/bench_transfer.py`` (an 80,000-trial pendulum task through a pipe, pickled in the
+worker, unpickled and recorded in the caller): ``TRANSFER`` for results as records (3.8 us
+in the worker and 13.6 us in the caller at load 5; 4-5 us each on an idle machine),
+``TRANSFER_ARRAY`` for a :class:`~..model.trial_batch.TrialBatch` (0.09 and 0.08 us), which is
+how compiled batches come back (learnt per system from the results it returned); and, while a
+local pool's workers do not exist yet, ``START`` for forking them.
 
 A system whose trial ever killed its worker never runs in the caller again.
 """
