@@ -152,6 +152,7 @@ def bench_pybasin(n: int, python: str | None, repeat: int) -> float | None:
         peer.stdin.write(f"{index}\n")
         peer.stdin.flush()
         row = json.loads(peer.stdout.readline())
+        time.sleep(0.2)     # torch's idle threads spin a while after a batch: not on the package's time
         return row["seconds"], np.array(row["recovered"])
 
     def package() -> float:
