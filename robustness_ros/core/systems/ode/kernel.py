@@ -72,7 +72,7 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
     ``every > 0``, ``rec`` ``(n, K, s)`` receives steps 0, every, 2 every, ... and the deciding
     step, up to K rows. Returns codes, deciding steps, last distances and recorded rows.
 
-    A 2-D state (most systems) runs on work arrays on the stack: nothing else can point
+    A 2-D state (most systems) not recorded runs on work arrays on the stack: nothing else can point
     there, so the compiler keeps them in registers (measured: the loop 1.3x (pendulum) to
     1.6x (mass_spring) faster than on heap rows, whose stores it must assume reach ``p``)."""
     n, s = y0.shape
@@ -82,14 +82,14 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
     rows = np.zeros(n, np.int64)
     p, ref, tracked, angular = view(p), view(ref), view(tracked), view(angular)
     rule = (rule[0], rule[1], rule[2], rule[3], rule[4])    # in registers: no reloads after stores
-    if s == 2:
+    if s == 2 and every == 0:   # (0 as a constant: no recording in the compiled loop)
         y, yn, k1, k2, k3, k4, tmp = stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), \
             stack2(y0)
         if tracked.shape[0] == 2 and tracked[0] == 0 and tracked[1] == 1:  # both states, as constants
-            trials_loop(rhs, predicates, y0, p, t0, dt, ref, BOTH, angular, phase_free, rule, every, rec,
+            trials_loop(rhs, predicates, y0, p, t0, dt, ref, BOTH, angular, phase_free, rule, 0, rec,
                         y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows)
         else:
-            trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, every, rec,
+            trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, 0, rec,
                         y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows)
     else:
         w = np.empty((8, s))
