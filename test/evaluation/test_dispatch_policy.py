@@ -194,3 +194,30 @@ def test_a_batch_whose_cost_is_mostly_per_step_stays_in_the_caller():
     assert s.is_local(sphere, [sphere])
     grid = job(10_000, key="v")  # 10 s of trials: half of it saved
     assert not s.is_local(grid, [grid])
+
+
+def test_a_large_batch_job_runs_in_the_caller_in_doubling_pieces_until_a_split_pays():
+    """The first rows of a grid can cost far less than its middle (the pendulum's go over the
+    top at once): the caller takes growing pieces and asks the rule again after each, so a
+    grid measured cheap at first is split once its real cost shows."""
+    from robustness_ros.core.model.trial_batch import TrialBatch
+
+    def batch_of(n, per_trial):
+        return TrialBatch(np.ones(n, bool), np.zeros(n, int), [""], np.zeros(n), per_trial)
+
+    s = Scheduler(workers=2, local=True)
+    s.learn("grid", True)
+    grid = job(160_000, key="grid", stop_on_failure=False)
+    sizes = []
+    for per_trial in (1e-6, 1e-6, 1e-6, 1e-6):        # the cheap first rows
+        piece = s.take_local(grid, [grid])
+        sizes.append(len(piece))
+        s.costs.observe("grid", batch_of(len(piece), per_trial))
+    assert sizes == [PROBE, 2 * PROBE, 4 * PROBE, 8 * PROBE]   # two probe sizes, then twice the last
+    assert s.is_local(grid, [grid])                         # 1 us trials: 80 ms saved is not worth a split
+    expensive = 0
+    while (piece := s.take_local(grid, [grid])) is not None:
+        s.costs.observe("grid", batch_of(len(piece), 25e-6))   # the middle of the grid
+        expensive += 1
+    assert 1 <= expensive <= 3 and grid.next_index < 10_000    # split after a few thousand trials
+    assert not s.is_local(grid, [grid]) and s.next_task([grid], None) is not None
