@@ -81,7 +81,8 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
     last = np.empty(n, np.float64)
     rows = np.zeros(n, np.int64)
     p, ref, tracked, angular = view(p), view(ref), view(tracked), view(angular)
-    rule = (rule[0], rule[1], rule[2], rule[3], rule[4])    # in registers: no reloads after stores
+    # in registers, the step counts as integers (no conversion per step; they are whole numbers)
+    rule = (rule[0], int(rule[1]), int(rule[2]), rule[3], int(rule[4]))
     if s == 2 and every == 0:   # (0 as a constant: no recording in the compiled loop)
         y, yn, k1, k2, k3, k4, tmp = stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), stack2(y0), \
             stack2(y0)
@@ -104,7 +105,8 @@ def run_trials_impl(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase
 def trials_loop(rhs, predicates, y0, p, t0, dt, ref, tracked, angular, phase_free, rule, every, rec,
                 y, yn, k1, k2, k3, k4, tmp, codes, steps, last, rows):
     """The trial loop of :func:`run_trials_impl` on the given work arrays."""
-    n, s = y0.shape
+    n = y0.shape[0]
+    s = y.shape[0]      # the work arrays' size: a constant for stack ones, so every index is one
     cap = rec.shape[1]
     m = ref.shape[0]
     for i in range(n):
