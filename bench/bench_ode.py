@@ -236,7 +236,7 @@ def main() -> None:
     print(f"\nsummary: worst package/reference {worst:.2f} (goal <= 1.1)"
           + ("" if ratio is None else f"; pybasin / package {ratio:.1f}x (goal >= 5)")
           + "".join(f"; grid {r}x{r} 1 -> 2 workers {v:.2f}x" for r, v in speedups.items())
-          + " (goals >= 1.7 on 400x400, >= 1 on 150x150); labels identical throughout "
+          + (" (goals >= 1.7 on 400x400, >= 1 on 150x150)" if speedups else "") + "; labels identical throughout "
           f"(checked); load {os.getloadavg()[0]:.2f}")
 
 
