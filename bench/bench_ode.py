@@ -5,13 +5,18 @@
    plain numba loop), on the same disturbances (uniform in normalised D, seeded), the best of
    at least ``--repeat`` interleaved rounds (short runs get more, about 1 s each); outcomes and
    deciding steps must be identical. Goal: package time
-   within 2x of the reference. Also ``run_trial`` one at a time (what minRad's small spheres do).
+   within 1.1x of the reference. Also ``run_trial`` one at a time (what minRad's small spheres do).
 2. With ``--pybasin``: the pendulum task in pybasin 0.2 (its own venv under build/, Python
    3.12 from pyenv or ``--python312``; created on first use, skipped without the flag), every
-   CPU configuration ``pybasin_peer.py`` tries, labels checked identical. Goal: the package's
-   ``run_batch`` >= 5x pybasin's fastest.
+   CPU configuration ``pybasin_peer.py`` tries, interleaved with the package's ``run_batch``
+   (order alternated, ``--repeat`` rounds, min and median), labels checked identical. Goal:
+   the package's ``run_batch`` >= 5x pybasin's fastest at identical labels.
+3. With ``--grids``: the brute-force pendulum grids of ``bench_workers.py`` (150 x 150 and the
+   160,000-trial 400 x 400), 1 and 2 workers interleaved. Goal: >= 1.7x on the 400 x 400
+   grid, never slower on the 150 x 150 one, the same map.
 
-    ./run.sh -- python bench/bench_ode.py [--trials 10000] [--single 300] [--repeat 5] [--systems ...] [--pybasin]
+    ./run.sh -- python bench/bench_ode.py [--trials 20000] [--single 300] [--repeat 5] [--systems ...] [--pybasin]
+                                          [--grids]
 
 Run it alone on the machine and quote the load average it prints: times drift with load,
 the ratios of interleaved runs much less.
@@ -20,9 +25,11 @@ the ratios of interleaved runs much less.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import time
 from pathlib import Path
@@ -32,6 +39,7 @@ import ode_reference as ref
 
 from robustness_ros.core.dynamics.recovery import BASE_REASONS
 from robustness_ros.core.model.experiment import load_experiment
+from robustness_ros.core.model.trial_batch import outcomes
 from robustness_ros.core.systems import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,62 +130,114 @@ def pybasin_venv(python: str) -> Path:
     return exe
 
 
-def bench_pybasin(n: int, python: str | None, repeat: int) -> None:
+def bench_pybasin(n: int, python: str | None, repeat: int) -> float | None:
+    """The package's ``run_batch`` and each pybasin configuration, interleaved: every round
+    runs both, in alternating order, ``repeat`` rounds; min and median of each. Returns the
+    package / fastest pybasin ratio (min times) at identical labels."""
     s = build_system(load_experiment("pendulum"))
     d = disturbances(s, n)
     y0 = np.repeat(s.start_state[None, :], n, axis=0)
     s.apply_disturbance(y0, d)
-    ours = np.array([r.recovered for r in s.run_batch(d)])
-    (t_ours,) = interleaved([lambda: s.run_batch(d)], repeat)
+    ours = outcomes(s.run_batch(d))
     task = ROOT / "build" / "pybasin_task.npz"
     v = s.values
     np.savez(task, y0=y0, dt=s.dt, t_max=s.t_max, damping=v["damping"], mass=v["mass"], length=v["length"],
-             gravity=v["gravity"], repeat=repeat)
+             gravity=v["gravity"])
     exe = pybasin_venv(python312(python))
-    proc = subprocess.run([str(exe), str(Path(__file__).with_name("pybasin_peer.py")), str(task)],
-                          capture_output=True, text=True)
-    if proc.returncode:
-        raise SystemExit(f"pybasin run failed:\n{proc.stdout}\n{proc.stderr}")
-    rows = json.loads(proc.stdout.strip().splitlines()[-1])
-    print(f"\npendulum, {n} trials: package run_batch {n / t_ours:8.0f} trials/s (dt {s.dt})")
+    peer = subprocess.Popen([str(exe), str(Path(__file__).with_name("pybasin_peer.py")), str(task)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    labels = json.loads(peer.stdout.readline())
+
+    def pybasin(index: int) -> tuple[float, np.ndarray]:
+        peer.stdin.write(f"{index}\n")
+        peer.stdin.flush()
+        row = json.loads(peer.stdout.readline())
+        time.sleep(0.2)     # torch's idle threads spin a while after a batch: not on the package's time
+        return row["seconds"], np.array(row["recovered"])
+
+    def package() -> float:
+        t = time.perf_counter()
+        s.run_batch(d)
+        return time.perf_counter() - t
+
+    print(f"\npendulum, {n} trials (dt {s.dt}), the package and pybasin interleaved, order alternated, "
+          f"{repeat} rounds each; load average {os.getloadavg()[0]:.2f}")
+    print(f"  {'pybasin configuration':52s} {'min s':>8s} {'median s':>8s} {'package min':>11s} "
+          f"{'median':>8s} {'ratio min':>9s} {'median':>7s}  labels identical")
     best = None
-    for row in rows:
-        same = np.array_equal(np.array(row["recovered"]), ours)
-        print(f"  pybasin {row['config']:42s} {row['trials_per_s']:8.0f} trials/s   labels identical: {same}"
-              + ("" if same else f" ({int((np.array(row['recovered']) != ours).sum())} differ)"))
-        if same and (best is None or row["trials_per_s"] > best["trials_per_s"]):
-            best = row
-    if best:
-        print(f"  -> package / fastest pybasin at identical labels: {n / t_ours / best['trials_per_s']:.1f}x "
-              "(goal >= 5x)")
+    try:
+        for index, label in enumerate(labels):
+            mine, theirs, same = [], [], True
+            for r in range(repeat):
+                if r % 2:
+                    seconds, recovered = pybasin(index)
+                    mine.append(package())
+                else:
+                    mine.append(package())
+                    seconds, recovered = pybasin(index)
+                theirs.append(seconds)
+                same = same and np.array_equal(recovered, ours)
+            p_min, p_med, b_min, b_med = min(mine), statistics.median(mine), min(theirs), statistics.median(theirs)
+            print(f"  {label:52s} {b_min:8.3f} {b_med:8.3f} {p_min:11.4f} {p_med:8.4f} {b_min / p_min:9.1f} "
+                  f"{b_med / p_med:7.1f}  {same}" + ("" if same else f" ({int((recovered != ours).sum())} differ)"),
+                  flush=True)
+            if same and (best is None or b_min < best[0]):
+                best = (b_min, p_min, b_med, p_med)
+    finally:
+        peer.stdin.write("\n")
+        peer.stdin.flush()
+        peer.wait(timeout=60)
+    if best is None:
+        print("  -> no pybasin configuration gave identical labels")
+        return None
+    print(f"  -> fastest pybasin at identical labels / package: {best[0] / best[1]:.1f}x (min times), "
+          f"{best[2] / best[3]:.1f}x (medians) (goal >= 5x)")
+    return best[0] / best[1]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--trials", type=int, default=10000, help="trials per system (cloth: a tenth)")
-    ap.add_argument("--single", type=int, default=300, help="run_trial calls per system (cloth: a tenth)")
+    ap.add_argument("--trials", type=int, default=20000, help="trials per system (cloth: a hundredth)")
+    ap.add_argument("--single", type=int, default=300, help="run_trial calls per system (cloth: a hundredth)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--systems", nargs="*", default=SYSTEMS)
     ap.add_argument("--pybasin", action="store_true", help="also the peer comparison with pybasin (own venv)")
     ap.add_argument("--python312", help="the Python 3.12 for pybasin's venv")
+    ap.add_argument("--grids", action="store_true", help="also the pendulum grids on 1 and 2 workers")
     args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f}; {args.trials} trials per system (cloth {args.trials // 10}), "
+    print(f"load average {os.getloadavg()[0]:.2f}; {args.trials} trials per system (cloth {args.trials // 100}), "
           f"best of >= {args.repeat} rounds, package and reference interleaved")
     print(f"{'system':16s} {'dt':>6s} {'steps':>6s} {'package/s':>10s} {'reference/s':>11s} {'pkg/ref time':>12s} "
           f"{'ns/step':>8s} {'run_trial/s':>11s} {'same':>5s}")
     worst = 0.0
     for name in args.systems:
-        scale = 10 if name == "cloth" else 1
+        scale = 100 if name == "cloth" else 1
         r = bench_system(name, max(1, args.trials // scale), max(1, args.single // scale), args.repeat)
         worst = max(worst, r["ratio"])
         print(f"{name:16s} {r['dt']:6g} {r['steps_per_trial']:6.0f} {r['package']:10.0f} {r['reference']:11.0f} "
               f"{r['ratio']:12.2f} {r['ns_per_step']:8.1f} {r['single']:11.0f} {str(r['same']):>5s}", flush=True)
         if not r["same"]:
             raise SystemExit(f"{name}: the package and the reference kernel decided differently")
-    print(f"worst package / reference time {worst:.2f} (goal <= 2): {'met' if worst <= 2 else 'NOT met'}; "
+    print(f"worst package / reference time {worst:.2f} (goal <= 1.1): {'met' if worst <= 1.1 else 'NOT met'}; "
           f"load average now {os.getloadavg()[0]:.2f}")
-    if args.pybasin:
-        bench_pybasin(args.trials, args.python312, args.repeat)
+    ratio = bench_pybasin(args.trials, args.python312, args.repeat) if args.pybasin else None
+    speedups = {}
+    if args.grids:
+        import bench_workers as workers
+
+        print(f"\npendulum grids, 1 and 2 workers interleaved, medians, wall s from pool creation to the map "
+              f"({workers.load()}):")
+        print("| run | 1 worker | 2 workers | ratio | trials slower | load | idle cores | every repeat (1 | 2)")
+        for resolution in (150, 400):
+            t1, t2 = workers.side_by_side(f"grid pendulum {resolution}x{resolution}",
+                                          functools.partial(workers.grid_once, "pendulum", resolution), args.repeat,
+                                          0.0, 0.0)
+            speedups[resolution] = t1 / t2
+    print(f"\nsummary: worst package/reference {worst:.2f} (goal <= 1.1)"
+          + ("" if ratio is None else f"; pybasin / package {ratio:.1f}x (goal >= 5)")
+          + "".join(f"; grid {r}x{r} 1 -> 2 workers {v:.2f}x" for r, v in speedups.items())
+          + (" (goals >= 1.7 on 400x400, >= 1 on 150x150)" if speedups else "") + "; labels identical throughout "
+          f"(checked); load {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
