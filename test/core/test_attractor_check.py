@@ -109,6 +109,36 @@ def test_a_design_that_cannot_settle_leaves_no_trace_on_the_next_one():
     assert "damping=3, length=2" in before[1][0]
 
 
+def test_a_designs_probes_run_on_that_design_whatever_its_worker_ran_before():
+    """A worker's probes share its system with the ordinary trials: after trials of design B,
+    the probes of design A (which the worker probed before, so its cache thought it still held
+    A) must run on A again, as on a fresh pool. They ran on B (the cloth's held-out numbers
+    changed between identical runs: a default refused on a fresh pool passed after another
+    design's trials, and the check's count of simulations moved its radius)."""
+    import numpy as np
+
+    from robustness_ros.core.evaluation import ExperimentSystemFactory
+    from robustness_ros.core.evaluation.factories import ProbeFactory
+
+    experiment = load_experiment("pendulum")
+    base = ExperimentSystemFactory.from_experiment(experiment)
+    probe = ProbeFactory(base, (2.0, 4.0, 6.0, 8.0))
+    a, b = experiment.design(None), experiment.design({"damping": 2.0, "length": 1.5})
+    kick = np.array([[0.05, 0.0], [0.0, 0.2]])
+
+    def peaks(pool, factory, design):
+        return [r.info["peaks"] for r in pool.evaluate(factory, kick, parameters=design).results]
+
+    with SerialPool() as pool:
+        fresh = peaks(pool, probe, a)
+    with SerialPool() as pool:
+        assert peaks(pool, probe, b) != fresh  # the designs' probes tell them apart
+        first = peaks(pool, probe, a)
+        pool.evaluate(base, kick, parameters=b)  # the shared system now holds B
+        again = peaks(pool, probe, a)
+    assert first == again == fresh
+
+
 # ---------------------------------------------------------------- the cloth held up by vibration (Kapitza)
 
 

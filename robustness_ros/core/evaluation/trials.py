@@ -71,9 +71,12 @@ class SystemCache:
         return self._systems[key]
 
     def get(self, key, factory, parameters: Mapping[str, float] | None):
+        """The system of ``key`` with ``parameters`` applied. One built ``within`` the cache
+        shares another's system, which other keys' tasks may have set to another design since:
+        it is always handed its parameters (its base skips them when it holds them already)."""
         system = self.build(key, factory)
         params = dict(parameters or {})
-        if self._params.get(key) != params:
+        if self._params.get(key) != params or getattr(factory, "within", None) is not None:
             self._params.pop(key, None)  # a design that fails to apply is applied again next time
             system.set_parameters(params)
             self._params[key] = params
