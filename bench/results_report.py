@@ -58,8 +58,8 @@ SYSTEMS = (
     System("laikago_push_mujoco", "Laikago push (MuJoCo)", "laikago", "fixed point (standing)",
            "a push is absorbed by the stance: a stiffer kp and a lower, wider stance keep the base up."),
     System("laikago_drop_mujoco", "Laikago drop (MuJoCo)", "laikago", "fixed point (standing)",
-           "a drop is absorbed by the legs' stiffness and damping at touch-down; the robot's own geometry "
-           "bounds what tuning kp, kd and the toe offset can add."),
+           "a drop is absorbed by the legs' stiffness and damping at touch-down, and the toe offset moves the "
+           "support polygon under the centre of mass the landing tips about."),
     System("laikago_swing_mujoco", "Laikago swing (MuJoCo)", "laikago", "fixed point (standing on a shaken floor)",
            "a shaken floor is resisted by friction and mass; kp changes little once the feet slip."),
 )
@@ -121,6 +121,17 @@ def _why(error: str) -> str:
     return "the attractor check refused the settled state" if "not an attractor" in error else error[:80]
 
 
+def _changes(runs: dict, exp) -> str:
+    """Per method, its best design's parameters against the default's, as shares of their range."""
+    parts = []
+    for method, r in runs.items():
+        best = r.validation.best.parameters
+        moved = [f"{p.name} {p.default:.4g} -> {best[p.name]:.4g} ({(best[p.name] - p.default) / (p.upper - p.lower):+.0%} "
+                 "of its range)" for p in exp.parameters.parameters if p.name in best]
+        parts.append(f"{method}: " + ", ".join(moved))
+    return "; ".join(parts)
+
+
 def system_section(row: dict, docs: Path) -> list[str]:
     s, exp = row["system"], row["experiment"]
     runs = row["runs"]
@@ -153,6 +164,12 @@ def system_section(row: dict, docs: Path) -> list[str]:
               + f" {tolerance:.3f} (two resolution steps plus their spread over seeds) of each other, so the two "
               + ("searches verify each other" if agree else "searches do not verify each other at this budget")
               + f"; the default's is {default.lower.mean:.3f}.", ""]
+    lines += [f"What the optimisers changed: {_changes(runs, exp)}.", ""]
+    edge = exp.minrad.max_radius
+    if all(d.lower.min >= edge for d in (default, g, c)):
+        lines += [f"Nothing failed within D at the default or at either best design (every held-out R* is at the "
+                  f"edge of D, max_radius = {edge:g}): at these bounds this test cannot tell designs apart, so no "
+                  "optimiser can improve it; widening D is what would let it measure them.", ""]
     for name, path in row["figures"].items():
         lines.append(f"![{exp.name} {name}]({path.relative_to(docs).as_posix()})")
     lines.append("")
