@@ -56,6 +56,8 @@ from .parameters import Parameters
 from .runtime import run_node
 from .sim_clock import SimClock, steady_timer
 
+ORPHAN_GRACE = 10.0  # s an orphaned simulator (its stdin closed) has to stop cleanly before it exits anyway
+
 # the current state for late subscribers (``ros2 topic echo /status`` on a settled simulator)
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TF_QOS = QoSProfile(depth=100)  # tf2's TransformBroadcaster: reliable, volatile, depth 100
@@ -341,6 +343,8 @@ def _exit_when_stdin_closes() -> None:
     except (OSError, ValueError):
         pass
     os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(ORPHAN_GRACE)  # a clean stop waits for the trial in hand; an orphan must not wait long
+    os._exit(1)
 
 
 def main(args=None):
