@@ -26,12 +26,6 @@ def true_radius(shape: float) -> float:
     return min(shape, (2 - shape) / 2)
 
 
-@pytest.fixture(scope="module")
-def pool():
-    with SerialPool() as p:
-        yield p
-
-
 def run(pool, tmp_path, name="run", experiment="ellipsoid", **fields):
     fields.setdefault("log_mode", "off")
     return optimize_experiment(experiment, pool, out=tmp_path / name, **fields)

@@ -10,7 +10,6 @@ import pytest
 import yaml
 
 from robustness_ros.cli.optimize_commands import optimize_summary
-from robustness_ros.core.evaluation import SerialPool
 from robustness_ros.core.logs import open_log
 from robustness_ros.core.model.experiment import ExperimentError, load_experiment
 from robustness_ros.core.model.options import RequestError
@@ -18,20 +17,7 @@ from robustness_ros.core.optimize.run import generation_seed, optimize_experimen
 from robustness_ros.core.optimize.settings import resolve_optimize
 from robustness_ros.core.optimize.validation import validation_seeds
 
-
-def true_radius(shape: float) -> float:
-    return min(shape, (2 - shape) / 2)
-
-
-@pytest.fixture(scope="module")
-def pool():
-    with SerialPool() as p:
-        yield p
-
-
-def run(pool, tmp_path, name="run", experiment="ellipsoid", **fields):
-    fields.setdefault("log_mode", "off")
-    return optimize_experiment(experiment, pool, out=tmp_path / name, **fields)
+from .test_optimize import run, true_radius
 
 
 def test_held_out_radii_match_the_closed_form(pool, tmp_path):

@@ -12,10 +12,10 @@ from __future__ import annotations
 import bisect
 from collections.abc import Sequence
 
-from ..model.trial_batch import TrialBatch
+from ..model.trial_batch import EqualsItsItems, TrialBatch
 
 
-class ResultList(Sequence):
+class ResultList(EqualsItsItems, Sequence):
     """Results in order, stored as pieces (:class:`TrialBatch` or ``list``)."""
 
     def __init__(self, items=()):
@@ -74,13 +74,6 @@ class ResultList(Sequence):
     def __iter__(self):
         for piece in self._pieces:
             yield from piece
-
-    def __eq__(self, other) -> bool:
-        if not isinstance(other, Sequence) or isinstance(other, str):
-            return NotImplemented
-        return len(self) == len(other) and all(a == b for a, b in zip(self, other, strict=True))
-
-    __hash__ = None
 
     def __repr__(self) -> str:
         return f"ResultList({self._n} results in {len(self._pieces)} pieces)"

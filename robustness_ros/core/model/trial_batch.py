@@ -18,7 +18,18 @@ import numpy as np
 from .system import TrialResult
 
 
-class TrialBatch(Sequence):
+class EqualsItsItems:
+    """A read-only sequence of results equal to any sequence (a list) of equal items in order."""
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Sequence) or isinstance(other, str):
+            return NotImplemented
+        return len(self) == len(other) and all(a == b for a, b in zip(self, other, strict=True))
+
+    __hash__ = None
+
+
+class TrialBatch(EqualsItsItems, Sequence):
     """``n`` outcomes: ``recovered`` (bool), ``codes`` (int) indexing the reason ``words``,
     ``sim_duration`` (s), one ``wall`` per trial (s: the batch's time over ``n``), ``columns``
     (info entries that differ per trial, name -> ``(n,)`` array) and ``shared`` (info entries
@@ -75,13 +86,6 @@ class TrialBatch(Sequence):
                     info.update(shared)
                     made[i] = TrialResult(ok, words[code], sim, wall, None, info)
         return iter(list(made))
-
-    def __eq__(self, other) -> bool:
-        if not isinstance(other, Sequence) or isinstance(other, str):
-            return NotImplemented
-        return len(self) == len(other) and all(a == b for a, b in zip(self, other, strict=True))
-
-    __hash__ = None
 
     def __repr__(self) -> str:
         return f"TrialBatch({len(self)} trials, {int(self.recovered.sum())} recovered)"
